@@ -1,0 +1,431 @@
+//! One neighbour link of one estimator: the exchange protocol that makes the paper's
+//! event trigger implementable.
+//!
+//! The coupling term h_ij needs both x̂_i and x̂_j, so an edge event is a two-way
+//! exchange: the end whose trigger fires sends a [`Payload::Request`] with its
+//! estimate, the other end answers with a [`Payload::Reply`] carrying its own, and
+//! both compute the held term from the same pair and switch to it at the same
+//! `apply_tick` (h_ij = −h_ji exactly, so Σ H_ij = 0 and the average tracking stays
+//! exact). If both ends fire before seeing each other's request, the request of
+//! the lower id stands and the higher id answers it. Between events each end
+//! monitors eq. (10) with its own current estimate against the held pair.
+//!
+//! Time-triggered modes (continuous, periodic) need no handshake: both ends send a
+//! [`Payload::Sample`] at the same scheduled tick and switch when the peer's
+//! arrives. The node baseline broadcasts samples and couples linearly.
+
+use crate::config::{EstimatorConfig, Shared};
+use crate::funnel::{coupling_term, Funnel};
+use crate::message::{AgentEvent, EdgeMessage, Estimator, GuardAction, Payload};
+use crate::trigger::{self_trigger_interval, stable_hold_limit, EdgeTrigger};
+use bess_config::{PeerModel, SelfRule, TriggerMode};
+
+/// A rejoining edge's funnel restarts with ρ0 ≥ this factor times the disagreement
+/// measured in the handshake (plug-and-play).
+pub const RESTART_MARGIN: f64 = 1.5;
+
+/// The pair both ends agreed on and the coupling term computed from it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Held {
+    /// `h_ij(t_k)` in use by this end.
+    pub h: f64,
+    /// This end's estimate in the pair.
+    pub own: f64,
+    /// The peer's estimate in the pair.
+    pub peer: f64,
+    /// The peer's dx̂_j/dt when it sent its estimate (0 under the `hold` peer model).
+    pub peer_rate: f64,
+    /// Time at which the peer's estimate was taken.
+    pub peer_time: f64,
+}
+
+impl Held {
+    /// This end's model of the peer's current estimate: a first-order hold of the
+    /// exchanged value (a zero-order hold when `peer_rate` is 0).
+    pub fn peer_at(&self, t: f64) -> f64 {
+        self.peer + self.peer_rate * (t - self.peer_time)
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Outstanding {
+    seq: u32,
+    own: f64,
+    sent_tick: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Pending {
+    apply_tick: u64,
+    own: f64,
+    peer: f64,
+    peer_rate: f64,
+    peer_time: f64,
+}
+
+/// Per-tick context handed to the edge by its estimator.
+pub struct Tick<'a> {
+    pub me: u32,
+    pub tick: u64,
+    pub time: f64,
+    /// This agent's current estimate x̂_i for this estimator.
+    pub estimate: f64,
+    /// Its rate of change dx̂_i/dt over the last tick.
+    pub rate: f64,
+    pub out: &'a mut Vec<EdgeMessage>,
+    pub events: &'a mut Vec<AgentEvent>,
+}
+
+impl Tick<'_> {
+    fn send(&mut self, to: u32, estimator: Estimator, seq: u32, payload: Payload) {
+        self.out.push(EdgeMessage {
+            from: self.me,
+            to,
+            estimator,
+            seq,
+            sent_tick: self.tick,
+            payload,
+        });
+    }
+}
+
+/// State of the link to one neighbour for one estimator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EdgeLink {
+    pub peer: u32,
+    up: bool,
+    funnel: Option<Funnel>,
+    held: Option<Held>,
+    outstanding: Option<Outstanding>,
+    pending: Option<Pending>,
+    /// Self trigger: tick of the next request (initiator only).
+    next_request: Option<u64>,
+    /// Time-triggered modes: this end's sample `(tick, value)` awaiting the peer's.
+    own_sample: Option<(u64, f64)>,
+    /// Node baseline: the peer's last broadcast x̄_j.
+    pub(crate) peer_broadcast: Option<f64>,
+    next_seq: u32,
+    /// Last monitored h under the current held pair, for |dh̃/dt|.
+    last_monitored: Option<f64>,
+}
+
+impl EdgeLink {
+    /// A link that is up at t = 0 with its funnel started at t = 0 (configured ρ0).
+    pub fn new(peer: u32, cfg: &EstimatorConfig) -> EdgeLink {
+        EdgeLink {
+            peer,
+            up: true,
+            funnel: Some(Funnel {
+                rho0: cfg.params.rho0,
+                rho_inf: cfg.params.rho_inf,
+                lambda: cfg.params.lambda,
+                start: 0.0,
+            }),
+            held: None,
+            outstanding: None,
+            pending: None,
+            next_request: None,
+            own_sample: None,
+            peer_broadcast: None,
+            next_seq: 0,
+            last_monitored: None,
+        }
+    }
+
+    pub fn is_up(&self) -> bool {
+        self.up
+    }
+    pub fn funnel(&self) -> Option<&Funnel> {
+        self.funnel.as_ref()
+    }
+    pub fn held(&self) -> Option<&Held> {
+        self.held.as_ref()
+    }
+    /// The coupling term this end applies now (0 without a held pair).
+    pub fn coupling(&self) -> f64 {
+        match (self.up, self.held) {
+            (true, Some(h)) => h.h,
+            _ => 0.0,
+        }
+    }
+
+    /// The link went down: drop held terms and the funnel (rejoin restarts it).
+    pub fn down(&mut self, estimator: Estimator, events: &mut Vec<AgentEvent>) {
+        if self.up {
+            events.push(AgentEvent::EdgeDropped {
+                peer: self.peer,
+                estimator,
+            });
+        }
+        self.up = false;
+        self.funnel = None;
+        self.held = None;
+        self.outstanding = None;
+        self.pending = None;
+        self.next_request = None;
+        self.own_sample = None;
+        self.peer_broadcast = None;
+        self.last_monitored = None;
+    }
+
+    /// The link came back: it rejoins through the handshake, which restarts the funnel.
+    pub fn up(&mut self) {
+        if !self.up {
+            self.up = true;
+            self.funnel = None;
+        }
+    }
+
+    fn initiator(&self, me: u32) -> bool {
+        me < self.peer
+    }
+
+    /// Handles one message from the peer.
+    pub fn receive(
+        &mut self,
+        msg: &EdgeMessage,
+        ctx: &mut Tick,
+        cfg: &EstimatorConfig,
+        sh: &Shared,
+    ) {
+        if !self.up {
+            return;
+        }
+        match msg.payload {
+            Payload::Request { value, rate } => {
+                if let Some(o) = self.outstanding {
+                    let peer_time = msg.sent_tick as f64 * sh.dt;
+                    if o.sent_tick == msg.sent_tick {
+                        // Both fired at the same tick: each end already holds the
+                        // same pair, so both switch at the same tick, no reply.
+                        self.outstanding = None;
+                        self.pending = Some(Pending {
+                            apply_tick: msg.sent_tick + 1 + sh.apply_lag,
+                            own: o.own,
+                            peer: value,
+                            peer_rate: rate,
+                            peer_time,
+                        });
+                        return;
+                    }
+                    if self.initiator(ctx.me) {
+                        return; // crossing requests: ours stands, the peer answers it
+                    }
+                }
+                self.outstanding = None;
+                let apply_tick = ctx.tick + sh.apply_lag;
+                let reply = Payload::Reply {
+                    value: ctx.estimate,
+                    rate: ctx.rate,
+                    apply_tick,
+                };
+                ctx.send(self.peer, cfg.kind, msg.seq, reply);
+                self.pending = Some(Pending {
+                    apply_tick,
+                    own: ctx.estimate,
+                    peer: value,
+                    peer_rate: rate,
+                    peer_time: msg.sent_tick as f64 * sh.dt,
+                });
+            }
+            Payload::Reply {
+                value,
+                rate,
+                apply_tick,
+            } => {
+                if let Some(o) = self.outstanding.filter(|o| o.seq == msg.seq) {
+                    self.outstanding = None;
+                    self.pending = Some(Pending {
+                        apply_tick,
+                        own: o.own,
+                        peer: value,
+                        peer_rate: rate,
+                        peer_time: msg.sent_tick as f64 * sh.dt,
+                    });
+                }
+            }
+            Payload::Sample { value } => match sh.mode {
+                TriggerMode::Node => self.peer_broadcast = Some(value),
+                _ => {
+                    if let Some((_, own)) = self.own_sample.filter(|s| s.0 == msg.sent_tick) {
+                        self.own_sample = None;
+                        let pair = Pending {
+                            apply_tick: ctx.tick,
+                            own,
+                            peer: value,
+                            peer_rate: 0.0,
+                            peer_time: ctx.time,
+                        };
+                        self.settle(pair, ctx, cfg, sh);
+                    }
+                }
+            },
+        }
+    }
+
+    /// Switches to an agreed pair whose apply tick has come.
+    pub fn apply_due(&mut self, ctx: &mut Tick, cfg: &EstimatorConfig, sh: &Shared) {
+        if let Some(p) = self.pending.filter(|p| p.apply_tick <= ctx.tick) {
+            self.pending = None;
+            self.settle(p, ctx, cfg, sh);
+        }
+    }
+
+    /// Computes the held term from an agreed pair (both ends do this with the same
+    /// pair at the same tick), restarting the funnel on a rejoin or a violation.
+    fn settle(&mut self, pair: Pending, ctx: &mut Tick, cfg: &EstimatorConfig, sh: &Shared) {
+        let (own, peer) = (pair.own, pair.peer);
+        let delta = own - peer;
+        let t = ctx.time;
+        let restart_funnel = |ctx: &mut Tick| {
+            let rho0 = cfg.params.rho0.max(RESTART_MARGIN * delta.abs());
+            ctx.events.push(AgentEvent::FunnelStarted {
+                peer: self.peer,
+                estimator: cfg.kind,
+                rho0,
+                start: t,
+                restart: true,
+            });
+            Funnel {
+                rho0,
+                rho_inf: cfg.params.rho_inf,
+                lambda: cfg.params.lambda,
+                start: t,
+            }
+        };
+        let mut funnel = match self.funnel {
+            Some(f) => f,
+            None => restart_funnel(ctx),
+        };
+        let xi = delta / funnel.rho(t);
+        if !(xi.abs() < 1.0) {
+            ctx.events.push(AgentEvent::FunnelViolation {
+                peer: self.peer,
+                estimator: cfg.kind,
+                xi,
+            });
+            funnel = restart_funnel(ctx);
+        }
+        self.funnel = Some(funnel);
+        let rho = funnel.rho(t);
+        let peer_rate = match sh.peer_model {
+            PeerModel::Hold => 0.0,
+            PeerModel::Linear => pair.peer_rate,
+        };
+        self.held = Some(Held {
+            h: coupling_term(delta, rho),
+            own,
+            peer,
+            peer_rate,
+            peer_time: pair.peer_time,
+        });
+        self.last_monitored = None;
+        if sh.mode == TriggerMode::SelfTriggered && self.initiator(ctx.me) {
+            let s = t - funnel.start;
+            let h_bar = cfg.h_bar.unwrap_or(f64::INFINITY);
+            let mut tau = self_trigger_interval(&cfg.threshold, h_bar, s);
+            if sh.self_rule == SelfRule::Stable {
+                let xi_bar = sh.xi_bar.max((delta / rho).abs());
+                tau = tau.min(stable_hold_limit(
+                    cfg.params.k,
+                    sh.lambda_max,
+                    xi_bar,
+                    rho,
+                    sh.stable_safety,
+                ));
+            }
+            // The hold lasts from this tick to the next apply, which comes
+            // 1 + apply_lag ticks after the request.
+            let hold_ticks = (tau / sh.dt).floor() as u64;
+            let wait = hold_ticks.saturating_sub(1 + sh.apply_lag).max(1);
+            self.next_request = Some(ctx.tick + wait);
+        }
+    }
+
+    /// Evaluates this end's trigger for the tick and sends what it decides.
+    /// Returns the |dh̃/dt| observed since the previous tick (event modes).
+    pub fn trigger(&mut self, ctx: &mut Tick, cfg: &EstimatorConfig, sh: &Shared) -> f64 {
+        if !self.up {
+            return 0.0;
+        }
+        match sh.mode {
+            TriggerMode::Continuous | TriggerMode::Periodic => {
+                if ctx.tick % sh.period_ticks == 0 {
+                    self.own_sample = Some((ctx.tick, ctx.estimate));
+                    ctx.send(
+                        self.peer,
+                        cfg.kind,
+                        0,
+                        Payload::Sample {
+                            value: ctx.estimate,
+                        },
+                    );
+                }
+                0.0
+            }
+            TriggerMode::Node => 0.0, // broadcasts are decided per node, see estimator
+            TriggerMode::Event | TriggerMode::SelfTriggered => self.trigger_exchange(ctx, cfg, sh),
+        }
+    }
+
+    fn trigger_exchange(&mut self, ctx: &mut Tick, cfg: &EstimatorConfig, sh: &Shared) -> f64 {
+        if self.outstanding.is_some() || self.pending.is_some() {
+            return 0.0;
+        }
+        let mut rate = 0.0;
+        let fire = match (self.held, self.funnel) {
+            (Some(held), Some(funnel)) => {
+                let rho = funnel.rho(ctx.time);
+                let delta = ctx.estimate - held.peer_at(ctx.time);
+                let monitored = coupling_term(delta, rho);
+                let xi = delta / rho;
+                if let Some(prev) = self.last_monitored {
+                    rate = ((monitored - prev) / sh.dt).abs();
+                }
+                self.last_monitored = Some(monitored);
+                let guard = !monitored.is_finite() || !(xi.abs() < 1.0);
+                if guard {
+                    ctx.events.push(AgentEvent::Guard {
+                        peer: self.peer,
+                        estimator: cfg.kind,
+                        action: GuardAction::ForcedTrigger,
+                    });
+                    true
+                } else if sh.mode == TriggerMode::Event {
+                    EdgeTrigger {
+                        threshold: cfg.threshold,
+                    }
+                    .fires(held.h, monitored, ctx.time - funnel.start)
+                } else {
+                    self.next_request.is_some_and(|k| ctx.tick >= k)
+                }
+            }
+            // No pair yet (start or rejoin): the lower id opens the exchange.
+            _ => self.initiator(ctx.me),
+        };
+        if fire {
+            let seq = self.next_seq;
+            self.next_seq = self.next_seq.wrapping_add(1);
+            self.outstanding = Some(Outstanding {
+                seq,
+                own: ctx.estimate,
+                sent_tick: ctx.tick,
+            });
+            self.next_request = None;
+            ctx.send(
+                self.peer,
+                cfg.kind,
+                seq,
+                Payload::Request {
+                    value: ctx.estimate,
+                    rate: ctx.rate,
+                },
+            );
+        }
+        if rate.is_finite() {
+            rate
+        } else {
+            0.0
+        }
+    }
+}

@@ -1,0 +1,337 @@
+//! One distributed dynamic-average-tracking estimator of one agent, eq. (9a)-(9d):
+//!
+//! ```text
+//! ż_i = −k_r·(x̂_i − x_i) − k·Σ_j h_ij(t_k),     x̂_i = z_i + x_i
+//! ```
+//!
+//! with `x_i = D_i` for the power-sharing estimator (P̂_a,i) and `x_i = E_i` for
+//! the SoC-balance estimator (Ê_a,i). Since `x̂_i − x_i = z_i`, the state is `z_i`
+//! and the held coupling terms are constant between exchanges, so a tick integrates
+//! `ż = −k_r z − k·S` with RK4, guarded so no step moves a monitored ξ past half of
+//! its remaining margin (such steps are rejected and split, and counted).
+//!
+//! The `node` mode swaps the law for the Qian2023 stand-in: a proportional
+//! estimator `ż_i = −k·Σ_j (x̄_i − x̄_j)` on broadcast values (SoC), and a
+//! leader-follower power estimator whose leader is fed the network average load.
+
+use crate::config::{EstimatorConfig, Shared};
+use crate::edge::{EdgeLink, Tick};
+use crate::message::{AgentEvent, EdgeMessage, GuardAction, LinkChange, Payload};
+use crate::trigger::node_fires;
+use bess_config::TriggerMode;
+
+/// The estimator law in force.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Law {
+    /// Eq. (9a)-(9d) with PPC coupling.
+    Ppc,
+    /// Node baseline: `x̂ = z + x`, `ż = −k Σ (x̄_i − x̄_j)`.
+    Proportional,
+    /// Node baseline power estimator, follower: `x̂ = z`, `ż = −k Σ (x̄_i − x̄_j)`.
+    Follower,
+    /// Node baseline power estimator, leader: `x̂ = D_a` (fed centrally).
+    Leader,
+}
+
+/// Deepest recursive split of one tick's integration step (2^8 sub-steps).
+const MAX_SPLIT_DEPTH: u32 = 8;
+
+/// Counters of what the estimator did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EstimatorStats {
+    pub messages_sent: u64,
+    pub forced_triggers: u64,
+    pub step_splits: u64,
+    pub funnel_violations: u64,
+}
+
+/// What the estimator observed this tick (telemetry).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EstimatorTelemetry {
+    /// Estimate x̂_i at this tick (before integrating the tick).
+    pub estimate: f64,
+    /// Largest local |x̂_i − x̂_j(held)|/ρ_ij(t) over this agent's edges.
+    pub local_funnel_ratio: f64,
+    /// Largest |dh̃/dt| observed on this agent's edges since the previous tick.
+    pub h_tilde_rate: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct AverageEstimator {
+    pub cfg: EstimatorConfig,
+    pub law: Law,
+    z: f64,
+    started: bool,
+    edges: Vec<EdgeLink>,
+    /// Node baseline: this agent's broadcast x̄_i, and one switching next tick.
+    own_broadcast: Option<f64>,
+    next_broadcast: Option<(u64, f64)>,
+    /// Previous tick's estimate, for dx̂/dt.
+    last_estimate: Option<(u64, f64)>,
+    pub stats: EstimatorStats,
+}
+
+impl AverageEstimator {
+    pub fn new(cfg: EstimatorConfig, law: Law, neighbours: &[u32]) -> Self {
+        AverageEstimator {
+            cfg,
+            law,
+            z: 0.0,
+            started: false,
+            edges: neighbours.iter().map(|&p| EdgeLink::new(p, &cfg)).collect(),
+            own_broadcast: None,
+            next_broadcast: None,
+            last_estimate: None,
+            stats: EstimatorStats::default(),
+        }
+    }
+
+    pub fn edges(&self) -> &[EdgeLink] {
+        &self.edges
+    }
+
+    /// The internal state z_i.
+    pub fn state(&self) -> f64 {
+        self.z
+    }
+
+    /// x̂_i given the local signal `x` (and, for the leader, the fed average `fed`).
+    pub fn estimate(&self, x: f64, fed: f64) -> f64 {
+        match self.law {
+            Law::Ppc | Law::Proportional => self.z + x,
+            Law::Follower => self.z,
+            Law::Leader => fed,
+        }
+    }
+
+    pub fn link(&mut self, change: LinkChange, events: &mut Vec<AgentEvent>) {
+        let kind = self.cfg.kind;
+        let peer = match change {
+            LinkChange::Down { peer } | LinkChange::Up { peer } => peer,
+        };
+        if let Some(e) = self.edges.iter_mut().find(|e| e.peer == peer) {
+            match change {
+                LinkChange::Down { .. } => e.down(kind, events),
+                LinkChange::Up { .. } => e.up(),
+            }
+        }
+    }
+
+    /// One tick of protocol work: handle this estimator's messages, switch due
+    /// pairs, evaluate triggers. Returns the tick's telemetry; sent messages and
+    /// events are appended to `out` / `events`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn exchange(
+        &mut self,
+        me: u32,
+        tick: u64,
+        time: f64,
+        x: f64,
+        fed: f64,
+        inbox: &[EdgeMessage],
+        sh: &Shared,
+        out: &mut Vec<EdgeMessage>,
+        events: &mut Vec<AgentEvent>,
+    ) -> EstimatorTelemetry {
+        if !self.started {
+            self.started = true;
+            self.z = if self.law == Law::Follower { x } else { 0.0 };
+        }
+        let estimate = self.estimate(x, fed);
+        let rate = match self.last_estimate {
+            Some((k, prev)) if k + 1 == tick => (estimate - prev) / sh.dt,
+            _ => 0.0,
+        };
+        self.last_estimate = Some((tick, estimate));
+        let sent_before = out.len();
+        let events_before = events.len();
+        let cfg = self.cfg;
+        let mut ctx = Tick {
+            me,
+            tick,
+            time,
+            estimate,
+            rate,
+            out,
+            events,
+        };
+        for msg in inbox.iter().filter(|m| m.estimator == cfg.kind) {
+            if let Some(e) = self.edges.iter_mut().find(|e| e.peer == msg.from) {
+                e.receive(msg, &mut ctx, &cfg, sh);
+            }
+        }
+        let mut telemetry = EstimatorTelemetry {
+            estimate,
+            ..Default::default()
+        };
+        for e in &mut self.edges {
+            e.apply_due(&mut ctx, &cfg, sh);
+            telemetry.h_tilde_rate = telemetry.h_tilde_rate.max(e.trigger(&mut ctx, &cfg, sh));
+            if let (Some(held), Some(f)) = (e.held(), e.funnel()) {
+                if e.is_up() {
+                    let r = (estimate - held.peer_at(time)).abs() / f.rho(time);
+                    telemetry.local_funnel_ratio = telemetry.local_funnel_ratio.max(r);
+                }
+            }
+        }
+        if sh.mode == TriggerMode::Node {
+            self.node_broadcast(&mut ctx);
+        }
+        for ev in &ctx.events[events_before..] {
+            match ev {
+                AgentEvent::Guard {
+                    action: GuardAction::ForcedTrigger,
+                    ..
+                } => self.stats.forced_triggers += 1,
+                AgentEvent::FunnelViolation { .. } => self.stats.funnel_violations += 1,
+                _ => {}
+            }
+        }
+        self.stats.messages_sent += (ctx.out.len() - sent_before) as u64;
+        telemetry
+    }
+
+    /// Node baseline: switch to the broadcast sent last tick, broadcast again when
+    /// the node trigger fires, and greet peers that just (re)joined.
+    fn node_broadcast(&mut self, ctx: &mut Tick) {
+        if let Some((k, v)) = self.next_broadcast {
+            if k <= ctx.tick {
+                self.own_broadcast = Some(v);
+                self.next_broadcast = None;
+            }
+        }
+        let fire = match self.own_broadcast {
+            None => self.next_broadcast.is_none(),
+            Some(last) => {
+                self.next_broadcast.is_none()
+                    && node_fires(&self.cfg.threshold, last, ctx.estimate, ctx.time)
+            }
+        };
+        let kind = self.cfg.kind;
+        for e in self.edges.iter().filter(|e| e.is_up()) {
+            if fire {
+                ctx.out.push(EdgeMessage {
+                    from: ctx.me,
+                    to: e.peer,
+                    estimator: kind,
+                    seq: 0,
+                    sent_tick: ctx.tick,
+                    payload: Payload::Sample {
+                        value: ctx.estimate,
+                    },
+                });
+            }
+        }
+        if fire {
+            self.next_broadcast = Some((ctx.tick + 1, ctx.estimate));
+        }
+    }
+
+    /// `S = Σ_j H_ij`: the PPC coupling, or the linear baseline's `Σ (x̄_i − x̄_j)`.
+    pub fn coupling_sum(&self) -> f64 {
+        match self.law {
+            Law::Ppc => self.edges.iter().map(EdgeLink::coupling).sum(),
+            Law::Proportional | Law::Follower => match self.own_broadcast {
+                Some(own) => self
+                    .edges
+                    .iter()
+                    .filter(|e| e.is_up())
+                    .filter_map(|e| e.peer_broadcast.map(|p| own - p))
+                    .sum(),
+                None => 0.0,
+            },
+            Law::Leader => 0.0,
+        }
+    }
+
+    /// Advances z over one tick `[t, t + dt]` with the coupling held, by RK4 with the
+    /// funnel guard. `x` is the local signal at `t`.
+    pub fn integrate(&mut self, time: f64, dt: f64, x: f64, events: &mut Vec<AgentEvent>) {
+        let s = self.cfg.params.k * self.coupling_sum();
+        let c = match self.law {
+            Law::Ppc => self.cfg.params.k_r,
+            Law::Proportional | Law::Follower | Law::Leader => 0.0,
+        };
+        if self.law == Law::Leader {
+            return;
+        }
+        let mut splits = 0u64;
+        self.z = self.guarded_step(self.z, time, dt, x, c, s, 0, &mut splits);
+        if splits > 0 {
+            self.stats.step_splits += splits;
+            events.push(AgentEvent::Guard {
+                peer: 0,
+                estimator: self.cfg.kind,
+                action: GuardAction::StepSplit,
+            });
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn guarded_step(
+        &self,
+        z: f64,
+        t: f64,
+        dt: f64,
+        x: f64,
+        c: f64,
+        s: f64,
+        depth: u32,
+        splits: &mut u64,
+    ) -> f64 {
+        let z1 = rk4(z, dt, c, s);
+        if depth >= MAX_SPLIT_DEPTH || self.law != Law::Ppc || self.within_margin(z, z1, t, dt, x) {
+            return z1;
+        }
+        *splits += 1;
+        let half = 0.5 * dt;
+        let zm = self.guarded_step(z, t, half, x, c, s, depth + 1, splits);
+        self.guarded_step(zm, t + half, half, x, c, s, depth + 1, splits)
+    }
+
+    /// Does the step z0 → z1 keep every monitored |ξ| within half its remaining margin?
+    fn within_margin(&self, z0: f64, z1: f64, t: f64, dt: f64, x: f64) -> bool {
+        self.edges
+            .iter()
+            .all(|e| match (e.is_up(), e.held(), e.funnel()) {
+                (true, Some(h), Some(f)) => {
+                    let xi0 = ((z0 + x - h.peer_at(t)) / f.rho(t)).abs();
+                    let xi1 = ((z1 + x - h.peer_at(t + dt)) / f.rho(t + dt)).abs();
+                    !(xi0 < 1.0) || xi1 <= xi0 + 0.5 * (1.0 - xi0)
+                }
+                _ => true,
+            })
+    }
+}
+
+/// One classical RK4 step of `ż = −c·z − s`.
+pub fn rk4(z: f64, dt: f64, c: f64, s: f64) -> f64 {
+    let f = |z: f64| -c * z - s;
+    let k1 = f(z);
+    let k2 = f(z + 0.5 * dt * k1);
+    let k3 = f(z + 0.5 * dt * k2);
+    let k4 = f(z + dt * k3);
+    z + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rk4_matches_the_exact_solution() {
+        // ż = −c z − s ⇒ z(t) = (z0 + s/c)·e^{−ct} − s/c.
+        let (c, s, z0, dt) = (5.0, 0.3, 0.2, 1e-3);
+        let mut z = z0;
+        for _ in 0..1000 {
+            z = rk4(z, dt, c, s);
+        }
+        let exact = (z0 + s / c) * (-c * 1.0f64).exp() - s / c;
+        assert!((z - exact).abs() < 1e-12, "{z} vs {exact}");
+    }
+
+    #[test]
+    fn rk4_with_zero_rate_is_euler_exact() {
+        assert_eq!(rk4(1.0, 0.5, 0.0, 2.0), 0.0);
+    }
+}

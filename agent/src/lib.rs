@@ -1,0 +1,31 @@
+//! bess-hil agent: the pure logic of one battery agent.
+//!
+//! Each agent runs two distributed dynamic-average-tracking estimators with
+//! prescribed performance (eq. 9a–9d): P̂_a,i tracks the average load D_a and
+//! Ê_a,i the average SoC E_a. Neighbours exchange estimates only when a trigger
+//! fires (event trigger eq. 10, self trigger eq. 19, or a time-triggered baseline);
+//! the agent allocates its power by eq. (Pcal).
+//!
+//! Data flow of one tick ([`Agent::step`]): link changes → for each estimator:
+//! x̂ = z + x, handle received [`EdgeMessage`]s (requests are answered, agreed pairs
+//! are switched to at their apply tick), evaluate the triggers and emit messages
+//! → allocate P_i from the estimates → integrate z over the tick (RK4 with the
+//! funnel guard). No I/O, no clocks, no allocation after warm-up: the process
+//! shell wires it to shared memory, and the deterministic runner calls it directly.
+//!
+//! Modules, bottom-up: [`funnel`] (ρ, T, J_T, h — eq. 5–7), [`trigger`] (eq. 10,
+//! 19), [`edge`] (the exchange protocol per neighbour), [`estimator`] (eq. 9 and the
+//! guard), [`allocation`] (Pcal), [`agent`] (the step).
+
+pub mod agent;
+pub mod allocation;
+pub mod config;
+pub mod edge;
+pub mod estimator;
+pub mod funnel;
+pub mod message;
+pub mod trigger;
+
+pub use agent::{Agent, Measurement, Setpoint, StepInput, StepOutput};
+pub use config::{AgentConfig, AgentConfigError};
+pub use message::{AgentEvent, EdgeMessage, Estimator, GuardAction, LinkChange, Payload};

@@ -1,0 +1,112 @@
+//! What agents exchange and report. These are the pure-logic types; the runtime maps
+//! them onto fixed-size shared-memory payloads without changing their meaning.
+
+/// Which of the two estimators a message or event belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Estimator {
+    /// Power-sharing estimator, eq. (9a)-(9b): P̂_a,i tracks D_a.
+    Power = 0,
+    /// SoC-balance estimator, eq. (9c)-(9d): Ê_a,i tracks E_a.
+    Soc = 1,
+}
+
+impl Estimator {
+    pub const BOTH: [Estimator; 2] = [Estimator::Power, Estimator::Soc];
+    pub fn index(self) -> usize {
+        self as usize
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            Estimator::Power => "power",
+            Estimator::Soc => "soc",
+        }
+    }
+}
+
+/// The content of one edge message.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Payload {
+    /// Event/self modes: "my trigger fired; here is my estimate, answer with yours".
+    /// `rate` is the sender's dx̂/dt, used only to monitor (10) between events.
+    Request { value: f64, rate: f64 },
+    /// Answer to request `seq`: the replier's estimate; both ends switch to the held
+    /// term computed from the same pair at `apply_tick`.
+    Reply {
+        value: f64,
+        rate: f64,
+        apply_tick: u64,
+    },
+    /// Continuous/periodic modes: both ends send their estimate at the same tick and
+    /// switch on receipt. Node mode: a broadcast of the sender's estimate.
+    Sample { value: f64 },
+}
+
+/// One message on a directed edge `from → to` for one estimator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdgeMessage {
+    pub from: u32,
+    pub to: u32,
+    pub estimator: Estimator,
+    /// Exchange number on this edge, chosen by the requester, echoed by the reply.
+    pub seq: u32,
+    /// Tick at which the sender produced it (delivered and applied at a later tick).
+    pub sent_tick: u64,
+    pub payload: Payload,
+}
+
+impl EdgeMessage {
+    /// Canonical processing order, so results never depend on arrival order.
+    pub fn order_key(&self) -> (u64, u32, Estimator, u32, u8) {
+        let kind = match self.payload {
+            Payload::Request { .. } => 0,
+            Payload::Reply { .. } => 1,
+            Payload::Sample { .. } => 2,
+        };
+        (self.sent_tick, self.from, self.estimator, self.seq, kind)
+    }
+}
+
+/// A change of this agent's links, delivered with the tick's measurement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LinkChange {
+    /// The link to `peer` is gone: drop its held terms and funnel.
+    Down { peer: u32 },
+    /// The link to `peer` is back: rejoin through the funnel-restart handshake.
+    Up { peer: u32 },
+}
+
+/// Why the funnel guard acted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GuardAction {
+    /// The locally monitored h was non-finite or |ξ| ≥ 1: a trigger was forced.
+    ForcedTrigger,
+    /// An integration step moved a ξ past half its remaining margin and was split.
+    StepSplit,
+}
+
+/// Something an agent reports about its own run (rare; not per tick).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AgentEvent {
+    /// The funnel of edge (self, peer) (re)started: ρ(t) = (ρ0 − ρ∞)e^{−λ(t−start)} + ρ∞.
+    FunnelStarted {
+        peer: u32,
+        estimator: Estimator,
+        rho0: f64,
+        start: f64,
+        restart: bool,
+    },
+    /// The edge to `peer` was dropped (link down / isolation / peer dead).
+    EdgeDropped { peer: u32, estimator: Estimator },
+    /// An exchanged pair had |ξ| ≥ 1: the funnel was left. The funnel is restarted
+    /// around the measured disagreement so T stays defined; never silent.
+    FunnelViolation {
+        peer: u32,
+        estimator: Estimator,
+        xi: f64,
+    },
+    Guard {
+        peer: u32,
+        estimator: Estimator,
+        action: GuardAction,
+    },
+}

@@ -1,0 +1,373 @@
+//! The scenario file format. Every struct denies unknown fields so that a typo is an
+//! error, not a silently ignored setting. Units: time in the scenario's time unit
+//! (hours), SoC as a fraction of capacity, power in per-unit SoC per time unit
+//! (`dE/dt = -P/T`, eq. 1).
+
+use crate::error::ConfigError;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// One whole run.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name, used in reports and file names.
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Seed for everything random (fault injection in the runtime).
+    #[serde(default)]
+    pub seed: u64,
+    pub time: TimeConfig,
+    /// SoC floor `a1` of Assumption 1 and eq. (Pcal).
+    pub soc_floor: f64,
+    #[serde(rename = "battery")]
+    pub batteries: Vec<Battery>,
+    pub graph: GraphConfig,
+    pub estimator: Estimators,
+    pub trigger: TriggerConfig,
+    #[serde(default)]
+    pub allocation: AllocationConfig,
+    #[serde(default, rename = "event")]
+    pub events: Vec<Event>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum TimeUnit {
+    Hours,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TimeConfig {
+    /// Unit of every time in the file (only `hours`).
+    pub unit: TimeUnit,
+    /// Simulated duration of the run.
+    pub horizon: f64,
+    /// Integration step: simulated time advanced per plant tick.
+    pub step: f64,
+    /// Plant tick rate for real-time runs; real-time factor = `step`·3600·`tick_rate_hz`.
+    pub tick_rate_hz: f64,
+}
+
+impl TimeConfig {
+    /// Number of ticks in the run (the last tick integrates up to `horizon`).
+    pub fn ticks(&self) -> u64 {
+        (self.horizon / self.step).round() as u64
+    }
+    /// Simulated time of tick `k`, computed (not accumulated) so it is exact and shared.
+    pub fn time_of(&self, tick: u64) -> f64 {
+        tick as f64 * self.step
+    }
+    /// The tick an event time maps to.
+    pub fn tick_of(&self, time: f64) -> u64 {
+        (time / self.step).round() as u64
+    }
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Battery {
+    /// Agent / battery id, unique, `1..=64`.
+    pub id: u32,
+    /// Initial SoC `E_i(0)`.
+    pub soc0: f64,
+    /// Time scale `T` of eq. (1), in the time unit.
+    pub time_scale: f64,
+    /// Optional rated energy in kWh, so reports can show physical power:
+    /// kW = `capacity_kwh`·P/T.
+    #[serde(default)]
+    pub capacity_kwh: Option<f64>,
+    /// Local load `D_i(t)` as a sum of terms.
+    #[serde(default)]
+    pub load: Vec<LoadTerm>,
+}
+
+/// One additive term of a local load `D_i(t)`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum LoadTerm {
+    Constant {
+        value: f64,
+    },
+    /// `amplitude·sin(2π t/period + phase)`, phase in radians.
+    Sine {
+        amplitude: f64,
+        period: f64,
+        #[serde(default)]
+        phase: f64,
+    },
+    /// `height·0.5·(1 + tanh((t − at)/width))`.
+    SmoothStep {
+        height: f64,
+        at: f64,
+        width: f64,
+    },
+    /// A time series from a CSV file with a header row; column `time` (in the time
+    /// unit) and the named value column. Interpolated by a monotone cubic Hermite
+    /// spline, so the load stays continuously differentiable (Assumption 2);
+    /// held constant outside the series.
+    Csv {
+        file: String,
+        column: String,
+        /// Filled in by [`crate::load`]; not written in the scenario.
+        #[serde(default, skip_serializing)]
+        points: Vec<(f64, f64)>,
+    },
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct GraphConfig {
+    /// Undirected communication edges between battery ids.
+    pub edges: Vec<[u32; 2]>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Estimators {
+    /// Power-sharing estimator, eq. (9a)-(9b).
+    pub power: EstimatorParams,
+    /// SoC-balance estimator, eq. (9c)-(9d).
+    pub soc: EstimatorParams,
+}
+
+/// Gains and performance function (eq. 5) of one estimator.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct EstimatorParams {
+    /// Consensus gain `k`.
+    pub k: f64,
+    /// Tracking gain `k_r`; Theorem 1 needs `k_r > λ`.
+    pub k_r: f64,
+    /// `ρ0`, must exceed every edge's initial disagreement.
+    pub rho0: f64,
+    /// `ρ∞`, the steady-state half-width of the funnel.
+    pub rho_inf: f64,
+    /// `λ`, the prescribed convergence rate.
+    pub lambda: f64,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum TriggerMode {
+    /// Exchange on every edge at every tick.
+    Continuous,
+    /// Exchange on every edge every `period`.
+    Periodic,
+    /// Event trigger, eq. (10), as a two-way exchange per edge.
+    Event,
+    /// Self trigger, eq. (19).
+    #[serde(rename = "self")]
+    SelfTriggered,
+    /// Node-based broadcast baseline standing in for Qian2023 (see agent docs).
+    Node,
+}
+
+/// The peer's estimate as seen by the other end between two exchanges.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PeerModel {
+    /// The exchanged value held (zero-order): h̃ then also sees the common-mode
+    /// drift of the tracked average, which both ends share.
+    Hold,
+    /// The exchanged value extrapolated with the rate the peer sent along
+    /// (first-order): the common-mode drift cancels and h̃ follows the change of the
+    /// disagreement itself, as eq. (10)'s h̃ with the true h_ij(t) does.
+    #[default]
+    Linear,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum SelfRule {
+    /// Hold interval from eq. (19) with the configured `h_bar` alone.
+    Paper,
+    /// Eq. (19), capped so that τ·k·λmax(L)·J′(ξ̄) < 2ρ(t)².
+    #[default]
+    Stable,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TriggerConfig {
+    pub mode: TriggerMode,
+    /// Exchange interval for `periodic`, in the time unit.
+    #[serde(default)]
+    pub period: Option<f64>,
+    /// Event/self modes: how each end models the peer's estimate between events
+    /// when monitoring eq. (10) (default `linear`).
+    #[serde(default)]
+    pub peer_model: Option<PeerModel>,
+    /// `self` only: which hold-interval rule.
+    #[serde(default)]
+    pub rule: Option<SelfRule>,
+    /// `self` + `stable` only: floor on ξ̄ used in J′(ξ̄) (default 0.5).
+    #[serde(default)]
+    pub xi_bar: Option<f64>,
+    /// `node` only: the agent fed the network average load (leader-follower).
+    #[serde(default)]
+    pub leader: Option<u32>,
+    /// Threshold of the power estimator's trigger (`c0, c1, α` of eq. 10a).
+    pub power: TriggerParams,
+    /// Threshold of the SoC estimator's trigger (`d0, d1, β` of eq. 10b).
+    pub soc: TriggerParams,
+}
+
+/// `c0 + c1·e^{−α t}` of eq. (10) / (19), and `h̄` of eq. (19).
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TriggerParams {
+    pub c0: f64,
+    pub c1: f64,
+    pub alpha: f64,
+    /// Bound `h̄` on |dh̃/dt| used by the self trigger, eq. (19).
+    #[serde(default)]
+    pub h_bar: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AllocationRule {
+    /// Eq. (Pcal): `P_i = E_i / max(a1, Ê_a,i) · P̂_a,i`.
+    #[default]
+    Paper,
+    /// `P_i = (E_i − a1)/max(ε, Ê_a,i − a1) · P̂_a,i`: all batteries reach a1 together.
+    UsableEnergy,
+    /// No cooperation: `P_i = D_i` (the baseline for simultaneous depletion).
+    Local,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct AllocationConfig {
+    #[serde(default)]
+    pub rule: AllocationRule,
+    /// ε of the `usable_energy` rule.
+    #[serde(default = "default_epsilon")]
+    pub epsilon: f64,
+}
+
+fn default_epsilon() -> f64 {
+    1e-3
+}
+
+impl Default for AllocationConfig {
+    fn default() -> Self {
+        AllocationConfig {
+            rule: AllocationRule::Paper,
+            epsilon: default_epsilon(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum EventAction {
+    /// Remove a battery's bus (battery and load) and all its links (paper Case 3).
+    Isolate,
+    /// Reconnect an isolated battery; its edges rejoin through a funnel restart.
+    Restore,
+    LinkDown,
+    LinkUp,
+    /// SIGKILL the battery's agent process (runtime only; the in-process runner
+    /// treats it like `isolate` of the communication links).
+    Kill,
+    /// Start a killed agent process again (runtime; in-process: links come back).
+    Restart,
+}
+
+/// One timeline entry. `battery` for isolate/restore/kill/restart, `link` for
+/// link_down/link_up.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Event {
+    pub at: f64,
+    pub action: EventAction,
+    #[serde(default)]
+    pub battery: Option<u32>,
+    #[serde(default)]
+    pub link: Option<[u32; 2]>,
+}
+
+/// Reads the CSV series named by `csv` load terms, relative to `base`.
+pub(crate) fn resolve_csv(
+    scenario: &mut Scenario,
+    base: &Path,
+    file: &str,
+) -> Result<(), ConfigError> {
+    for (bi, battery) in scenario.batteries.iter_mut().enumerate() {
+        for (ti, term) in battery.load.iter_mut().enumerate() {
+            if let LoadTerm::Csv {
+                file: csv,
+                column,
+                points,
+            } = term
+            {
+                let field = format!("battery[{bi}].load[{ti}].file");
+                let path = base.join(&*csv);
+                let text = std::fs::read_to_string(&path).map_err(|e| ConfigError::Invalid {
+                    file: file.to_string(),
+                    problems: vec![crate::Problem {
+                        field: field.clone(),
+                        value: format!("{csv:?}"),
+                        reason: format!("cannot read {}: {e}", path.display()),
+                    }],
+                })?;
+                *points = parse_csv(&text, column).map_err(|reason| ConfigError::Invalid {
+                    file: file.to_string(),
+                    problems: vec![crate::Problem {
+                        field,
+                        value: format!("{csv:?}"),
+                        reason,
+                    }],
+                })?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Parses a CSV with a header row into `(time, value)` pairs of the `time` column and
+/// the named column. Pure; the error says which line is wrong.
+pub fn parse_csv(text: &str, column: &str) -> Result<Vec<(f64, f64)>, String> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+    let (_, header) = lines.next().ok_or("the file is empty")?;
+    let names: Vec<&str> = header.split(',').map(str::trim).collect();
+    let t_col = names
+        .iter()
+        .position(|n| *n == "time")
+        .ok_or_else(|| format!("header {header:?} has no `time` column"))?;
+    let v_col = names
+        .iter()
+        .position(|n| *n == column)
+        .ok_or_else(|| format!("header {header:?} has no column `{column}`"))?;
+    let mut points = Vec::new();
+    for (lineno, line) in lines {
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        let get = |c: usize| -> Result<f64, String> {
+            let cell = cells
+                .get(c)
+                .ok_or_else(|| format!("line {}: missing column {}", lineno + 1, c + 1))?;
+            cell.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| format!("line {}: {cell:?} is not a finite number", lineno + 1))
+        };
+        points.push((get(t_col)?, get(v_col)?));
+    }
+    if points.len() < 2 {
+        return Err(format!("needs at least 2 data rows, has {}", points.len()));
+    }
+    if let Some(w) = points.windows(2).find(|w| w[1].0 <= w[0].0) {
+        return Err(format!(
+            "time must strictly increase, but {} follows {}",
+            w[1].0, w[0].0
+        ));
+    }
+    Ok(points)
+}

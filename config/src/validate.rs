@@ -1,0 +1,530 @@
+//! Semantic validation: every rule a scenario must satisfy before anything runs.
+//! All problems are collected (not just the first), each naming field, value and
+//! reason. Pure: no I/O.
+
+use crate::error::{ConfigError, Problem};
+use crate::graph::Graph;
+use crate::load::LoadProfile;
+use crate::schema::*;
+
+/// Largest battery count the runtime's fixed-size messages are laid out for.
+pub const MAX_BATTERIES: usize = 64;
+
+/// A scenario that passed validation, with the derived graph facts.
+#[derive(Debug, Clone)]
+pub struct ValidScenario {
+    pub scenario: Scenario,
+    /// Battery ids by index (file order); the graph uses these indices.
+    pub ids: Vec<u32>,
+    pub graph: Graph,
+    /// `Diam(G)` of the full graph.
+    pub diameter: usize,
+    /// `λmax(L)` of the full graph.
+    pub laplacian_max_eigenvalue: f64,
+    /// `max_i (1/n)·Σ_j dist(i,j)` of the full graph.
+    pub mean_distance_factor: f64,
+    /// Largest stable integration step (see [`step_limit`]).
+    pub step_limit: f64,
+}
+
+impl ValidScenario {
+    pub fn index_of(&self, id: u32) -> Option<usize> {
+        self.ids.iter().position(|&x| x == id)
+    }
+    pub fn len(&self) -> usize {
+        self.ids.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.ids.is_empty()
+    }
+    /// Paper's steady-state bound `Diam(G)·ρ∞/2` (eq. 11/18) for an estimator.
+    pub fn paper_bound(&self, rho_inf: f64) -> f64 {
+        self.diameter as f64 * rho_inf / 2.0
+    }
+}
+
+/// Largest integration step for which the sampled consensus dynamics stay stable
+/// at consensus: explicit steps need `step·k·λmax(L)·J′(ξ)/ρ∞² < 2` with J′(0) = 1
+/// for the PPC estimators, and `step·k·λmax(L) < 2` for the linear `node` baseline.
+/// Larger |ξ| shrinks the limit further; the agent's funnel guard handles that.
+pub fn step_limit(scenario: &Scenario, lambda_max: f64) -> f64 {
+    if lambda_max <= 0.0 {
+        return f64::INFINITY;
+    }
+    let per = |p: &EstimatorParams| match scenario.trigger.mode {
+        TriggerMode::Node => 2.0 / (p.k * lambda_max),
+        _ => 2.0 * p.rho_inf * p.rho_inf / (p.k * lambda_max),
+    };
+    per(&scenario.estimator.power).min(per(&scenario.estimator.soc))
+}
+
+struct Problems(Vec<Problem>);
+
+impl Problems {
+    fn add(&mut self, field: impl Into<String>, value: impl ToString, reason: impl Into<String>) {
+        self.0.push(Problem {
+            field: field.into(),
+            value: value.to_string(),
+            reason: reason.into(),
+        });
+    }
+    /// Adds a problem unless `ok`.
+    fn check(&mut self, ok: bool, field: &str, value: f64, reason: &str) {
+        if !ok {
+            self.add(field, value, reason);
+        }
+    }
+    fn finite_positive(&mut self, field: &str, value: f64) {
+        self.check(
+            value.is_finite() && value > 0.0,
+            field,
+            value,
+            "must be a finite number > 0",
+        );
+    }
+}
+
+/// Validates a parsed scenario; `file` names it in errors.
+pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigError> {
+    let mut p = Problems(Vec::new());
+    let s = &scenario;
+
+    if s.name.trim().is_empty() {
+        p.add("name", "\"\"", "must not be empty");
+    }
+    // Time base.
+    p.finite_positive("time.horizon", s.time.horizon);
+    p.finite_positive("time.step", s.time.step);
+    p.finite_positive("time.tick_rate_hz", s.time.tick_rate_hz);
+    if s.time.step > s.time.horizon {
+        p.add("time.step", s.time.step, "must not exceed time.horizon");
+    }
+    if s.time.horizon.is_finite() && s.time.step > 0.0 && s.time.horizon / s.time.step > 1e9 {
+        p.add(
+            "time.step",
+            s.time.step,
+            "gives more than 1e9 ticks over the horizon",
+        );
+    }
+    p.check(
+        s.soc_floor > 0.0 && s.soc_floor < 1.0,
+        "soc_floor",
+        s.soc_floor,
+        "a1 must lie in (0, 1)",
+    );
+
+    // Batteries.
+    if s.batteries.is_empty() {
+        p.add("battery", "[]", "at least one battery is required");
+    }
+    if s.batteries.len() > MAX_BATTERIES {
+        p.add(
+            "battery",
+            s.batteries.len(),
+            format!("at most {MAX_BATTERIES} batteries are supported"),
+        );
+    }
+    let mut ids: Vec<u32> = Vec::new();
+    for (i, b) in s.batteries.iter().enumerate() {
+        let f = |x: &str| format!("battery[{i}].{x}");
+        if b.id == 0 || b.id as usize > MAX_BATTERIES {
+            p.add(f("id"), b.id, format!("must be in 1..={MAX_BATTERIES}"));
+        }
+        if ids.contains(&b.id) {
+            p.add(f("id"), b.id, "duplicate battery id");
+        }
+        ids.push(b.id);
+        p.check(
+            (0.0..=1.0).contains(&b.soc0),
+            &f("soc0"),
+            b.soc0,
+            "SoC must lie in [0, 1]",
+        );
+        p.finite_positive(&f("time_scale"), b.time_scale);
+        if let Some(c) = b.capacity_kwh {
+            p.finite_positive(&f("capacity_kwh"), c);
+        }
+        for (ti, term) in b.load.iter().enumerate() {
+            let g = |x: &str| format!("battery[{i}].load[{ti}].{x}");
+            let finite = |p: &mut Problems, name: &str, v: f64| {
+                p.check(v.is_finite(), &g(name), v, "must be a finite number");
+            };
+            match term {
+                LoadTerm::Constant { value } => finite(&mut p, "value", *value),
+                LoadTerm::Sine {
+                    amplitude,
+                    period,
+                    phase,
+                } => {
+                    finite(&mut p, "amplitude", *amplitude);
+                    finite(&mut p, "phase", *phase);
+                    p.finite_positive(&g("period"), *period);
+                }
+                LoadTerm::SmoothStep { height, at, width } => {
+                    finite(&mut p, "height", *height);
+                    finite(&mut p, "at", *at);
+                    p.finite_positive(&g("width"), *width);
+                }
+                LoadTerm::Csv { file, points, .. } => {
+                    if points.len() < 2 {
+                        p.add(
+                            g("file"),
+                            format!("{file:?}"),
+                            "series not loaded (needs ≥ 2 rows; load the scenario from a file)",
+                        );
+                    }
+                }
+            }
+        }
+    }
+    let index_of = |id: u32| ids.iter().position(|&x| x == id);
+
+    // Graph.
+    let mut edges: Vec<(usize, usize)> = Vec::new();
+    for (e, &[a, b]) in s.graph.edges.iter().enumerate() {
+        let field = format!("graph.edges[{e}]");
+        let value = format!("[{a}, {b}]");
+        match (index_of(a), index_of(b)) {
+            (Some(ia), Some(ib)) => {
+                if ia == ib {
+                    p.add(
+                        field,
+                        value,
+                        "self-loop: an edge needs two distinct batteries",
+                    );
+                } else if edges.contains(&(ia.min(ib), ia.max(ib))) {
+                    p.add(field, value, "duplicate edge");
+                } else {
+                    edges.push((ia.min(ib), ia.max(ib)));
+                }
+            }
+            (ia, _) => {
+                let unknown = if ia.is_none() { a } else { b };
+                p.add(field, value, format!("battery {unknown} does not exist"));
+            }
+        }
+    }
+    let graph = Graph::new(ids.len(), &edges);
+    if !graph.is_connected() {
+        let comps: Vec<Vec<u32>> = graph
+            .components()
+            .iter()
+            .map(|c| c.iter().map(|&v| ids[v]).collect())
+            .collect();
+        p.add(
+            "graph.edges",
+            format!("{:?}", s.graph.edges),
+            format!("the graph is disconnected; components {comps:?}"),
+        );
+    }
+
+    // Estimators.
+    for (name, e) in [("power", &s.estimator.power), ("soc", &s.estimator.soc)] {
+        let f = |x: &str| format!("estimator.{name}.{x}");
+        p.finite_positive(&f("k"), e.k);
+        p.finite_positive(&f("k_r"), e.k_r);
+        p.finite_positive(&f("rho0"), e.rho0);
+        p.finite_positive(&f("rho_inf"), e.rho_inf);
+        p.finite_positive(&f("lambda"), e.lambda);
+        if e.rho0 <= e.rho_inf {
+            p.add(
+                f("rho0"),
+                e.rho0,
+                format!("must exceed rho_inf = {}", e.rho_inf),
+            );
+        }
+        if e.k_r <= e.lambda {
+            p.add(
+                f("k_r"),
+                e.k_r,
+                format!("Theorem 1 needs k_r > lambda, but lambda = {}", e.lambda),
+            );
+        }
+    }
+
+    // Events: order, references, state transitions.
+    let mut isolated = vec![false; ids.len()];
+    let mut killed = vec![false; ids.len()];
+    let mut link_down = vec![false; edges.len()];
+    let mut last_at = 0.0;
+    for (k, ev) in s.events.iter().enumerate() {
+        let f = |x: &str| format!("event[{k}].{x}");
+        if !(ev.at.is_finite() && ev.at >= 0.0 && ev.at <= s.time.horizon) {
+            p.add(
+                f("at"),
+                ev.at,
+                format!("must lie in [0, horizon = {}]", s.time.horizon),
+            );
+        }
+        if ev.at < last_at {
+            p.add(
+                f("at"),
+                ev.at,
+                format!("events must be in time order, but the previous one is at {last_at}"),
+            );
+        }
+        last_at = last_at.max(ev.at);
+        use EventAction::*;
+        match ev.action {
+            Isolate | Restore | Kill | Restart => {
+                if ev.link.is_some() {
+                    p.add(
+                        f("link"),
+                        format!("{:?}", ev.link),
+                        "not used by this action; use `battery`",
+                    );
+                }
+                let Some(id) = ev.battery else {
+                    p.add(
+                        f("battery"),
+                        "missing",
+                        format!("{:?} needs `battery`", ev.action),
+                    );
+                    continue;
+                };
+                let Some(i) = index_of(id) else {
+                    p.add(f("battery"), id, "battery does not exist");
+                    continue;
+                };
+                let (flag, want, verb) = match ev.action {
+                    Isolate => (&mut isolated, false, "isolated"),
+                    Restore => (&mut isolated, true, "not isolated"),
+                    Kill => (&mut killed, false, "already killed"),
+                    _ => (&mut killed, true, "not killed"),
+                };
+                if flag[i] != want {
+                    let what = if matches!(ev.action, Isolate) {
+                        "already isolated"
+                    } else {
+                        verb
+                    };
+                    p.add(
+                        f("action"),
+                        format!("{:?}", ev.action),
+                        format!("battery {id} is {what} at that time"),
+                    );
+                }
+                flag[i] = !want;
+            }
+            LinkDown | LinkUp => {
+                if ev.battery.is_some() {
+                    p.add(
+                        f("battery"),
+                        format!("{:?}", ev.battery),
+                        "not used by this action; use `link`",
+                    );
+                }
+                let Some([a, b]) = ev.link else {
+                    p.add(
+                        f("link"),
+                        "missing",
+                        format!("{:?} needs `link = [a, b]`", ev.action),
+                    );
+                    continue;
+                };
+                let pos = match (index_of(a), index_of(b)) {
+                    (Some(ia), Some(ib)) => {
+                        edges.iter().position(|&e| e == (ia.min(ib), ia.max(ib)))
+                    }
+                    _ => None,
+                };
+                let Some(l) = pos else {
+                    p.add(
+                        f("link"),
+                        format!("[{a}, {b}]"),
+                        "not an edge of graph.edges",
+                    );
+                    continue;
+                };
+                let down = matches!(ev.action, LinkDown);
+                if link_down[l] == down {
+                    let state = if down { "already down" } else { "not down" };
+                    p.add(
+                        f("action"),
+                        format!("{:?}", ev.action),
+                        format!("link [{a}, {b}] is {state} at that time"),
+                    );
+                }
+                link_down[l] = down;
+            }
+        }
+    }
+
+    // Initial disagreement vs ρ0, on edges active at t = 0 (events at t = 0 apply first).
+    let mut down0 = vec![false; ids.len()];
+    let mut link0 = vec![false; edges.len()];
+    for ev in s.events.iter().filter(|e| e.at == 0.0) {
+        if let Some(i) = ev.battery.and_then(index_of) {
+            down0[i] = matches!(ev.action, EventAction::Isolate | EventAction::Kill);
+        }
+        if let Some([a, b]) = ev.link {
+            if let (Some(ia), Some(ib)) = (index_of(a), index_of(b)) {
+                if let Some(l) = edges.iter().position(|&e| e == (ia.min(ib), ia.max(ib))) {
+                    link0[l] = matches!(ev.action, EventAction::LinkDown);
+                }
+            }
+        }
+    }
+    if s.batteries.len() == ids.len() {
+        let loads: Vec<f64> = s
+            .batteries
+            .iter()
+            .map(|b| LoadProfile::new(&b.load).value(0.0))
+            .collect();
+        for (l, &(a, b)) in edges.iter().enumerate() {
+            if down0[a] || down0[b] || link0[l] {
+                continue;
+            }
+            let checks = [
+                (
+                    "soc",
+                    s.estimator.soc.rho0,
+                    s.batteries[a].soc0,
+                    s.batteries[b].soc0,
+                    "E",
+                ),
+                ("power", s.estimator.power.rho0, loads[a], loads[b], "D"),
+            ];
+            for (name, rho0, xa, xb, sym) in checks {
+                let delta = (xa - xb).abs();
+                if rho0 <= delta {
+                    p.add(
+                        format!("estimator.{name}.rho0"),
+                        rho0,
+                        format!(
+                            "must exceed the initial disagreement |{sym}_{}(0) − {sym}_{}(0)| = {delta:.6} on edge {}–{}",
+                            ids[a], ids[b], ids[a], ids[b]
+                        ),
+                    );
+                }
+            }
+        }
+    }
+
+    // Triggers.
+    let t = &s.trigger;
+    for (name, tp) in [("power", &t.power), ("soc", &t.soc)] {
+        let f = |x: &str| format!("trigger.{name}.{x}");
+        p.check(
+            tp.c0.is_finite() && tp.c0 >= 0.0,
+            &f("c0"),
+            tp.c0,
+            "must be finite and ≥ 0",
+        );
+        p.check(
+            tp.c1.is_finite() && tp.c1 >= 0.0,
+            &f("c1"),
+            tp.c1,
+            "must be finite and ≥ 0",
+        );
+        p.finite_positive(&f("alpha"), tp.alpha);
+        if tp.c0 + tp.c1 <= 0.0
+            && matches!(
+                t.mode,
+                TriggerMode::Event | TriggerMode::SelfTriggered | TriggerMode::Node
+            )
+        {
+            p.add(
+                f("c0"),
+                tp.c0,
+                "c0 + c1 must be > 0, or the trigger fires every tick (Zeno)",
+            );
+        }
+        match (t.mode, tp.h_bar) {
+            (TriggerMode::SelfTriggered, None) => p.add(
+                f("h_bar"),
+                "missing",
+                "mode = \"self\" needs h_bar (eq. 19)",
+            ),
+            (TriggerMode::SelfTriggered, Some(h)) => p.finite_positive(&f("h_bar"), h),
+            (_, Some(h)) => p.add(f("h_bar"), h, "only used by mode = \"self\""),
+            _ => {}
+        }
+    }
+    let only = |p: &mut Problems, present: bool, field: &str, mode: &str| {
+        if present {
+            p.add(field, "set", format!("only used by mode = \"{mode}\""));
+        }
+    };
+    match t.mode {
+        TriggerMode::Periodic => match t.period {
+            None => p.add(
+                "trigger.period",
+                "missing",
+                "mode = \"periodic\" needs period",
+            ),
+            Some(period) => {
+                p.finite_positive("trigger.period", period);
+                if period < s.time.step {
+                    p.add(
+                        "trigger.period",
+                        period,
+                        format!("must be ≥ time.step = {}", s.time.step),
+                    );
+                }
+            }
+        },
+        _ => only(&mut p, t.period.is_some(), "trigger.period", "periodic"),
+    }
+    if !matches!(t.mode, TriggerMode::Event | TriggerMode::SelfTriggered) {
+        only(
+            &mut p,
+            t.peer_model.is_some(),
+            "trigger.peer_model",
+            "event\" or \"self",
+        );
+    }
+    if t.mode == TriggerMode::SelfTriggered {
+        if let Some(x) = t.xi_bar {
+            p.check(
+                (0.0..1.0).contains(&x),
+                "trigger.xi_bar",
+                x,
+                "must lie in [0, 1)",
+            );
+        }
+    } else {
+        only(&mut p, t.rule.is_some(), "trigger.rule", "self");
+        only(&mut p, t.xi_bar.is_some(), "trigger.xi_bar", "self");
+    }
+    match (t.mode, t.leader) {
+        (TriggerMode::Node, None) => p.add(
+            "trigger.leader",
+            "missing",
+            "mode = \"node\" needs the leader battery id",
+        ),
+        (TriggerMode::Node, Some(id)) if index_of(id).is_none() => {
+            p.add("trigger.leader", id, "battery does not exist")
+        }
+        (TriggerMode::Node, Some(_)) => {}
+        (_, leader) => only(&mut p, leader.is_some(), "trigger.leader", "node"),
+    }
+    p.finite_positive("allocation.epsilon", s.allocation.epsilon);
+
+    // Derived facts and the step limit.
+    let lambda_max = graph.laplacian_max_eigenvalue();
+    let limit = step_limit(s, lambda_max);
+    if s.time.step >= limit {
+        p.add(
+            "time.step",
+            s.time.step,
+            format!("exceeds the stability limit {limit:.3e} (2ρ∞²/(k·λmax(L)), λmax = {lambda_max:.4})"),
+        );
+    }
+
+    if !p.0.is_empty() {
+        return Err(ConfigError::Invalid {
+            file: file.to_string(),
+            problems: p.0,
+        });
+    }
+    Ok(ValidScenario {
+        diameter: graph.diameter().unwrap_or(0),
+        mean_distance_factor: graph.mean_distance_factor().unwrap_or(0.0),
+        laplacian_max_eigenvalue: lambda_max,
+        step_limit: limit,
+        graph,
+        ids,
+        scenario,
+    })
+}

@@ -1,0 +1,16 @@
+//! bess-hil plant model: the batteries, their local loads, the bus and the
+//! communication network the agents run on, as pure deterministic state.
+//!
+//! Data flow of one tick: the runner asks [`Plant::measure`] for each battery's
+//! measurement at t_k (E_i, D_i, connected), applies the timeline's
+//! [`TopologyChange`]s that fall on the tick, collects the agents' setpoints and
+//! calls [`Plant::advance`], which integrates SoC eq. (1) over the tick and returns
+//! the supply–demand balance ΣP − ΣD of the connected buses. No I/O, no clocks.
+
+mod battery;
+mod plant;
+mod topology;
+
+pub use battery::{Battery, SocFlags};
+pub use plant::{Plant, TickBalance};
+pub use topology::{Topology, TopologyChange};

@@ -1,0 +1,125 @@
+//! The plant: all batteries on one bus, their loads, the topology, and the
+//! supply–demand balance.
+
+use crate::battery::{Battery, SocFlags};
+use crate::topology::{Topology, TopologyChange};
+use bess_config::{EventAction, LoadProfile, ValidScenario};
+
+/// Supply and demand of the connected buses over one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TickBalance {
+    /// ΣP_i delivered by connected batteries.
+    pub supply: f64,
+    /// ΣD_i of connected buses at t_k.
+    pub demand: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plant {
+    pub batteries: Vec<Battery>,
+    pub topology: Topology,
+    soc_floor: f64,
+    /// Timeline compiled to ticks: (tick, action, battery index, edge index).
+    timeline: Vec<(u64, EventAction, Option<usize>, Option<usize>)>,
+    next_event: usize,
+}
+
+impl Plant {
+    pub fn new(v: &ValidScenario) -> Plant {
+        let s = &v.scenario;
+        let batteries = s
+            .batteries
+            .iter()
+            .map(|b| Battery {
+                id: b.id,
+                soc: b.soc0,
+                time_scale: b.time_scale,
+                load: LoadProfile::new(&b.load),
+                capacity_kwh: b.capacity_kwh,
+                flags: SocFlags::default(),
+            })
+            .collect();
+        let timeline = s
+            .events
+            .iter()
+            .map(|e| {
+                let battery = e.battery.and_then(|id| v.index_of(id));
+                let link = e.link.and_then(|[a, b]| {
+                    let (ia, ib) = (v.index_of(a)?, v.index_of(b)?);
+                    v.graph
+                        .edges()
+                        .iter()
+                        .position(|&x| x == (ia.min(ib), ia.max(ib)))
+                });
+                (s.time.tick_of(e.at), e.action, battery, link)
+            })
+            .collect();
+        Plant {
+            batteries,
+            topology: Topology::new(v),
+            soc_floor: s.soc_floor,
+            timeline,
+            next_event: 0,
+        }
+    }
+
+    /// Applies the timeline entries that fall on `tick`; returns the link changes
+    /// (and which batteries were restarted, for the runner to start fresh agents).
+    pub fn events_at(
+        &mut self,
+        tick: u64,
+        changes: &mut Vec<TopologyChange>,
+        restarted: &mut Vec<usize>,
+    ) {
+        while let Some(&(k, action, battery, link)) = self.timeline.get(self.next_event) {
+            if k > tick {
+                break;
+            }
+            self.next_event += 1;
+            if action == EventAction::Restart {
+                restarted.extend(battery);
+            }
+            self.topology.apply(action, battery, link, changes);
+        }
+    }
+
+    /// D_i(t).
+    pub fn load(&self, i: usize, t: f64) -> f64 {
+        self.batteries[i].load.value(t)
+    }
+
+    /// D_a(t) over the participating batteries (the centrally fed average of the
+    /// node baseline's leader).
+    pub fn average_load(&self, t: f64) -> f64 {
+        let part = self.topology.participating();
+        let (sum, n) = (0..self.batteries.len())
+            .filter(|&i| part[i])
+            .fold((0.0, 0usize), |(s, n), i| (s + self.load(i, t), n + 1));
+        if n == 0 {
+            0.0
+        } else {
+            sum / n as f64
+        }
+    }
+
+    /// Integrates eq. (1) for every battery over `[t, t + dt]`. `setpoints[i]` is
+    /// `None` when no agent delivered one (a dead agent): the battery then idles.
+    /// Isolated buses deliver nothing to the network and are not in the balance.
+    pub fn advance(&mut self, setpoints: &[Option<f64>], t: f64, dt: f64) -> TickBalance {
+        let mut balance = TickBalance::default();
+        for (i, b) in self.batteries.iter_mut().enumerate() {
+            let connected = self.topology.is_connected(i);
+            let p = if connected {
+                setpoints[i].unwrap_or(0.0)
+            } else {
+                0.0
+            };
+            let delivered = b.discharge(p, t, dt, self.soc_floor);
+            if connected {
+                balance.supply += delivered;
+                balance.demand += b.load.value(t);
+            }
+        }
+        balance
+    }
+}

@@ -1,0 +1,231 @@
+//! Deterministic in-process runner: the plant and every agent in one loop.
+//!
+//! Tick k: timeline events → link changes to both ends → each live agent steps on
+//! its measurement at t_k and the messages sent to it at tick k−1 → the plant
+//! integrates eq. (1) over the tick with the setpoints → the metrics observe it.
+
+use crate::report::{Metrics, Observation, Report};
+use bess_agent::{Agent, AgentConfig, EdgeMessage, LinkChange, Measurement, StepInput, StepOutput};
+use bess_config::ValidScenario;
+use bess_plant::{Plant, TopologyChange};
+
+/// The whole system in one process.
+pub struct Sim<'a> {
+    pub scenario: &'a ValidScenario,
+    pub plant: Plant,
+    /// `None` while a battery's agent is dead (killed, not yet restarted).
+    pub agents: Vec<Option<Agent>>,
+    outputs: Vec<StepOutput>,
+    /// Messages sent at the previous tick, per receiving agent index.
+    inboxes: Vec<Vec<EdgeMessage>>,
+    links: Vec<Vec<LinkChange>>,
+    changes: Vec<TopologyChange>,
+    restarted: Vec<usize>,
+    pub metrics: Metrics,
+    tick: u64,
+    /// Every setpoint of the run, if recording was asked for: `(tick, index, P_i)`.
+    pub setpoint_log: Option<Vec<(u64, usize, f64)>>,
+}
+
+impl<'a> Sim<'a> {
+    pub fn new(scenario: &'a ValidScenario) -> Sim<'a> {
+        let n = scenario.len();
+        let agents = scenario
+            .ids
+            .iter()
+            .map(|&id| {
+                AgentConfig::from_scenario(scenario, id)
+                    .ok()
+                    .map(Agent::new)
+            })
+            .collect();
+        Sim {
+            scenario,
+            plant: Plant::new(scenario),
+            agents,
+            outputs: vec![StepOutput::default(); n],
+            inboxes: vec![Vec::new(); n],
+            links: vec![Vec::new(); n],
+            changes: Vec::new(),
+            restarted: Vec::new(),
+            metrics: Metrics::new(scenario),
+            tick: 0,
+            setpoint_log: None,
+        }
+    }
+
+    pub fn ticks(&self) -> u64 {
+        self.scenario.scenario.time.ticks()
+    }
+
+    pub fn done(&self) -> bool {
+        self.tick >= self.ticks()
+    }
+
+    /// Plays one tick.
+    pub fn step(&mut self) {
+        let v = self.scenario;
+        let time = v.scenario.time;
+        let (k, t, dt) = (self.tick, time.time_of(self.tick), time.step);
+
+        self.changes.clear();
+        self.restarted.clear();
+        self.plant
+            .events_at(k, &mut self.changes, &mut self.restarted);
+        for l in &mut self.links {
+            l.clear();
+        }
+        for c in &self.changes {
+            let (ia, ib) = (v.index_of(c.a), v.index_of(c.b));
+            if let (Some(ia), Some(ib)) = (ia, ib) {
+                let (da, db) = if c.up {
+                    (LinkChange::Up { peer: c.b }, LinkChange::Up { peer: c.a })
+                } else {
+                    (
+                        LinkChange::Down { peer: c.b },
+                        LinkChange::Down { peer: c.a },
+                    )
+                };
+                self.links[ia].push(da);
+                self.links[ib].push(db);
+            }
+        }
+        for i in 0..v.len() {
+            if !self.plant.topology.is_alive(i) {
+                self.agents[i] = None;
+            }
+        }
+        for &i in &self.restarted {
+            self.agents[i] = AgentConfig::from_scenario(v, v.ids[i]).ok().map(Agent::new);
+            // A fresh process knows none of its links: tell it which are down.
+            if let Some(a) = &self.agents[i] {
+                for &peer in &a.config.neighbours {
+                    let l = v.index_of(peer).and_then(|j| edge_index(v, i, j));
+                    if l.is_some_and(|l| !self.plant.topology.links_up()[l]) {
+                        self.links[i].push(LinkChange::Down { peer });
+                    }
+                }
+            }
+        }
+
+        let average_load = self.plant.average_load(t);
+        let mut setpoints = vec![None; v.len()];
+        for i in 0..v.len() {
+            let Some(agent) = &mut self.agents[i] else {
+                self.inboxes[i].clear();
+                continue;
+            };
+            let measurement = Measurement {
+                soc: self.plant.batteries[i].soc,
+                load: self.plant.load(i, t),
+                connected: self.plant.topology.is_connected(i),
+                average_load: if agent.config.is_leader {
+                    average_load
+                } else {
+                    0.0
+                },
+            };
+            let input = StepInput {
+                tick: k,
+                time: t,
+                measurement,
+                links: &self.links[i],
+                inbox: &self.inboxes[i],
+            };
+            agent.step(&input, &mut self.outputs[i]);
+            setpoints[i] = Some(self.outputs[i].setpoint.power);
+        }
+        for inbox in &mut self.inboxes {
+            inbox.clear();
+        }
+        for i in 0..v.len() {
+            if self.agents[i].is_none() {
+                continue;
+            }
+            for m in &self.outputs[i].messages {
+                self.metrics.on_message(m, t);
+                if let Some(j) = v.index_of(m.to) {
+                    self.inboxes[j].push(*m);
+                }
+            }
+            for e in &self.outputs[i].events {
+                self.metrics.on_agent_event(v.ids[i], e, t);
+            }
+        }
+
+        let soc: Vec<f64> = self.plant.batteries.iter().map(|b| b.soc).collect();
+        let load: Vec<f64> = (0..v.len()).map(|i| self.plant.load(i, t)).collect();
+        let estimates: Vec<Option<[f64; 2]>> = (0..v.len())
+            .map(|i| {
+                self.agents[i].as_ref().map(|_| {
+                    let s = self.outputs[i].setpoint;
+                    [s.power_estimate, s.soc_estimate]
+                })
+            })
+            .collect();
+        let rates: Vec<[f64; 2]> = (0..v.len())
+            .map(|i| {
+                let tel = &self.outputs[i].telemetry;
+                if self.agents[i].is_some() {
+                    [tel[0].h_tilde_rate, tel[1].h_tilde_rate]
+                } else {
+                    [0.0, 0.0]
+                }
+            })
+            .collect();
+        if let Some(log) = &mut self.setpoint_log {
+            log.extend(
+                setpoints
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, p)| p.map(|p| (k, i, p))),
+            );
+        }
+        let balance = self.plant.advance(&setpoints, t, dt);
+        self.metrics.observe(&Observation {
+            tick: k,
+            time: t,
+            soc: &soc,
+            load: &load,
+            setpoints: &setpoints,
+            estimates: &estimates,
+            h_tilde_rates: &rates,
+            participating: &self.plant.topology.participating(),
+            connected: &(0..v.len())
+                .map(|i| self.plant.topology.is_connected(i))
+                .collect::<Vec<_>>(),
+            links_up: self.plant.topology.links_up(),
+            topology_changed: !self.changes.is_empty() || k == 0,
+            balance,
+        });
+        self.tick += 1;
+    }
+
+    /// The report of everything played so far.
+    pub fn report(&self) -> Report {
+        let mut r = self.metrics.report(&self.plant);
+        r.scenario = self.scenario.scenario.name.clone();
+        r
+    }
+}
+
+fn edge_index(v: &ValidScenario, i: usize, j: usize) -> Option<usize> {
+    v.graph
+        .edges()
+        .iter()
+        .position(|&e| e == (i.min(j), i.max(j)))
+}
+
+/// Plays a whole scenario; `progress(done, total)` is called every 1000 ticks.
+pub fn simulate(scenario: &ValidScenario, mut progress: impl FnMut(u64, u64)) -> Report {
+    let mut sim = Sim::new(scenario);
+    let total = sim.ticks();
+    while !sim.done() {
+        sim.step();
+        if sim.tick % 1000 == 0 {
+            progress(sim.tick, total);
+        }
+    }
+    progress(total, total);
+    sim.report()
+}
