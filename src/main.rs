@@ -70,8 +70,17 @@ fn load(scenario: &str) -> Result<ValidScenario> {
     Ok(bess_config::load(&path)?)
 }
 
-fn main() -> Result<()> {
-    let cli = Cli::parse();
+fn main() -> std::process::ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Check { scenario } => {
             let v = load(&scenario)?;

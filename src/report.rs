@@ -265,8 +265,8 @@ impl Metrics {
             }
         }
         for rates in o.h_tilde_rates {
-            for k in 0..2 {
-                self.per[k].h_tilde_rate_max = self.per[k].h_tilde_rate_max.max(rates[k]);
+            for (per, &rate) in self.per.iter_mut().zip(rates) {
+                per.h_tilde_rate_max = per.h_tilde_rate_max.max(rate);
             }
         }
         // Tracking error against the true average of each component.
@@ -314,7 +314,7 @@ impl Metrics {
         let connected: Vec<usize> = (0..o.soc.len()).filter(|&i| o.connected[i]).collect();
         if !connected.is_empty() && self.knee.is_none() {
             let e_a = connected.iter().map(|&i| o.soc[i]).sum::<f64>() / connected.len() as f64;
-            if e_a <= self.soc_floor {
+            if e_a <= self.soc_floor + bess_plant::FLOOR_TOLERANCE {
                 self.knee = Some(o.time);
             }
         }

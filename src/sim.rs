@@ -110,7 +110,7 @@ impl<'a> Sim<'a> {
 
         let average_load = self.plant.average_load(t);
         let mut setpoints = vec![None; v.len()];
-        for i in 0..v.len() {
+        for (i, setpoint) in setpoints.iter_mut().enumerate() {
             let Some(agent) = &mut self.agents[i] else {
                 self.inboxes[i].clear();
                 continue;
@@ -133,7 +133,7 @@ impl<'a> Sim<'a> {
                 inbox: &self.inboxes[i],
             };
             agent.step(&input, &mut self.outputs[i]);
-            setpoints[i] = Some(self.outputs[i].setpoint.power);
+            *setpoint = Some(self.outputs[i].setpoint.power);
         }
         for inbox in &mut self.inboxes {
             inbox.clear();

@@ -15,7 +15,7 @@
 //! arrives. The node baseline broadcasts samples and couples linearly.
 
 use crate::config::{EstimatorConfig, Shared};
-use crate::funnel::{coupling_term, Funnel};
+use crate::funnel::{coupling_term, inside_funnel, Funnel};
 use crate::message::{AgentEvent, EdgeMessage, Estimator, GuardAction, Payload};
 use crate::trigger::{self_trigger_interval, stable_hold_limit, EdgeTrigger};
 use bess_config::{PeerModel, SelfRule, TriggerMode};
@@ -298,7 +298,7 @@ impl EdgeLink {
             None => restart_funnel(ctx),
         };
         let xi = delta / funnel.rho(t);
-        if !(xi.abs() < 1.0) {
+        if !inside_funnel(xi) {
             ctx.events.push(AgentEvent::FunnelViolation {
                 peer: self.peer,
                 estimator: cfg.kind,
@@ -383,7 +383,7 @@ impl EdgeLink {
                     rate = ((monitored - prev) / sh.dt).abs();
                 }
                 self.last_monitored = Some(monitored);
-                let guard = !monitored.is_finite() || !(xi.abs() < 1.0);
+                let guard = !monitored.is_finite() || !inside_funnel(xi);
                 if guard {
                     ctx.events.push(AgentEvent::Guard {
                         peer: self.peer,

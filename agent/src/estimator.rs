@@ -16,6 +16,7 @@
 
 use crate::config::{EstimatorConfig, Shared};
 use crate::edge::{EdgeLink, Tick};
+use crate::funnel::inside_funnel;
 use crate::message::{AgentEvent, EdgeMessage, GuardAction, LinkChange, Payload};
 use crate::trigger::node_fires;
 use bess_config::TriggerMode;
@@ -297,7 +298,7 @@ impl AverageEstimator {
                 (true, Some(h), Some(f)) => {
                     let xi0 = ((z0 + x - h.peer_at(t)) / f.rho(t)).abs();
                     let xi1 = ((z1 + x - h.peer_at(t + dt)) / f.rho(t + dt)).abs();
-                    !(xi0 < 1.0) || xi1 <= xi0 + 0.5 * (1.0 - xi0)
+                    !inside_funnel(xi0) || xi1 <= xi0 + 0.5 * (1.0 - xi0)
                 }
                 _ => true,
             })

@@ -28,7 +28,7 @@ pub fn coupling_slope(xi: f64) -> f64 {
 /// disagreement `δ = x̂_i − x̂_j` of one edge.
 ///
 /// Computed from |δ| with the sign applied last, so `h(−δ) = −h(δ)` holds exactly
-/// in floating point: both ends of an edge hold exactly opposite terms, which is
+/// in floating point (libm's `atanh` alone is odd only up to rounding): both ends of an edge hold exactly opposite terms, which is
 /// what keeps the average tracking exact (Σ_ij H_ij = 0). Non-finite for |δ| ≥ ρ.
 pub fn coupling_term(delta: f64, rho: f64) -> f64 {
     let xi = delta.abs() / rho;
@@ -38,6 +38,12 @@ pub fn coupling_term(delta: f64, rho: f64) -> f64 {
     } else {
         magnitude
     }
+}
+
+/// Whether a modulated error ξ = δ/ρ lies strictly inside the funnel (−1, 1);
+/// false for NaN, so a corrupted value never counts as inside.
+pub fn inside_funnel(xi: f64) -> bool {
+    xi.abs() < 1.0
 }
 
 /// One edge's funnel: eq. (5) started at `start` (restarted on plug-and-play).
@@ -78,10 +84,12 @@ mod tests {
 
     #[test]
     fn transform_matches_log_form_and_is_odd() {
-        for &xi in &[-0.99, -0.5, 0.0, 0.3, 0.9, 0.999] {
+        for &xi in &[-0.99f64, -0.5, 0.0, 0.3, 0.9, 0.999] {
             let log_form = 0.5 * ((1.0 + xi) / (1.0 - xi)).ln();
             assert!((transform(xi) - log_form).abs() < 1e-12);
-            assert_eq!(transform(-xi), -transform(xi));
+            // Odd up to rounding only (Rust's atanh is off by ~90 ulp at 0.999), which is why
+            // coupling_term works on |δ| and applies the sign last.
+            assert!((transform(-xi) + transform(xi)).abs() <= 1e-12 * transform(xi).abs());
         }
         assert!(transform(1.0).is_infinite());
         assert!(transform(1.5).is_nan());

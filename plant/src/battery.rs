@@ -2,6 +2,10 @@
 
 use bess_config::LoadProfile;
 
+/// SoC within this of the floor counts as at the floor: the `usable_energy` rule
+/// approaches a1 exponentially and would otherwise never be flagged.
+pub const FLOOR_TOLERANCE: f64 = 1e-9;
+
 /// Times at which a battery crossed its thresholds (first crossing).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SocFlags {
@@ -36,7 +40,7 @@ impl Battery {
         } else {
             next.min(1.0)
         };
-        if self.soc <= soc_floor && self.flags.reached_floor_at.is_none() {
+        if self.soc <= soc_floor + FLOOR_TOLERANCE && self.flags.reached_floor_at.is_none() {
             self.flags.reached_floor_at = Some(t + dt);
         }
         if self.soc <= 0.0 && self.flags.depleted_at.is_none() {

@@ -11,6 +11,6 @@ mod battery;
 mod plant;
 mod topology;
 
-pub use battery::{Battery, SocFlags};
+pub use battery::{Battery, SocFlags, FLOOR_TOLERANCE};
 pub use plant::{Plant, TickBalance};
 pub use topology::{Topology, TopologyChange};

@@ -1,0 +1,92 @@
+//! The `bess-hil` binary as a user runs it: check, sim with --json, errors, help.
+
+mod common;
+
+use std::process::Command;
+
+fn bess_hil(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_bess-hil"))
+        .args(args)
+        .output()
+        .expect("run bess-hil")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+#[test]
+fn check_prints_the_graph_summary() {
+    let out = bess_hil(&["check", "case4-12-bess"]);
+    let s = text(&out.stdout);
+    assert!(out.status.success(), "{s}{}", text(&out.stderr));
+    assert!(s.contains("batteries        12"), "{s}");
+    assert!(s.contains("diameter         6"), "{s}");
+    assert!(s.contains("λmax(L)          4.0000"), "{s}");
+    assert!(s.contains("limit"), "{s}");
+}
+
+#[test]
+fn bad_scenario_fails_with_the_field_named_and_no_backtrace() {
+    let dir = std::env::temp_dir().join(format!("bess-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let file = dir.join("bad.toml");
+    let text_in = std::fs::read_to_string(common::scenario_path("default")).expect("default");
+    std::fs::write(&file, text_in.replacen("soc0 = 0.9", "soc0 = 7.0", 1)).expect("write");
+    let out = Command::new(env!("CARGO_BIN_EXE_bess-hil"))
+        .args(["sim", file.to_str().expect("utf-8 path")])
+        .env("RUST_BACKTRACE", "1")
+        .output()
+        .expect("run");
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("bad.toml") && err.contains("battery[0].soc0") && err.contains('7'),
+        "{err}"
+    );
+    assert!(!err.contains("Stack backtrace"), "{err}");
+    let missing = bess_hil(&["check", "no-such-scenario"]);
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(text(&missing.stderr).contains("no built-in scenario"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn sim_writes_a_json_report_named_after_its_quantities() {
+    let out_file = std::env::temp_dir().join(format!("bess-report-{}.json", std::process::id()));
+    let out = bess_hil(&[
+        "sim",
+        "default",
+        "--quiet",
+        "--json",
+        out_file.to_str().expect("utf-8"),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("funnel ratio max"));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out_file).expect("json written"))
+            .expect("valid JSON");
+    let power = &json["estimators"][0];
+    assert_eq!(power["estimator"], "power");
+    for field in [
+        "funnel_ratio_max",
+        "steady_error",
+        "steady_bound",
+        "min_inter_event_time_s",
+        "events",
+    ] {
+        assert!(!power[field].is_null(), "missing {field}");
+    }
+    assert_eq!(json["non_finite_values"], 0);
+    std::fs::remove_file(&out_file).ok();
+}
+
+#[test]
+fn help_explains_the_commands() {
+    let out = bess_hil(&["--help"]);
+    let s = text(&out.stdout);
+    assert!(
+        s.contains("check") && s.contains("sim") && s.contains("built-in"),
+        "{s}"
+    );
+}

@@ -1,0 +1,30 @@
+//! Helpers shared by the integration tests: load a shipped scenario, optionally
+//! changed in code, and play it with the deterministic runner.
+#![allow(dead_code)]
+
+use bess_config::{Scenario, ValidScenario};
+use bess_hil::Report;
+use std::path::PathBuf;
+
+pub fn scenario_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("config/scenarios")
+        .join(format!("{name}.toml"))
+}
+
+pub fn load(name: &str) -> ValidScenario {
+    bess_config::load(&scenario_path(name)).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// A shipped scenario with a change applied before validation.
+pub fn load_with(name: &str, change: impl FnOnce(&mut Scenario)) -> ValidScenario {
+    let mut s = load(name).scenario;
+    change(&mut s);
+    bess_config::validate(s, name).unwrap_or_else(|e| panic!("{name} (changed): {e}"))
+}
+
+pub fn run(v: &ValidScenario) -> Report {
+    let mut r = bess_hil::simulate(v, |_, _| {});
+    r.scenario = v.scenario.name.clone();
+    r
+}
