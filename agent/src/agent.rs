@@ -151,3 +151,216 @@ impl Agent {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The edge exchange protocol between two hand-driven agents.
+    use super::*;
+    use crate::config::{EstimatorConfig, Shared};
+    use crate::message::Payload;
+    use crate::trigger::Threshold;
+    use bess_config::{AllocationRule, EstimatorParams, PeerModel, SelfRule};
+
+    fn config(id: u32, peer: u32, mode: TriggerMode) -> AgentConfig {
+        let est = |kind, rho0, rho_inf, k| EstimatorConfig {
+            kind,
+            params: EstimatorParams {
+                k,
+                k_r: 5.0,
+                rho0,
+                rho_inf,
+                lambda: 2.0,
+            },
+            threshold: Threshold {
+                c0: 4.0,
+                c1: 20.0,
+                alpha: 1.0,
+            },
+            h_bar: Some(1000.0),
+        };
+        AgentConfig {
+            id,
+            neighbours: vec![peer],
+            shared: Shared {
+                mode,
+                peer_model: PeerModel::Linear,
+                period_ticks: 1,
+                self_rule: SelfRule::Stable,
+                xi_bar: 0.5,
+                stable_safety: 0.9,
+                lambda_max: 2.0,
+                apply_lag: 1,
+                dt: 1e-4,
+            },
+            power: est(Estimator::Power, 0.15, 0.004, 0.01),
+            soc: est(Estimator::Soc, 0.10, 0.002, 0.003),
+            soc_floor: 0.1,
+            allocation: AllocationRule::Paper,
+            epsilon: 1e-3,
+            is_leader: false,
+        }
+    }
+
+    struct Pair {
+        a: Agent,
+        b: Agent,
+        out: [StepOutput; 2],
+        in_flight: Vec<EdgeMessage>,
+        tick: u64,
+    }
+
+    impl Pair {
+        fn new(mode: TriggerMode) -> Pair {
+            Pair {
+                a: Agent::new(config(1, 2, mode)),
+                b: Agent::new(config(2, 1, mode)),
+                out: Default::default(),
+                in_flight: Vec::new(),
+                tick: 0,
+            }
+        }
+        /// One tick; `keep` filters what is delivered next tick.
+        fn step(&mut self, links: [&[LinkChange]; 2], keep: impl Fn(&EdgeMessage) -> bool) {
+            let t = self.tick as f64 * 1e-4;
+            let inbox: Vec<EdgeMessage> = self.in_flight.drain(..).filter(|m| keep(m)).collect();
+            let meas = [(0.9, 0.10), (0.8, 0.14)];
+            for (k, agent) in [&mut self.a, &mut self.b].into_iter().enumerate() {
+                let mine: Vec<EdgeMessage> = inbox
+                    .iter()
+                    .filter(|m| m.to == agent.id())
+                    .copied()
+                    .collect();
+                let input = StepInput {
+                    tick: self.tick,
+                    time: t,
+                    measurement: Measurement {
+                        soc: meas[k].0,
+                        load: meas[k].1,
+                        connected: true,
+                        average_load: 0.0,
+                    },
+                    links: links[k],
+                    inbox: &mine,
+                };
+                agent.step(&input, &mut self.out[k]);
+            }
+            for o in &self.out {
+                self.in_flight.extend_from_slice(&o.messages);
+            }
+            self.tick += 1;
+        }
+        fn held(&self, e: Estimator) -> (Option<f64>, Option<f64>) {
+            let h = |a: &Agent| a.estimator(e).edges()[0].held().map(|h| h.h);
+            (h(&self.a), h(&self.b))
+        }
+    }
+
+    #[test]
+    fn first_exchange_switches_both_ends_together_with_opposite_terms() {
+        let mut p = Pair::new(TriggerMode::Event);
+        p.step([&[], &[]], |_| true); // tick 0: agent 1 (lower id) requests
+        assert!(matches!(p.in_flight[0].payload, Payload::Request { .. }));
+        assert_eq!(
+            p.in_flight.len(),
+            2,
+            "one request per estimator, from agent 1 only"
+        );
+        p.step([&[], &[]], |_| true); // tick 1: agent 2 replies, switch scheduled for tick 2
+        assert_eq!(p.held(Estimator::Power), (None, None));
+        p.step([&[], &[]], |_| true); // tick 2: both switch
+        for e in Estimator::BOTH {
+            let (a, b) = p.held(e);
+            let (a, b) = (
+                a.expect("agent 1 holds a term"),
+                b.expect("agent 2 holds a term"),
+            );
+            assert_eq!(a, -b, "{e:?}: H_12 = −H_21 exactly");
+            assert!(a != 0.0);
+        }
+    }
+
+    #[test]
+    fn link_down_drops_held_terms_at_both_ends() {
+        let mut p = Pair::new(TriggerMode::Event);
+        for _ in 0..3 {
+            p.step([&[], &[]], |_| true);
+        }
+        assert!(p.held(Estimator::Power).0.is_some());
+        let down = [LinkChange::Down { peer: 2 }];
+        let down2 = [LinkChange::Down { peer: 1 }];
+        p.step([&down, &down2], |_| true);
+        assert_eq!(
+            p.held(Estimator::Power),
+            (None, None),
+            "held terms dropped on departure"
+        );
+        assert!(p.out.iter().all(|o| o
+            .events
+            .iter()
+            .any(|e| matches!(e, AgentEvent::EdgeDropped { .. }))));
+    }
+
+    #[test]
+    fn rejoin_restarts_the_funnel_around_the_measured_disagreement() {
+        let mut p = Pair::new(TriggerMode::Event);
+        let (down_a, down_b) = (
+            [LinkChange::Down { peer: 2 }],
+            [LinkChange::Down { peer: 1 }],
+        );
+        p.step([&down_a, &down_b], |_| true);
+        let (up_a, up_b) = ([LinkChange::Up { peer: 2 }], [LinkChange::Up { peer: 1 }]);
+        p.step([&up_a, &up_b], |_| true);
+        p.step([&[], &[]], |_| true);
+        p.step([&[], &[]], |_| true);
+        let started: Vec<_> = p
+            .out
+            .iter()
+            .flat_map(|o| o.events.iter())
+            .filter_map(|e| match e {
+                AgentEvent::FunnelStarted {
+                    estimator: Estimator::Soc,
+                    rho0,
+                    restart: true,
+                    ..
+                } => Some(*rho0),
+                _ => None,
+            })
+            .collect();
+        // SoC 0.9 vs 0.8: |δ| = 0.1 ⇒ ρ0 = max(0.10, 1.5·0.1) = 0.15 at both ends.
+        assert_eq!(started.len(), 2, "{started:?}");
+        assert!(
+            (started[0] - 0.15).abs() < 1e-12 && started[0] == started[1],
+            "{started:?}"
+        );
+        let (a, b) = p.held(Estimator::Soc);
+        assert_eq!(a.map(|x| -x), b);
+    }
+
+    #[test]
+    fn a_lost_reply_leaves_the_ends_asymmetric_known_gap_for_lossy_links() {
+        let mut p = Pair::new(TriggerMode::Event);
+        p.step([&[], &[]], |_| true);
+        p.step([&[], &[]], |_| true);
+        // Drop the replies: agent 2 switches at tick 2 but agent 1 never does —
+        // exactly the asymmetry the runtime must guard against (issue 3). Here we
+        // pin down the current behaviour so a fix is visible.
+        p.step([&[], &[]], |m| !matches!(m.payload, Payload::Reply { .. }));
+        let (a, b) = p.held(Estimator::Power);
+        assert!(a.is_none() && b.is_some());
+    }
+
+    #[test]
+    fn continuous_mode_exchanges_every_tick_symmetrically() {
+        let mut p = Pair::new(TriggerMode::Continuous);
+        for _ in 0..5 {
+            p.step([&[], &[]], |_| true);
+            assert_eq!(
+                p.out[0].messages.len(),
+                2,
+                "a sample per estimator per tick"
+            );
+        }
+        let (a, b) = p.held(Estimator::Soc);
+        assert_eq!(a.map(|x| -x), b);
+    }
+}
