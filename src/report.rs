@@ -64,7 +64,7 @@ struct PerEstimator {
     tracking_error_max: f64,
     h_tilde_rate_max: f64,
     forced_triggers: u64,
-    step_splits: u64,
+    margin_exchanges: u64,
     agent_funnel_violations: u64,
     funnel_restarts: u64,
 }
@@ -201,7 +201,7 @@ impl Metrics {
                 estimator, action, ..
             } => match action {
                 GuardAction::ForcedTrigger => self.per[estimator.index()].forced_triggers += 1,
-                GuardAction::StepSplit => self.per[estimator.index()].step_splits += 1,
+                GuardAction::MarginExchange => self.per[estimator.index()].margin_exchanges += 1,
             },
         }
     }
@@ -388,7 +388,7 @@ impl Metrics {
                     h_tilde_rate_max: p.h_tilde_rate_max,
                     guard: GuardReport {
                         forced_triggers: p.forced_triggers,
-                        step_splits: p.step_splits,
+                        margin_exchanges: p.margin_exchanges,
                         funnel_violations: p.agent_funnel_violations,
                         funnel_restarts: p.funnel_restarts,
                     },
@@ -476,8 +476,9 @@ pub struct DirectedEvents {
 pub struct GuardReport {
     /// Triggers forced because the monitored h was non-finite or |ξ| ≥ 1.
     pub forced_triggers: u64,
-    /// Integration steps rejected and split by the ξ-margin check.
-    pub step_splits: u64,
+    /// Exchanges forced because a tick's step would have moved a ξ past half its
+    /// remaining margin.
+    pub margin_exchanges: u64,
     /// Exchanged pairs with |ξ| ≥ 1 (funnel left; funnel restarted), per edge once.
     pub funnel_violations: u64,
     /// Funnel restarts (plug-and-play rejoin or violation), per edge once.
@@ -607,8 +608,8 @@ impl std::fmt::Display for Report {
             writeln!(f)?;
             writeln!(
                 f,
-                "  guard                 {} forced triggers, {} step splits, {} violations, {} funnel restarts",
-                e.guard.forced_triggers, e.guard.step_splits, e.guard.funnel_violations, e.guard.funnel_restarts
+                "  guard                 {} forced triggers, {} margin exchanges, {} violations, {} funnel restarts",
+                e.guard.forced_triggers, e.guard.margin_exchanges, e.guard.funnel_violations, e.guard.funnel_restarts
             )?;
         }
         let sd = &self.supply_demand;

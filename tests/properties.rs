@@ -116,7 +116,7 @@ fn scenario(c: &Case) -> Scenario {
         h_bar,
     };
     let self_mode = c.mode == TriggerMode::SelfTriggered;
-    Scenario {
+    let mut s = Scenario {
         name: "property".into(),
         description: String::new(),
         seed: 0,
@@ -159,7 +159,11 @@ fn scenario(c: &Case) -> Scenario {
         },
         allocation: AllocationConfig::default(),
         events: Vec::new(),
-    }
+    };
+    // Dense random graphs have λmax up to 12: stay at half the stability limit.
+    let lambda_max = Graph::new(c.n, &c.edges).laplacian_max_eigenvalue();
+    s.time.step = s.time.step.min(0.5 * step_limit(&s, lambda_max));
+    s
 }
 
 proptest! {

@@ -116,8 +116,25 @@ fn rho0_not_above_the_initial_disagreement_names_the_edge() {
 
 #[test]
 fn step_above_the_stability_limit() {
-    let msg = error_of(&replace("step = 1e-4", "step = 2e-3"));
-    assert_mentions(&msg, &["time.step", "0.002", "stability limit"]);
+    // Event mode: 2-tick exchange delay ⇒ f = 2·sin(π/10); SoC limit 0.618·ρ∞²/(k·λmax) = 2.41e-4.
+    let msg = error_of(&replace("step = 1e-4", "step = 3e-4"));
+    assert_mentions(
+        &msg,
+        &["time.step", "0.0003", "stability limit 2.414e-4", "2-tick"],
+    );
+    bess_config::from_str(&replace("step = 1e-4", "step = 2.4e-4"), "ok.toml")
+        .expect("just below the limit");
+}
+
+#[test]
+fn period_must_be_whole_steps_and_c0_positive() {
+    let msg = error_of(&replace(
+        "mode = \"event\"",
+        "mode = \"periodic\"\nperiod = 2.5e-4",
+    ));
+    assert_mentions(&msg, &["trigger.period", "whole number"]);
+    let msg = error_of(&replace("power = { c0 = 4.0", "power = { c0 = 0.0"));
+    assert_mentions(&msg, &["trigger.power.c0", "Zeno"]);
 }
 
 #[test]

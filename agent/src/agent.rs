@@ -102,7 +102,7 @@ impl Agent {
         out.events.clear();
         for &change in input.links {
             for e in &mut self.estimators {
-                e.link(change, &mut out.events);
+                e.link(change, input.tick, &mut out.events);
             }
         }
         self.inbox.clear();
@@ -147,7 +147,7 @@ impl Agent {
             soc_estimate,
         };
         for (k, est) in self.estimators.iter_mut().enumerate() {
-            est.integrate(input.time, sh.dt, signals[k].0, &mut out.events);
+            est.integrate(input.time, sh.dt, signals[k].0, &sh);
         }
     }
 }

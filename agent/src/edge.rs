@@ -107,6 +107,12 @@ pub struct EdgeLink {
     next_seq: u32,
     /// Last monitored h under the current held pair, for |dh̃/dt|.
     last_monitored: Option<f64>,
+    /// Tick the link last came up; messages sent before it are stale and dropped.
+    since: u64,
+    /// The funnel guard asks for an exchange at the next tick.
+    pub(crate) force_exchange: bool,
+    /// Node baseline: the peer just (re)joined and needs this end's broadcast value.
+    pub(crate) needs_greeting: bool,
 }
 
 impl EdgeLink {
@@ -129,6 +135,9 @@ impl EdgeLink {
             peer_broadcast: None,
             next_seq: 0,
             last_monitored: None,
+            since: 0,
+            force_exchange: false,
+            needs_greeting: false,
         }
     }
 
@@ -166,14 +175,19 @@ impl EdgeLink {
         self.own_sample = None;
         self.peer_broadcast = None;
         self.last_monitored = None;
+        self.force_exchange = false;
+        self.needs_greeting = false;
     }
 
-    /// The link came back: it rejoins through the handshake, which restarts the funnel.
-    pub fn up(&mut self) {
-        if !self.up {
-            self.up = true;
-            self.funnel = None;
-        }
+    /// The link came (back) up at `tick`: whatever this end held is discarded (a
+    /// restarted peer knows nothing of it), messages sent before `tick` are dropped,
+    /// and the edge rejoins through the handshake, which restarts the funnel.
+    pub fn up(&mut self, tick: u64) {
+        let mut scratch = Vec::new();
+        self.down(Estimator::Power, &mut scratch);
+        self.up = true;
+        self.since = tick;
+        self.needs_greeting = true;
     }
 
     fn initiator(&self, me: u32) -> bool {
@@ -188,7 +202,7 @@ impl EdgeLink {
         cfg: &EstimatorConfig,
         sh: &Shared,
     ) {
-        if !self.up {
+        if !self.up || msg.sent_tick < self.since {
             return;
         }
         match msg.payload {
@@ -336,9 +350,10 @@ impl EdgeLink {
             }
             // The hold lasts from this tick to the next apply, which comes
             // 1 + apply_lag ticks after the request.
+            // (`as` saturates: a tiny h̄ gives u64::MAX, i.e. no scheduled request.)
             let hold_ticks = (tau / sh.dt).floor() as u64;
             let wait = hold_ticks.saturating_sub(1 + sh.apply_lag).max(1);
-            self.next_request = Some(ctx.tick + wait);
+            self.next_request = Some(ctx.tick.saturating_add(wait));
         }
     }
 
@@ -383,12 +398,18 @@ impl EdgeLink {
                     rate = ((monitored - prev) / sh.dt).abs();
                 }
                 self.last_monitored = Some(monitored);
-                let guard = !monitored.is_finite() || !inside_funnel(xi);
+                let guard = !monitored.is_finite() || !inside_funnel(xi) || self.force_exchange;
                 if guard {
+                    let action = if self.force_exchange {
+                        GuardAction::MarginExchange
+                    } else {
+                        GuardAction::ForcedTrigger
+                    };
+                    self.force_exchange = false;
                     ctx.events.push(AgentEvent::Guard {
                         peer: self.peer,
                         estimator: cfg.kind,
-                        action: GuardAction::ForcedTrigger,
+                        action,
                     });
                     true
                 } else if sh.mode == TriggerMode::Event {

@@ -7,8 +7,9 @@
 //! with `x_i = D_i` for the power-sharing estimator (P̂_a,i) and `x_i = E_i` for
 //! the SoC-balance estimator (Ê_a,i). Since `x̂_i − x_i = z_i`, the state is `z_i`
 //! and the held coupling terms are constant between exchanges, so a tick integrates
-//! `ż = −k_r z − k·S` with RK4, guarded so no step moves a monitored ξ past half of
-//! its remaining margin (such steps are rejected and split, and counted).
+//! `ż = −k_r z − k·S` with RK4. The funnel guard checks each step: one that would
+//! move a monitored ξ past half of its remaining margin forces an exchange on that
+//! edge at the next tick (counted), since only a fresh pair can correct it.
 //!
 //! The `node` mode swaps the law for the Qian2023 stand-in: a proportional
 //! estimator `ż_i = −k·Σ_j (x̄_i − x̄_j)` on broadcast values (SoC), and a
@@ -34,15 +35,12 @@ pub enum Law {
     Leader,
 }
 
-/// Deepest recursive split of one tick's integration step (2^8 sub-steps).
-const MAX_SPLIT_DEPTH: u32 = 8;
-
 /// Counters of what the estimator did.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EstimatorStats {
     pub messages_sent: u64,
     pub forced_triggers: u64,
-    pub step_splits: u64,
+    pub margin_exchanges: u64,
     pub funnel_violations: u64,
 }
 
@@ -69,6 +67,9 @@ pub struct AverageEstimator {
     next_broadcast: Option<(u64, f64)>,
     /// Previous tick's estimate, for dx̂/dt.
     last_estimate: Option<(u64, f64)>,
+    /// Rate of the local signal dx_i/dt over the last tick, to predict x(t + dt).
+    signal_rate: f64,
+    last_signal: Option<(u64, f64)>,
     pub stats: EstimatorStats,
 }
 
@@ -83,6 +84,8 @@ impl AverageEstimator {
             own_broadcast: None,
             next_broadcast: None,
             last_estimate: None,
+            signal_rate: 0.0,
+            last_signal: None,
             stats: EstimatorStats::default(),
         }
     }
@@ -105,7 +108,7 @@ impl AverageEstimator {
         }
     }
 
-    pub fn link(&mut self, change: LinkChange, events: &mut Vec<AgentEvent>) {
+    pub fn link(&mut self, change: LinkChange, tick: u64, events: &mut Vec<AgentEvent>) {
         let kind = self.cfg.kind;
         let peer = match change {
             LinkChange::Down { peer } | LinkChange::Up { peer } => peer,
@@ -113,7 +116,7 @@ impl AverageEstimator {
         if let Some(e) = self.edges.iter_mut().find(|e| e.peer == peer) {
             match change {
                 LinkChange::Down { .. } => e.down(kind, events),
-                LinkChange::Up { .. } => e.up(),
+                LinkChange::Up { .. } => e.up(tick),
             }
         }
     }
@@ -144,6 +147,11 @@ impl AverageEstimator {
             _ => 0.0,
         };
         self.last_estimate = Some((tick, estimate));
+        self.signal_rate = match self.last_signal {
+            Some((k, prev)) if k + 1 == tick => (x - prev) / sh.dt,
+            _ => 0.0,
+        };
+        self.last_signal = Some((tick, x));
         let sent_before = out.len();
         let events_before = events.len();
         let cfg = self.cfg;
@@ -209,7 +217,18 @@ impl AverageEstimator {
             }
         };
         let kind = self.cfg.kind;
-        for e in self.edges.iter().filter(|e| e.is_up()) {
+        for e in self.edges.iter_mut().filter(|e| e.is_up()) {
+            let greeting = std::mem::take(&mut e.needs_greeting);
+            if let (false, true, Some(value)) = (fire, greeting, self.own_broadcast) {
+                ctx.out.push(EdgeMessage {
+                    from: ctx.me,
+                    to: e.peer,
+                    estimator: kind,
+                    seq: 0,
+                    sent_tick: ctx.tick,
+                    payload: Payload::Sample { value },
+                });
+            }
             if fire {
                 ctx.out.push(EdgeMessage {
                     from: ctx.me,
@@ -245,63 +264,32 @@ impl AverageEstimator {
         }
     }
 
-    /// Advances z over one tick `[t, t + dt]` with the coupling held, by RK4 with the
-    /// funnel guard. `x` is the local signal at `t`.
-    pub fn integrate(&mut self, time: f64, dt: f64, x: f64, events: &mut Vec<AgentEvent>) {
-        let s = self.cfg.params.k * self.coupling_sum();
-        let c = match self.law {
-            Law::Ppc => self.cfg.params.k_r,
-            Law::Proportional | Law::Follower | Law::Leader => 0.0,
+    /// Advances z over one tick `[t, t + dt]` with the coupling held, by RK4, and
+    /// runs the funnel guard's margin check on the step. `x` is the local signal at t.
+    pub fn integrate(&mut self, time: f64, dt: f64, x: f64, sh: &Shared) {
+        let (c, s) = match self.law {
+            Law::Ppc => (self.cfg.params.k_r, self.cfg.params.k * self.coupling_sum()),
+            Law::Proportional | Law::Follower => (0.0, self.cfg.params.k * self.coupling_sum()),
+            Law::Leader => return,
         };
-        if self.law == Law::Leader {
-            return;
-        }
-        let mut splits = 0u64;
-        self.z = self.guarded_step(self.z, time, dt, x, c, s, 0, &mut splits);
-        if splits > 0 {
-            self.stats.step_splits += splits;
-            events.push(AgentEvent::Guard {
-                peer: 0,
-                estimator: self.cfg.kind,
-                action: GuardAction::StepSplit,
-            });
-        }
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn guarded_step(
-        &self,
-        z: f64,
-        t: f64,
-        dt: f64,
-        x: f64,
-        c: f64,
-        s: f64,
-        depth: u32,
-        splits: &mut u64,
-    ) -> f64 {
-        let z1 = rk4(z, dt, c, s);
-        if depth >= MAX_SPLIT_DEPTH || self.law != Law::Ppc || self.within_margin(z, z1, t, dt, x) {
-            return z1;
-        }
-        *splits += 1;
-        let half = 0.5 * dt;
-        let zm = self.guarded_step(z, t, half, x, c, s, depth + 1, splits);
-        self.guarded_step(zm, t + half, half, x, c, s, depth + 1, splits)
-    }
-
-    /// Does the step z0 → z1 keep every monitored |ξ| within half its remaining margin?
-    fn within_margin(&self, z0: f64, z1: f64, t: f64, dt: f64, x: f64) -> bool {
-        self.edges
-            .iter()
-            .all(|e| match (e.is_up(), e.held(), e.funnel()) {
-                (true, Some(h), Some(f)) => {
-                    let xi0 = ((z0 + x - h.peer_at(t)) / f.rho(t)).abs();
-                    let xi1 = ((z1 + x - h.peer_at(t + dt)) / f.rho(t + dt)).abs();
-                    !inside_funnel(xi0) || xi1 <= xi0 + 0.5 * (1.0 - xi0)
+        let z1 = rk4(self.z, dt, c, s);
+        if self.law == Law::Ppc
+            && matches!(sh.mode, TriggerMode::Event | TriggerMode::SelfTriggered)
+        {
+            let x1 = x + self.signal_rate * dt;
+            for e in self.edges.iter_mut() {
+                if let (true, Some(h), Some(f)) =
+                    (e.is_up(), e.held().copied(), e.funnel().copied())
+                {
+                    let xi0 = ((self.z + x - h.peer_at(time)) / f.rho(time)).abs();
+                    let xi1 = ((z1 + x1 - h.peer_at(time + dt)) / f.rho(time + dt)).abs();
+                    if inside_funnel(xi0) && xi1 > xi0 + 0.5 * (1.0 - xi0) {
+                        e.force_exchange = true;
+                    }
                 }
-                _ => true,
-            })
+            }
+        }
+        self.z = z1;
     }
 }
 

@@ -80,8 +80,11 @@ pub enum LinkChange {
 pub enum GuardAction {
     /// The locally monitored h was non-finite or |ξ| ≥ 1: a trigger was forced.
     ForcedTrigger,
-    /// An integration step moved a ξ past half its remaining margin and was split.
-    StepSplit,
+    /// A tick's integration step would move a monitored ξ past half its remaining
+    /// margin, so an exchange is forced at the next tick. (Splitting the step cannot
+    /// help: the coupling is held over the tick, which RK4 integrates exactly; only a
+    /// fresh pair can.)
+    MarginExchange,
 }
 
 /// Something an agent reports about its own run (rare; not per tick).

@@ -21,7 +21,9 @@ pub use error::{ConfigError, Problem};
 pub use graph::Graph;
 pub use load::{HermiteSpline, LoadProfile};
 pub use schema::*;
-pub use validate::{step_limit, validate, ValidScenario};
+pub use validate::{
+    delay_factor, exchange_delay_ticks, step_limit, validate, ValidScenario, MAX_BATTERIES,
+};
 
 use std::path::Path;
 

@@ -138,6 +138,9 @@ impl HermiteSpline {
     }
 
     pub fn value(&self, t: f64) -> f64 {
+        if self.t.is_empty() {
+            return 0.0;
+        }
         let Some(k) = self.locate(t) else {
             return if t <= self.t[0] {
                 self.y[0]

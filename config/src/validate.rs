@@ -43,17 +43,35 @@ impl ValidScenario {
     }
 }
 
-/// Largest integration step for which the sampled consensus dynamics stay stable
-/// at consensus: explicit steps need `step·k·λmax(L)·J′(ξ)/ρ∞² < 2` with J′(0) = 1
-/// for the PPC estimators, and `step·k·λmax(L) < 2` for the linear `node` baseline.
-/// Larger |ξ| shrinks the limit further; the agent's funnel guard handles that.
+/// Stability factor of the delayed sampled consensus `δ_{n+1} = δ_n − a·δ_{n−d}`:
+/// stable iff `a < 2·sin(π/(2(2d+1)))` (2 without delay, 1 for d = 1, 0.618 for d = 2).
+pub fn delay_factor(delay_ticks: u32) -> f64 {
+    2.0 * (std::f64::consts::PI / (2.0 * (2.0 * delay_ticks as f64 + 1.0))).sin()
+}
+
+/// Ticks between taking an estimate and using the term built from it: a sample sent at
+/// k is applied at k + 1 (time-triggered and node modes); an exchange requested at k is
+/// answered at k + 1 and applied at k + 2 (event and self modes).
+pub fn exchange_delay_ticks(mode: TriggerMode) -> u32 {
+    match mode {
+        TriggerMode::Event | TriggerMode::SelfTriggered => 2,
+        TriggerMode::Continuous | TriggerMode::Periodic | TriggerMode::Node => 1,
+    }
+}
+
+/// Largest integration step for which the sampled consensus dynamics stay stable at
+/// consensus: the gain per step, `a = step·k·λmax(L)·J′(ξ)/ρ∞²` with J′(0) = 1 for the
+/// PPC estimators (`a = step·k·λmax(L)` for the linear `node` baseline), must stay
+/// below [`delay_factor`] of the mode's [`exchange_delay_ticks`]. Larger |ξ| shrinks
+/// the limit further by J′(ξ); the agent's funnel guard handles that at run time.
 pub fn step_limit(scenario: &Scenario, lambda_max: f64) -> f64 {
     if lambda_max <= 0.0 {
         return f64::INFINITY;
     }
+    let factor = delay_factor(exchange_delay_ticks(scenario.trigger.mode));
     let per = |p: &EstimatorParams| match scenario.trigger.mode {
-        TriggerMode::Node => 2.0 / (p.k * lambda_max),
-        _ => 2.0 * p.rho_inf * p.rho_inf / (p.k * lambda_max),
+        TriggerMode::Node => factor / (p.k * lambda_max),
+        _ => factor * p.rho_inf * p.rho_inf / (p.k * lambda_max),
     };
     per(&scenario.estimator.power).min(per(&scenario.estimator.soc))
 }
@@ -249,11 +267,14 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
     let mut last_at = 0.0;
     for (k, ev) in s.events.iter().enumerate() {
         let f = |x: &str| format!("event[{k}].{x}");
-        if !(ev.at.is_finite() && ev.at >= 0.0 && ev.at <= s.time.horizon) {
+        if !(ev.at.is_finite() && ev.at >= 0.0 && ev.at < s.time.horizon) {
             p.add(
                 f("at"),
                 ev.at,
-                format!("must lie in [0, horizon = {}]", s.time.horizon),
+                format!(
+                    "must lie in [0, horizon = {}) to take effect",
+                    s.time.horizon
+                ),
             );
         }
         if ev.at < last_at {
@@ -365,7 +386,12 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
             }
         }
     }
-    if s.batteries.len() == ids.len() {
+    let loads_ready = s.batteries.iter().all(|b| {
+        b.load
+            .iter()
+            .all(|t| !matches!(t, LoadTerm::Csv { points, .. } if points.len() < 2))
+    });
+    if s.batteries.len() == ids.len() && loads_ready {
         let loads: Vec<f64> = s
             .batteries
             .iter()
@@ -418,7 +444,7 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
             "must be finite and ≥ 0",
         );
         p.finite_positive(&f("alpha"), tp.alpha);
-        if tp.c0 + tp.c1 <= 0.0
+        if tp.c0 <= 0.0
             && matches!(
                 t.mode,
                 TriggerMode::Event | TriggerMode::SelfTriggered | TriggerMode::Node
@@ -427,7 +453,7 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
             p.add(
                 f("c0"),
                 tp.c0,
-                "c0 + c1 must be > 0, or the trigger fires every tick (Zeno)",
+                "must be > 0: with c0 = 0 the threshold decays to 0 and the trigger approaches Zeno behaviour",
             );
         }
         match (t.mode, tp.h_bar) {
@@ -455,11 +481,21 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
             ),
             Some(period) => {
                 p.finite_positive("trigger.period", period);
+                let ticks = period / s.time.step;
                 if period < s.time.step {
                     p.add(
                         "trigger.period",
                         period,
                         format!("must be ≥ time.step = {}", s.time.step),
+                    );
+                } else if (ticks - ticks.round()).abs() > 1e-9 * ticks {
+                    p.add(
+                        "trigger.period",
+                        period,
+                        format!(
+                            "must be a whole number of time.step = {} (it is {ticks:.4} steps)",
+                            s.time.step
+                        ),
                     );
                 }
             }
@@ -508,7 +544,11 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
         p.add(
             "time.step",
             s.time.step,
-            format!("exceeds the stability limit {limit:.3e} (2ρ∞²/(k·λmax(L)), λmax = {lambda_max:.4})"),
+            format!(
+                "exceeds the stability limit {limit:.3e} (f·ρ∞²/(k·λmax(L)) with λmax = {lambda_max:.4} and f = {:.3} for a {}-tick exchange delay)",
+                delay_factor(exchange_delay_ticks(s.trigger.mode)),
+                exchange_delay_ticks(s.trigger.mode)
+            ),
         );
     }
 
