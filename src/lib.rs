@@ -14,4 +14,4 @@ pub mod report;
 pub mod sim;
 
 pub use report::{Metrics, Report};
-pub use sim::{simulate, Sim};
+pub use sim::{messages_csv, simulate, simulate_logged, Sim};

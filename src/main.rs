@@ -38,6 +38,9 @@ enum Command {
         /// Also write the report as JSON to this file.
         #[arg(long, value_name = "OUT")]
         json: Option<PathBuf>,
+        /// Also write every message sent (tick, time, directed edge, estimator, kind) as CSV.
+        #[arg(long, value_name = "CSV")]
+        messages: Option<PathBuf>,
         /// Hide the progress bar.
         #[arg(long)]
         quiet: bool,
@@ -114,6 +117,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Sim {
             scenario,
             json,
+            messages,
             quiet,
         } => {
             let v = load(&scenario)?;
@@ -127,8 +131,13 @@ fn run(cli: Cli) -> Result<()> {
                     .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
                 )
             };
-            let report = bess_hil::simulate(&v, |done, _| bar.set_position(done));
+            let (report, log) =
+                bess_hil::simulate_logged(&v, messages.is_some(), |done, _| bar.set_position(done));
             bar.finish_and_clear();
+            if let Some(out) = messages {
+                std::fs::write(&out, bess_hil::messages_csv(&log, v.scenario.time.step))
+                    .with_context(|| format!("writing {}", out.display()))?;
+            }
             println!("{report}");
             if let Some(out) = json {
                 let text = serde_json::to_string_pretty(&report)?;

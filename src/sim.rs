@@ -25,6 +25,8 @@ pub struct Sim<'a> {
     tick: u64,
     /// Every setpoint of the run, if recording was asked for: `(tick, index, P_i)`.
     pub setpoint_log: Option<Vec<(u64, usize, f64)>>,
+    /// Every message sent, if recording was asked for.
+    pub message_log: Option<Vec<EdgeMessage>>,
 }
 
 impl<'a> Sim<'a> {
@@ -51,6 +53,7 @@ impl<'a> Sim<'a> {
             metrics: Metrics::new(scenario),
             tick: 0,
             setpoint_log: None,
+            message_log: None,
         }
     }
 
@@ -142,6 +145,9 @@ impl<'a> Sim<'a> {
             if self.agents[i].is_none() {
                 continue;
             }
+            if let Some(log) = &mut self.message_log {
+                log.extend_from_slice(&self.outputs[i].messages);
+            }
             for m in &self.outputs[i].messages {
                 self.metrics.on_message(m, t);
                 if let Some(j) = v.index_of(m.to) {
@@ -217,8 +223,20 @@ fn edge_index(v: &ValidScenario, i: usize, j: usize) -> Option<usize> {
 }
 
 /// Plays a whole scenario; `progress(done, total)` is called every 1000 ticks.
-pub fn simulate(scenario: &ValidScenario, mut progress: impl FnMut(u64, u64)) -> Report {
+pub fn simulate(scenario: &ValidScenario, progress: impl FnMut(u64, u64)) -> Report {
+    simulate_logged(scenario, false, progress).0
+}
+
+/// Like [`simulate`], and with `log_messages` also returns every message sent.
+pub fn simulate_logged(
+    scenario: &ValidScenario,
+    log_messages: bool,
+    mut progress: impl FnMut(u64, u64),
+) -> (Report, Vec<EdgeMessage>) {
     let mut sim = Sim::new(scenario);
+    if log_messages {
+        sim.message_log = Some(Vec::new());
+    }
     let total = sim.ticks();
     while !sim.done() {
         sim.step();
@@ -227,5 +245,28 @@ pub fn simulate(scenario: &ValidScenario, mut progress: impl FnMut(u64, u64)) ->
         }
     }
     progress(total, total);
-    sim.report()
+    (sim.report(), sim.message_log.take().unwrap_or_default())
+}
+
+/// Every message as CSV: `sent_tick,time_h,from,to,estimator,kind,seq`.
+pub fn messages_csv(messages: &[EdgeMessage], step: f64) -> String {
+    let mut out = String::from("sent_tick,time_h,from,to,estimator,kind,seq\n");
+    for m in messages {
+        let kind = match m.payload {
+            bess_agent::Payload::Request { .. } => "request",
+            bess_agent::Payload::Reply { .. } => "reply",
+            bess_agent::Payload::Sample { .. } => "sample",
+        };
+        out.push_str(&format!(
+            "{},{},{},{},{},{},{}\n",
+            m.sent_tick,
+            m.sent_tick as f64 * step,
+            m.from,
+            m.to,
+            m.estimator.name(),
+            kind,
+            m.seq
+        ));
+    }
+    out
 }

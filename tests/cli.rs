@@ -82,6 +82,51 @@ fn sim_writes_a_json_report_named_after_its_quantities() {
 }
 
 #[test]
+fn every_message_is_logged_with_its_time_and_matches_the_report() {
+    let dir = std::env::temp_dir().join(format!("bess-msgs-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let (csv, json) = (dir.join("m.csv"), dir.join("r.json"));
+    let out = bess_hil(&[
+        "sim",
+        "default",
+        "--quiet",
+        "--messages",
+        csv.to_str().expect("utf-8"),
+        "--json",
+        json.to_str().expect("utf-8"),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let log = std::fs::read_to_string(&csv).expect("csv written");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("json");
+    let mut rows = log.lines();
+    assert_eq!(
+        rows.next(),
+        Some("sent_tick,time_h,from,to,estimator,kind,seq")
+    );
+    let rows: Vec<Vec<&str>> = rows.map(|l| l.split(',').collect()).collect();
+    for est in report["estimators"].as_array().expect("estimators") {
+        for d in est["events"].as_array().expect("events") {
+            let (from, to) = (d["from"].to_string(), d["to"].to_string());
+            let n = rows
+                .iter()
+                .filter(|r| {
+                    r[2] == from && r[3] == to && r[4] == est["estimator"].as_str().unwrap_or("")
+                })
+                .count();
+            assert_eq!(
+                n as u64,
+                d["events"].as_u64().unwrap_or(u64::MAX),
+                "{}→{}",
+                d["from"],
+                d["to"]
+            );
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn help_explains_the_commands() {
     let out = bess_hil(&["--help"]);
     let s = text(&out.stdout);
