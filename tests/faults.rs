@@ -17,6 +17,12 @@ fn event(at: f64, action: EventAction, battery: Option<u32>, link: Option<[u32; 
     }
 }
 
+fn assert_sums_below(sums: [f64; 2], bound: f64) {
+    for (e, s) in Estimator::BOTH.iter().zip(sums) {
+        assert!(s.abs() < bound, "{e:?}: Σ z_i = {s}");
+    }
+}
+
 fn play(events: Vec<Event>) -> (bess_hil::Report, [f64; 2]) {
     let v = common::load_with("case1-event", |s| {
         s.time.horizon = 6.0;
@@ -59,9 +65,7 @@ fn killed_and_restarted_agent_rejoins_inside_a_restarted_funnel() {
     // The dead agent's z left with it, so Σ z_i over the others restarted from
     // ≈ −z_2 (≈ 1e-3) and decays as e^{−k_r t} (Phase C): ≈ 4e-6 of it after 2.5 h.
     // A lasting H_ij ≠ −H_ji would instead hold Σ z_i near k·ΔH/k_r ≈ 1e-3.
-    for (e, s) in Estimator::BOTH.iter().zip(sums) {
-        assert!(s.abs() < 1e-7, "{e:?}: Σ z_i = {s}");
-    }
+    assert_sums_below(sums, 1e-7);
 }
 
 #[test]
@@ -82,7 +86,5 @@ fn link_flaps_keep_the_funnel_and_the_symmetry() {
             e.funnel_ratio_max
         );
     }
-    for (e, s) in Estimator::BOTH.iter().zip(sums) {
-        assert!(s.abs() < 1e-9, "{e:?}: Σ z_i = {s}");
-    }
+    assert_sums_below(sums, 1e-9);
 }

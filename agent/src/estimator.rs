@@ -219,7 +219,14 @@ impl AverageEstimator {
         let kind = self.cfg.kind;
         for e in self.edges.iter_mut().filter(|e| e.is_up()) {
             let greeting = std::mem::take(&mut e.needs_greeting);
-            if let (false, true, Some(value)) = (fire, greeting, self.own_broadcast) {
+            // A broadcast carries the new estimate; a greeting repeats the current
+            // broadcast value to a peer that just (re)joined.
+            let value = match (fire, greeting, self.own_broadcast) {
+                (true, _, _) => Some(ctx.estimate),
+                (false, true, current) => current,
+                _ => None,
+            };
+            if let Some(value) = value {
                 ctx.out.push(EdgeMessage {
                     from: ctx.me,
                     to: e.peer,
@@ -227,18 +234,6 @@ impl AverageEstimator {
                     seq: 0,
                     sent_tick: ctx.tick,
                     payload: Payload::Sample { value },
-                });
-            }
-            if fire {
-                ctx.out.push(EdgeMessage {
-                    from: ctx.me,
-                    to: e.peer,
-                    estimator: kind,
-                    seq: 0,
-                    sent_tick: ctx.tick,
-                    payload: Payload::Sample {
-                        value: ctx.estimate,
-                    },
                 });
             }
         }
