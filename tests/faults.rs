@@ -49,15 +49,8 @@ fn killed_and_restarted_agent_rejoins_inside_a_restarted_funnel() {
         event(3.5, EventAction::Restart, Some(2), None),
     ]);
     println!("{r}");
-    assert_eq!(r.non_finite_values, 0);
+    common::assert_funnel_held(&r);
     for e in &r.estimators {
-        assert!(
-            e.funnel_ratio_max < 1.0,
-            "{}: {}",
-            e.estimator,
-            e.funnel_ratio_max
-        );
-        assert_eq!(e.guard.funnel_violations, 0);
         // Edges 1–2 and 2–3 restart when agent 2 comes back.
         assert_eq!(e.guard.funnel_restarts, 2, "{}", e.estimator);
         assert!(e.steady_error.is_some());
@@ -77,14 +70,6 @@ fn link_flaps_keep_the_funnel_and_the_symmetry() {
         event(4.0, EventAction::LinkDown, None, Some([1, 2])),
         event(4.2, EventAction::LinkUp, None, Some([1, 2])),
     ]);
-    assert_eq!(r.non_finite_values, 0);
-    for e in &r.estimators {
-        assert!(
-            e.funnel_ratio_max < 1.0,
-            "{}: {}",
-            e.estimator,
-            e.funnel_ratio_max
-        );
-    }
+    common::assert_funnel_held(&r);
     assert_sums_below(sums, 1e-9);
 }

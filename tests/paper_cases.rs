@@ -3,35 +3,11 @@
 
 mod common;
 
-use bess_agent::Estimator::{Power, Soc};
+use bess_agent::Estimator::Power;
 use bess_config::AllocationRule;
 use bess_hil::report::EstimatorReport;
 use bess_hil::Report;
-use common::{load, load_with, run};
-
-/// Theorem 1 / 2: the funnel holds on every edge, nothing is NaN, no violation.
-fn assert_funnel_held(r: &Report) {
-    assert_eq!(
-        r.non_finite_values, 0,
-        "{}: NaN/∞ in estimates or setpoints",
-        r.scenario
-    );
-    for e in &r.estimators {
-        assert!(
-            e.funnel_ratio_max < 1.0,
-            "{} {}: funnel left, max |δ|/ρ = {}",
-            r.scenario,
-            e.estimator,
-            e.funnel_ratio_max
-        );
-        assert_eq!(e.funnel_exceeded_ticks, 0);
-        assert_eq!(
-            e.guard.funnel_violations, 0,
-            "{} {}: violations",
-            r.scenario, e.estimator
-        );
-    }
-}
+use common::{assert_funnel_held, load, load_with, run};
 
 /// Eq. (11)/(18): steady-state error within Diam(G)·ρ∞/2, with a real window.
 fn assert_steady_within_bound(r: &Report) {
@@ -294,5 +270,4 @@ fn runs_are_deterministic() {
         serde_json::to_string(&a).ok(),
         serde_json::to_string(&b).ok()
     );
-    let _ = Soc;
 }

@@ -166,7 +166,23 @@ impl EdgeLink {
                 estimator,
             });
         }
+        self.clear();
         self.up = false;
+    }
+
+    /// The link came (back) up at `tick`: whatever this end held is discarded (a
+    /// restarted peer knows nothing of it), messages sent before `tick` are dropped,
+    /// and the edge rejoins through the handshake, which restarts the funnel.
+    pub fn up(&mut self, tick: u64) {
+        self.clear();
+        self.up = true;
+        self.since = tick;
+        self.needs_greeting = true;
+    }
+
+    /// Forgets every exchange, held term and the funnel (the peer id and the
+    /// sequence counter stay).
+    fn clear(&mut self) {
         self.funnel = None;
         self.held = None;
         self.outstanding = None;
@@ -177,17 +193,6 @@ impl EdgeLink {
         self.last_monitored = None;
         self.force_exchange = false;
         self.needs_greeting = false;
-    }
-
-    /// The link came (back) up at `tick`: whatever this end held is discarded (a
-    /// restarted peer knows nothing of it), messages sent before `tick` are dropped,
-    /// and the edge rejoins through the handshake, which restarts the funnel.
-    pub fn up(&mut self, tick: u64) {
-        let mut scratch = Vec::new();
-        self.down(Estimator::Power, &mut scratch);
-        self.up = true;
-        self.since = tick;
-        self.needs_greeting = true;
     }
 
     fn initiator(&self, me: u32) -> bool {

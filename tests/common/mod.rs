@@ -23,6 +23,30 @@ pub fn load_with(name: &str, change: impl FnOnce(&mut Scenario)) -> ValidScenari
     bess_config::validate(s, name).unwrap_or_else(|e| panic!("{name} (changed): {e}"))
 }
 
+/// Theorem 1 / 2: the funnel holds on every edge, nothing is NaN, no violation.
+pub fn assert_funnel_held(r: &Report) {
+    assert_eq!(
+        r.non_finite_values, 0,
+        "{}: NaN/∞ in estimates or setpoints",
+        r.scenario
+    );
+    for e in &r.estimators {
+        assert!(
+            e.funnel_ratio_max < 1.0,
+            "{} {}: funnel left, max |δ|/ρ = {}",
+            r.scenario,
+            e.estimator,
+            e.funnel_ratio_max
+        );
+        assert_eq!(e.funnel_exceeded_ticks, 0);
+        assert_eq!(
+            e.guard.funnel_violations, 0,
+            "{} {}: violations",
+            r.scenario, e.estimator
+        );
+    }
+}
+
 pub fn run(v: &ValidScenario) -> Report {
     let mut r = bess_hil::simulate(v, |_, _| {});
     r.scenario = v.scenario.name.clone();
