@@ -15,3 +15,5 @@ pub mod sim;
 
 pub use report::{Metrics, Report};
 pub use sim::{messages_csv, simulate, simulate_logged, Sim};
+pub mod ipc;
+pub mod runtime;

@@ -31,6 +31,30 @@ enum Command {
         /// Scenario file or built-in name.
         scenario: String,
     },
+    /// The main job: play a scenario as separate processes (one bess-plant, one
+    /// bess-agent per battery) over iceoryx2 shared memory, then print the report.
+    /// Exits non-zero if a process failed or a claim of the paper was violated.
+    Run {
+        /// Scenario file or built-in name.
+        scenario: String,
+        /// realtime: the plant ticks at the scenario's tick_rate_hz on absolute
+        /// deadlines; lockstep: it waits for every setpoint of a tick, as fast as
+        /// possible, bit-identical to `sim`.
+        #[arg(long, value_enum, default_value = "realtime")]
+        mode: bess_hil::runtime::Mode,
+        /// After a missed deadline (realtime): skip to the next grid point or catch up.
+        #[arg(long, value_enum, default_value = "skip")]
+        policy: bess_hil::runtime::plant::OverrunPolicy,
+        /// Directory for the run's files (report.json, setpoints.csv).
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Also write the report as JSON to this file.
+        #[arg(long, value_name = "SUMMARY")]
+        json: Option<PathBuf>,
+        /// Run id (iceoryx2 namespace); default: scenario name + pid.
+        #[arg(long)]
+        run_id: Option<String>,
+    },
     /// Play a scenario deterministically in one process and print its report.
     Sim {
         /// Scenario file or built-in name.
@@ -56,6 +80,11 @@ fn builtin_dir() -> PathBuf {
 
 /// Resolves a file path or a built-in scenario name and loads it.
 fn load(scenario: &str) -> Result<ValidScenario> {
+    Ok(bess_config::load(&resolve(scenario)?)?)
+}
+
+/// A scenario file path, or the built-in scenario of that name.
+fn resolve(scenario: &str) -> Result<PathBuf> {
     let direct = PathBuf::from(scenario);
     let path = if direct.exists() {
         direct
@@ -70,7 +99,7 @@ fn load(scenario: &str) -> Result<ValidScenario> {
             );
         }
     };
-    Ok(bess_config::load(&path)?)
+    Ok(path)
 }
 
 fn main() -> std::process::ExitCode {
@@ -78,9 +107,26 @@ fn main() -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            std::process::ExitCode::from(2)
+            std::process::ExitCode::from(bess_hil::runtime::code_of(&e))
         }
     }
+}
+
+/// The paper's claims a run must meet (the report says which one failed).
+fn claims_violated(r: &bess_hil::Report) -> Vec<String> {
+    let mut bad = Vec::new();
+    if r.non_finite_values > 0 {
+        bad.push(format!("{} non-finite values", r.non_finite_values));
+    }
+    for e in &r.estimators {
+        if e.funnel_reached_one {
+            bad.push(format!(
+                "{} funnel left (max |δ|/ρ = {:.3})",
+                e.estimator, e.funnel_ratio_max
+            ));
+        }
+    }
+    bad
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -113,6 +159,42 @@ fn run(cli: Cli) -> Result<()> {
                 "  trigger          {:?}, allocation {:?}",
                 s.trigger.mode, s.allocation.rule
             );
+        }
+        Command::Run {
+            scenario,
+            mode,
+            policy,
+            out,
+            json,
+            run_id,
+        } => {
+            let path = resolve(&scenario)?;
+            let v = bess_config::load(&path)?;
+            let (report, _) = bess_hil::runtime::launcher::run(
+                &v,
+                bess_hil::runtime::launcher::RunOptions {
+                    scenario_path: &path,
+                    mode,
+                    policy,
+                    out,
+                    run_id,
+                },
+            )?;
+            println!("{report}");
+            if let Some(t) = &report.timing {
+                println!(
+                    "timing ({}): {} ticks in {:.2} s; lateness p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; {} misses, {} overruns; late setpoints {:?}",
+                    t.mode, t.ticks, t.wall_s, t.lateness_p50_us, t.lateness_p99_us, t.lateness_max_us, t.deadline_misses, t.overruns, t.late_setpoints
+                );
+            }
+            if let Some(out) = json {
+                std::fs::write(&out, serde_json::to_string_pretty(&report)?)
+                    .with_context(|| format!("writing {}", out.display()))?;
+            }
+            let bad = claims_violated(&report);
+            if !bad.is_empty() {
+                anyhow::bail!("claims violated: {}", bad.join("; "));
+            }
         }
         Command::Sim {
             scenario,

@@ -10,7 +10,7 @@ use bess_agent::funnel::Funnel;
 use bess_agent::{AgentEvent, EdgeMessage, Estimator, GuardAction};
 use bess_config::{Graph, ValidScenario};
 use bess_plant::{Plant, TickBalance};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// What a runner saw at one tick (values at t_k, before integrating the tick).
 pub struct Observation<'a> {
@@ -65,6 +65,7 @@ struct PerEstimator {
     h_tilde_rate_max: f64,
     forced_triggers: u64,
     margin_exchanges: u64,
+    retries: u64,
     agent_funnel_violations: u64,
     funnel_restarts: u64,
 }
@@ -202,6 +203,7 @@ impl Metrics {
             } => match action {
                 GuardAction::ForcedTrigger => self.per[estimator.index()].forced_triggers += 1,
                 GuardAction::MarginExchange => self.per[estimator.index()].margin_exchanges += 1,
+                GuardAction::Retry => self.per[estimator.index()].retries += 1,
             },
         }
     }
@@ -366,7 +368,7 @@ impl Metrics {
                     .filter_map(|(_, d)| d.min_gap)
                     .fold(None, |m: Option<f64>, g| Some(m.map_or(g, |m| m.min(g))));
                 EstimatorReport {
-                    estimator: e.name(),
+                    estimator: e.name().to_string(),
                     funnel_ratio_max: p.funnel_ratio_max,
                     funnel_reached_one: p.funnel_ratio_max >= 1.0,
                     funnel_exceeded_ticks: p.funnel_exceeded_ticks,
@@ -389,6 +391,7 @@ impl Metrics {
                     guard: GuardReport {
                         forced_triggers: p.forced_triggers,
                         margin_exchanges: p.margin_exchanges,
+                        retries: p.retries,
                         funnel_violations: p.agent_funnel_violations,
                         funnel_restarts: p.funnel_restarts,
                     },
@@ -444,6 +447,7 @@ impl Metrics {
                 final_soc_spread: spread(&connected_soc).unwrap_or(0.0),
             },
             non_finite_values: self.non_finite,
+            timing: None,
         }
     }
 }
@@ -457,14 +461,14 @@ fn rel(a: f64, b: f64) -> f64 {
 }
 
 /// One undirected edge's worst funnel ratio |δ_l|/ρ_l over the run.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct EdgeFunnel {
     pub edge: [u32; 2],
     pub funnel_ratio_max: f64,
 }
 
 /// Messages on one directed edge.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct DirectedEvents {
     pub from: u32,
     pub to: u32,
@@ -472,22 +476,24 @@ pub struct DirectedEvents {
     pub min_inter_event_time_s: Option<f64>,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct GuardReport {
     /// Triggers forced because the monitored h was non-finite or |ξ| ≥ 1.
     pub forced_triggers: u64,
     /// Exchanges forced because a tick's step would have moved a ξ past half its
     /// remaining margin.
     pub margin_exchanges: u64,
+    /// Exchange requests sent again after going unanswered (lost or late).
+    pub retries: u64,
     /// Exchanged pairs with |ξ| ≥ 1 (funnel left; funnel restarted), per edge once.
     pub funnel_violations: u64,
     /// Funnel restarts (plug-and-play rejoin or violation), per edge once.
     pub funnel_restarts: u64,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct EstimatorReport {
-    pub estimator: &'static str,
+    pub estimator: String,
     /// max over edges and ticks of |δ_l|/ρ_l(t), with both ends' true estimates.
     pub funnel_ratio_max: f64,
     pub funnel_reached_one: bool,
@@ -519,7 +525,7 @@ pub struct EstimatorReport {
     pub guard: GuardReport,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct SupplyDemand {
     /// First time the connected buses' average SoC E_a reached a1.
     pub knee_h: Option<f64>,
@@ -532,7 +538,7 @@ pub struct SupplyDemand {
     pub relative_imbalance_before_knee: f64,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Depletion {
     /// Per battery, first time E_i ≤ a1.
     pub floor_times_h: Vec<Option<f64>>,
@@ -545,8 +551,31 @@ pub struct Depletion {
     pub final_soc_spread: f64,
 }
 
+/// Real-time figures of a run (plant side).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct TimingReport {
+    pub mode: String,
+    pub tick_rate_hz: f64,
+    pub ticks: u64,
+    pub wall_s: f64,
+    /// Wake-up lateness against the absolute deadline, µs (realtime only).
+    pub lateness_p50_us: f64,
+    pub lateness_p99_us: f64,
+    pub lateness_max_us: f64,
+    /// Ticks whose lateness exceeded one period.
+    pub deadline_misses: u64,
+    pub overrun_policy: String,
+    pub overruns: u64,
+    /// Largest overrun, in periods.
+    pub overrun_max_periods: u64,
+    /// Per battery (file order): ticks whose setpoint had not arrived by the deadline.
+    pub late_setpoints: Vec<u64>,
+    /// Agents the plant found dead or hung (not the scenario's planned kills).
+    pub agent_deaths: Vec<String>,
+}
+
 /// The report of one run (`bess-hil sim --json` writes this).
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Report {
     pub scenario: String,
     pub batteries: usize,
@@ -557,6 +586,9 @@ pub struct Report {
     pub depletion: Depletion,
     /// NaN/∞ estimates or setpoints seen (must be 0).
     pub non_finite_values: u64,
+    /// Real-time figures, for multi-process runs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub timing: Option<TimingReport>,
 }
 
 impl Report {

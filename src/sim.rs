@@ -159,8 +159,6 @@ impl<'a> Sim<'a> {
             }
         }
 
-        let soc: Vec<f64> = self.plant.batteries.iter().map(|b| b.soc).collect();
-        let load: Vec<f64> = (0..v.len()).map(|i| self.plant.load(i, t)).collect();
         let estimates: Vec<Option<[f64; 2]>> = (0..v.len())
             .map(|i| {
                 self.agents[i].as_ref().map(|_| {
@@ -187,23 +185,18 @@ impl<'a> Sim<'a> {
                     .filter_map(|(i, p)| p.map(|p| (k, i, p))),
             );
         }
-        let balance = self.plant.advance(&setpoints, t, dt);
-        self.metrics.observe(&Observation {
-            tick: k,
-            time: t,
-            soc: &soc,
-            load: &load,
-            setpoints: &setpoints,
-            estimates: &estimates,
-            h_tilde_rates: &rates,
-            participating: &self.plant.topology.participating(),
-            connected: &(0..v.len())
-                .map(|i| self.plant.topology.is_connected(i))
-                .collect::<Vec<_>>(),
-            links_up: self.plant.topology.links_up(),
-            topology_changed: !self.changes.is_empty() || k == 0,
-            balance,
-        });
+        let changed = !self.changes.is_empty() || k == 0;
+        advance_and_observe(
+            &mut self.plant,
+            &mut self.metrics,
+            k,
+            t,
+            dt,
+            &setpoints,
+            &estimates,
+            &rates,
+            changed,
+        );
         self.tick += 1;
     }
 
@@ -213,6 +206,44 @@ impl<'a> Sim<'a> {
         r.scenario = self.scenario.scenario.name.clone();
         r
     }
+}
+
+/// Integrates the plant over tick `k` with the setpoints and lets the metrics
+/// observe the tick (values at t_k, the balance over the tick). Shared by every
+/// runner so they all measure alike.
+#[allow(clippy::too_many_arguments)]
+pub fn advance_and_observe(
+    plant: &mut Plant,
+    metrics: &mut Metrics,
+    k: u64,
+    t: f64,
+    dt: f64,
+    setpoints: &[Option<f64>],
+    estimates: &[Option<[f64; 2]>],
+    rates: &[[f64; 2]],
+    topology_changed: bool,
+) {
+    let n = plant.batteries.len();
+    let soc: Vec<f64> = plant.batteries.iter().map(|b| b.soc).collect();
+    let load: Vec<f64> = (0..n).map(|i| plant.load(i, t)).collect();
+    let connected: Vec<bool> = (0..n).map(|i| plant.topology.is_connected(i)).collect();
+    let participating = plant.topology.participating();
+    let links_up = plant.topology.links_up().to_vec();
+    let balance = plant.advance(setpoints, t, dt);
+    metrics.observe(&Observation {
+        tick: k,
+        time: t,
+        soc: &soc,
+        load: &load,
+        setpoints,
+        estimates,
+        h_tilde_rates: rates,
+        participating: &participating,
+        connected: &connected,
+        links_up: &links_up,
+        topology_changed,
+        balance,
+    });
 }
 
 fn edge_index(v: &ValidScenario, i: usize, j: usize) -> Option<usize> {

@@ -157,7 +157,7 @@ mod tests {
     //! The edge exchange protocol between two hand-driven agents.
     use super::*;
     use crate::config::{EstimatorConfig, Shared};
-    use crate::message::Payload;
+    use crate::message::{GuardAction, Payload};
     use crate::trigger::Threshold;
     use bess_config::{AllocationRule, EstimatorParams, PeerModel, SelfRule};
 
@@ -190,6 +190,7 @@ mod tests {
                 stable_safety: 0.9,
                 lambda_max: 2.0,
                 apply_lag: 1,
+                retry_ticks: 10,
                 dt: 1e-4,
             },
             power: est(Estimator::Power, 0.15, 0.004, 0.01),
@@ -337,16 +338,33 @@ mod tests {
     }
 
     #[test]
-    fn a_lost_reply_leaves_the_ends_asymmetric_known_gap_for_lossy_links() {
+    fn a_lost_reply_is_repaired_by_the_retry_within_retry_ticks() {
         let mut p = Pair::new(TriggerMode::Event);
         p.step([&[], &[]], |_| true);
         p.step([&[], &[]], |_| true);
-        // Drop the replies: agent 2 switches at tick 2 but agent 1 never does —
-        // exactly the asymmetry the runtime must guard against (issue 3). Here we
-        // pin down the current behaviour so a fix is visible.
+        // Lose agent 2's reply: agent 2 switches at tick 2, agent 1 does not.
         p.step([&[], &[]], |m| !matches!(m.payload, Payload::Reply { .. }));
         let (a, b) = p.held(Estimator::Power);
-        assert!(a.is_none() && b.is_some());
+        assert!(a.is_none() && b.is_some(), "one-sided right after the loss");
+        // Agent 1 re-sends after retry_ticks; the new exchange makes both ends agree.
+        let mut retried = false;
+        for _ in 0..12 {
+            p.step([&[], &[]], |_| true);
+            retried |= p.out[0].events.iter().any(|e| {
+                matches!(
+                    e,
+                    AgentEvent::Guard {
+                        action: GuardAction::Retry,
+                        ..
+                    }
+                )
+            });
+        }
+        assert!(retried, "the unanswered request was sent again");
+        for e in Estimator::BOTH {
+            let (a, b) = p.held(e);
+            assert_eq!(a.map(|x| -x), b, "{e:?}: H_12 = −H_21 again");
+        }
     }
 
     #[test]

@@ -17,6 +17,11 @@ pub enum AgentConfigError {
 
 /// Default safety factor of the `stable` self-trigger cap.
 pub const STABLE_SAFETY: f64 = 0.9;
+/// Ticks an exchange request may stay unanswered before it is sent again. With the
+/// lossless 1-tick delivery of lockstep a reply always comes after 1 tick, so this
+/// only acts on lost messages and late peers.
+pub const RETRY_TICKS: u64 = 10;
+
 /// Default ξ̄ floor of the `stable` rule.
 pub const XI_BAR: f64 = 0.5;
 
@@ -60,6 +65,8 @@ pub struct Shared {
     /// Ticks between sending a reply and both ends switching to the new pair. A
     /// message sent at tick k is applied at k + 1, so 1 is the minimum.
     pub apply_lag: u64,
+    /// See [`RETRY_TICKS`].
+    pub retry_ticks: u64,
     /// Integration step (time per tick).
     pub dt: f64,
 }
@@ -104,6 +111,7 @@ impl AgentConfig {
                 stable_safety: STABLE_SAFETY,
                 lambda_max: v.laplacian_max_eigenvalue,
                 apply_lag: 1,
+                retry_ticks: RETRY_TICKS,
                 dt: s.time.step,
             },
             power: EstimatorConfig::new(Estimator::Power, s.estimator.power, &s.trigger.power),

@@ -61,6 +61,9 @@ struct Pending {
     peer: f64,
     peer_rate: f64,
     peer_time: f64,
+    /// The replier's funnel before this pair, adopted by the requester (`None`:
+    /// keep its own).
+    adopt: Option<Option<Funnel>>,
 }
 
 /// Per-tick context handed to the edge by its estimator.
@@ -195,6 +198,27 @@ impl EdgeLink {
         self.needs_greeting = false;
     }
 
+    /// Opens an exchange: sends this end's estimate and waits for the reply.
+    fn request(&mut self, ctx: &mut Tick, cfg: &EstimatorConfig) {
+        let seq = self.next_seq;
+        self.next_seq = self.next_seq.wrapping_add(1);
+        self.outstanding = Some(Outstanding {
+            seq,
+            own: ctx.estimate,
+            sent_tick: ctx.tick,
+        });
+        self.next_request = None;
+        ctx.send(
+            self.peer,
+            cfg.kind,
+            seq,
+            Payload::Request {
+                value: ctx.estimate,
+                rate: ctx.rate,
+            },
+        );
+    }
+
     fn initiator(&self, me: u32) -> bool {
         me < self.peer
     }
@@ -224,6 +248,7 @@ impl EdgeLink {
                             peer: value,
                             peer_rate: rate,
                             peer_time,
+                            adopt: None,
                         });
                         return;
                     }
@@ -233,10 +258,14 @@ impl EdgeLink {
                 }
                 self.outstanding = None;
                 let apply_tick = ctx.tick + sh.apply_lag;
+                let (funnel_rho0, funnel_start) =
+                    self.funnel.map_or((f64::NAN, 0.0), |f| (f.rho0, f.start));
                 let reply = Payload::Reply {
                     value: ctx.estimate,
                     rate: ctx.rate,
                     apply_tick,
+                    funnel_rho0,
+                    funnel_start,
                 };
                 ctx.send(self.peer, cfg.kind, msg.seq, reply);
                 self.pending = Some(Pending {
@@ -245,21 +274,31 @@ impl EdgeLink {
                     peer: value,
                     peer_rate: rate,
                     peer_time: msg.sent_tick as f64 * sh.dt,
+                    adopt: None,
                 });
             }
             Payload::Reply {
                 value,
                 rate,
                 apply_tick,
+                funnel_rho0,
+                funnel_start,
             } => {
                 if let Some(o) = self.outstanding.filter(|o| o.seq == msg.seq) {
                     self.outstanding = None;
+                    let replier_funnel = (!funnel_rho0.is_nan()).then_some(Funnel {
+                        rho0: funnel_rho0,
+                        rho_inf: cfg.params.rho_inf,
+                        lambda: cfg.params.lambda,
+                        start: funnel_start,
+                    });
                     self.pending = Some(Pending {
                         apply_tick,
                         own: o.own,
                         peer: value,
                         peer_rate: rate,
                         peer_time: msg.sent_tick as f64 * sh.dt,
+                        adopt: Some(replier_funnel),
                     });
                 }
             }
@@ -274,6 +313,7 @@ impl EdgeLink {
                             peer: value,
                             peer_rate: 0.0,
                             peer_time: ctx.time,
+                            adopt: None,
                         };
                         self.settle(pair, ctx, cfg, sh);
                     }
@@ -294,6 +334,9 @@ impl EdgeLink {
     /// pair at the same tick), restarting the funnel on a rejoin or a violation.
     fn settle(&mut self, pair: Pending, ctx: &mut Tick, cfg: &EstimatorConfig, sh: &Shared) {
         let (own, peer) = (pair.own, pair.peer);
+        if let Some(funnel) = pair.adopt {
+            self.funnel = funnel;
+        }
         let delta = own - peer;
         let t = ctx.time;
         let restart_funnel = |ctx: &mut Tick| {
@@ -389,7 +432,22 @@ impl EdgeLink {
     }
 
     fn trigger_exchange(&mut self, ctx: &mut Tick, cfg: &EstimatorConfig, sh: &Shared) -> f64 {
-        if self.outstanding.is_some() || self.pending.is_some() {
+        // A request unanswered for `retry_ticks` was lost (or its peer was not there
+        // yet): send it again with a fresh exchange number, so an edge never
+        // deadlocks and a lost half of an exchange is repaired within that time.
+        if let Some(o) = self.outstanding {
+            if ctx.tick.saturating_sub(o.sent_tick) >= sh.retry_ticks {
+                ctx.events.push(AgentEvent::Guard {
+                    peer: self.peer,
+                    estimator: cfg.kind,
+                    action: GuardAction::Retry,
+                });
+                self.outstanding = None;
+                self.request(ctx, cfg);
+            }
+            return 0.0;
+        }
+        if self.pending.is_some() {
             return 0.0;
         }
         let mut rate = 0.0;
@@ -430,23 +488,7 @@ impl EdgeLink {
             _ => self.initiator(ctx.me),
         };
         if fire {
-            let seq = self.next_seq;
-            self.next_seq = self.next_seq.wrapping_add(1);
-            self.outstanding = Some(Outstanding {
-                seq,
-                own: ctx.estimate,
-                sent_tick: ctx.tick,
-            });
-            self.next_request = None;
-            ctx.send(
-                self.peer,
-                cfg.kind,
-                seq,
-                Payload::Request {
-                    value: ctx.estimate,
-                    rate: ctx.rate,
-                },
-            );
+            self.request(ctx, cfg);
         }
         if rate.is_finite() {
             rate

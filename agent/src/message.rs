@@ -30,11 +30,16 @@ pub enum Payload {
     /// `rate` is the sender's dx̂/dt, used only to monitor (10) between events.
     Request { value: f64, rate: f64 },
     /// Answer to request `seq`: the replier's estimate; both ends switch to the held
-    /// term computed from the same pair at `apply_tick`.
+    /// term computed from the same pair at `apply_tick`. `funnel_rho0`/`funnel_start`
+    /// carry the replier's funnel before this pair (ρ0 NaN: none), which the
+    /// requester adopts, so both ends decide any funnel restart from the same state
+    /// even after a lost message made them diverge.
     Reply {
         value: f64,
         rate: f64,
         apply_tick: u64,
+        funnel_rho0: f64,
+        funnel_start: f64,
     },
     /// Continuous/periodic modes: both ends send their estimate at the same tick and
     /// switch on receipt. Node mode: a broadcast of the sender's estimate.
@@ -85,6 +90,9 @@ pub enum GuardAction {
     /// help: the coupling is held over the tick, which RK4 integrates exactly; only a
     /// fresh pair can.)
     MarginExchange,
+    /// A request went unanswered for `retry_ticks` and was sent again (lost
+    /// message, or a peer that was not up yet).
+    Retry,
 }
 
 /// Something an agent reports about its own run (rare; not per tick).

@@ -1,0 +1,76 @@
+//! `bess-plant`: the plant emulator process (see `bess_hil::runtime::plant`).
+
+use bess_hil::runtime::{self, plant::OverrunPolicy, plant::PlantOptions, Mode};
+use clap::Parser;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// The plant of a bess-hil run: SoC dynamics, loads, topology and faults, ticking at
+/// the scenario's rate (realtime) or as fast as every agent answers (lockstep).
+/// Waits for one `bess-agent` per battery with the same --run-id, then plays the
+/// scenario and writes report.json and setpoints.csv to --out.
+#[derive(Parser)]
+#[command(name = "bess-plant", version)]
+struct Args {
+    /// Scenario file.
+    #[arg(long)]
+    scenario: PathBuf,
+    /// Run id: the iceoryx2 namespace shared by the plant and every agent of the run.
+    #[arg(long, default_value = "manual")]
+    run_id: String,
+    #[arg(long, value_enum, default_value = "realtime")]
+    mode: Mode,
+    /// After a missed deadline: run late ticks back to back, or skip to the next grid point.
+    #[arg(long, value_enum, default_value = "skip")]
+    policy: OverrunPolicy,
+    /// Directory for report.json and setpoints.csv.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Seconds to wait for all agents to start.
+    #[arg(long, default_value_t = 20.0)]
+    startup_timeout_s: f64,
+    /// Seconds an agent may stay silent before it counts as dead (its links drop).
+    #[arg(long, default_value_t = 5.0)]
+    agent_deadline_s: f64,
+    /// The bess-agent binary, for `restart` events (bess-hil run passes it).
+    #[arg(long)]
+    agent_program: Option<PathBuf>,
+}
+
+fn main() -> std::process::ExitCode {
+    let args = Args::parse();
+    bess_hil::ipc::die_with_parent();
+    let result = bess_config::load(&args.scenario)
+        .map_err(anyhow::Error::from)
+        .and_then(|v| {
+            runtime::plant::run(PlantOptions {
+                scenario: &v,
+                run_id: &args.run_id,
+                mode: args.mode,
+                policy: args.policy,
+                out: args.out.clone(),
+                startup_timeout: Duration::from_secs_f64(args.startup_timeout_s.max(0.1)),
+                agent_deadline: Duration::from_secs_f64(args.agent_deadline_s.max(0.01)),
+                agent_command: args.agent_program.clone().map(|program| {
+                    runtime::plant::AgentCommand {
+                        program,
+                        args: vec![
+                            "--scenario".into(),
+                            args.scenario.display().to_string(),
+                            "--run-id".into(),
+                            args.run_id.clone(),
+                            "--mode".into(),
+                            format!("{:?}", args.mode).to_lowercase(),
+                        ],
+                    }
+                }),
+            })
+        });
+    match result {
+        Ok((_, code)) => std::process::ExitCode::from(code),
+        Err(e) => {
+            eprintln!("bess-plant: error: {e:#}");
+            std::process::ExitCode::from(runtime::code_of(&e))
+        }
+    }
+}

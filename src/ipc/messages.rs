@@ -1,0 +1,347 @@
+//! Shared-memory payloads: the one home of every message layout. All are `#[repr(C)]`,
+//! fixed-size, and carry a stable iceoryx2 type name (iceoryx2 matches types by
+//! name, size and alignment). Every sample starts with a [`Header`].
+
+use bess_agent::{EdgeMessage, Estimator, Payload};
+use iceoryx2::prelude::*;
+
+/// Sender, sequence number, the tick and sim time it belongs to, and a
+/// CLOCK_MONOTONIC send stamp (iceoryx2 headers carry no time).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("bess_hil::Header")]
+pub struct Header {
+    /// Battery id, or [`PLANT_ID`] for the plant.
+    pub sender: u32,
+    pub _reserved: u32,
+    pub seq: u64,
+    pub tick: u64,
+    /// Simulated time of `tick` (hours).
+    pub sim_time: f64,
+    /// CLOCK_MONOTONIC at send, ns.
+    pub send_stamp_ns: u64,
+}
+
+/// Sender id of the plant.
+pub const PLANT_ID: u32 = 0;
+
+/// Plant → one agent, every tick: its measurement and the state of its links.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("bess_hil::Measurement")]
+pub struct MeasurementMsg {
+    pub header: Header,
+    pub soc: f64,
+    pub load: f64,
+    /// D_a, only for the node baseline's leader (else 0).
+    pub average_load: f64,
+    /// Bit `p − 1` set ⇔ the link to neighbour `p` carries traffic this tick.
+    pub links_up: u64,
+    pub connected: u8,
+    /// 1: the run is over; the agent answers nothing and exits.
+    pub stop: u8,
+    pub _reserved: [u8; 6],
+}
+
+/// Agent → plant, every tick (and once with `ready = 1` before tick 0).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("bess_hil::Setpoint")]
+pub struct SetpointMsg {
+    pub header: Header,
+    /// P_i.
+    pub power: f64,
+    /// P̂_a,i(t_k).
+    pub power_estimate: f64,
+    /// Ê_a,i(t_k).
+    pub soc_estimate: f64,
+    /// max |dh̃/dt| this tick, per estimator.
+    pub h_tilde_rate: [f64; 2],
+    /// Edge messages this agent applied this tick.
+    pub messages_applied: u32,
+    /// The agent's process id (in the ready announcement), so the plant can
+    /// execute `kill` events on the real process.
+    pub pid: u32,
+    pub ready: u8,
+    pub _reserved: [u8; 7],
+}
+
+/// Agent → neighbours: one edge message, only when a trigger fires.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("bess_hil::EdgeSample")]
+pub struct EdgeMsg {
+    pub header: Header,
+    pub to: u32,
+    /// 0 power, 1 SoC.
+    pub estimator: u8,
+    /// 0 request, 1 reply, 2 sample.
+    pub kind: u8,
+    pub _reserved: [u8; 2],
+    pub exchange: u32,
+    pub _reserved2: u32,
+    pub sent_tick: u64,
+    pub apply_tick: u64,
+    pub value: f64,
+    pub rate: f64,
+    /// Reply only: the replier's funnel before the pair (ρ0 NaN: none).
+    pub funnel_rho0: f64,
+    pub funnel_start: f64,
+}
+
+/// Agent → observers: one [`bess_agent::AgentEvent`] (funnel starts, drops,
+/// violations, guard actions).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("bess_hil::AgentEvent")]
+pub struct AgentEventMsg {
+    pub header: Header,
+    pub peer: u32,
+    /// 0 funnel started, 1 edge dropped, 2 violation, 3 forced trigger, 4 margin
+    /// exchange, 5 retry.
+    pub kind: u8,
+    pub estimator: u8,
+    pub restart: u8,
+    pub _reserved: u8,
+    /// ρ0 (funnel started) or ξ (violation).
+    pub a: f64,
+    /// Funnel start time.
+    pub b: f64,
+}
+
+fn estimator_code(e: Estimator) -> u8 {
+    e as u8
+}
+
+fn estimator_of(code: u8) -> Estimator {
+    if code == 0 {
+        Estimator::Power
+    } else {
+        Estimator::Soc
+    }
+}
+
+impl EdgeMsg {
+    pub fn from_message(m: &EdgeMessage, header: Header) -> EdgeMsg {
+        let (kind, value, rate, apply_tick) = match m.payload {
+            Payload::Request { value, rate } => (0, value, rate, 0),
+            Payload::Reply {
+                value,
+                rate,
+                apply_tick,
+                ..
+            } => (1, value, rate, apply_tick),
+            Payload::Sample { value } => (2, value, 0.0, 0),
+        };
+        EdgeMsg {
+            header,
+            to: m.to,
+            estimator: estimator_code(m.estimator),
+            kind,
+            exchange: m.seq,
+            sent_tick: m.sent_tick,
+            apply_tick,
+            value,
+            rate,
+            funnel_rho0: match m.payload {
+                Payload::Reply { funnel_rho0, .. } => funnel_rho0,
+                _ => f64::NAN,
+            },
+            funnel_start: match m.payload {
+                Payload::Reply { funnel_start, .. } => funnel_start,
+                _ => 0.0,
+            },
+            ..Default::default()
+        }
+    }
+
+    pub fn to_message(&self) -> EdgeMessage {
+        let payload = match self.kind {
+            0 => Payload::Request {
+                value: self.value,
+                rate: self.rate,
+            },
+            1 => Payload::Reply {
+                value: self.value,
+                rate: self.rate,
+                apply_tick: self.apply_tick,
+                funnel_rho0: self.funnel_rho0,
+                funnel_start: self.funnel_start,
+            },
+            _ => Payload::Sample { value: self.value },
+        };
+        EdgeMessage {
+            from: self.header.sender,
+            to: self.to,
+            estimator: estimator_of(self.estimator),
+            seq: self.exchange,
+            sent_tick: self.sent_tick,
+            payload,
+        }
+    }
+}
+
+impl AgentEventMsg {
+    pub fn from_event(e: &bess_agent::AgentEvent, header: Header) -> AgentEventMsg {
+        use bess_agent::{AgentEvent::*, GuardAction};
+        let base = AgentEventMsg {
+            header,
+            ..Default::default()
+        };
+        match *e {
+            FunnelStarted {
+                peer,
+                estimator,
+                rho0,
+                start,
+                restart,
+            } => AgentEventMsg {
+                peer,
+                kind: 0,
+                estimator: estimator_code(estimator),
+                restart: restart as u8,
+                a: rho0,
+                b: start,
+                ..base
+            },
+            EdgeDropped { peer, estimator } => AgentEventMsg {
+                peer,
+                kind: 1,
+                estimator: estimator_code(estimator),
+                ..base
+            },
+            FunnelViolation {
+                peer,
+                estimator,
+                xi,
+            } => AgentEventMsg {
+                peer,
+                kind: 2,
+                estimator: estimator_code(estimator),
+                a: xi,
+                ..base
+            },
+            Guard {
+                peer,
+                estimator,
+                action,
+            } => AgentEventMsg {
+                peer,
+                kind: match action {
+                    GuardAction::ForcedTrigger => 3,
+                    GuardAction::MarginExchange => 4,
+                    GuardAction::Retry => 5,
+                },
+                estimator: estimator_code(estimator),
+                ..base
+            },
+        }
+    }
+
+    pub fn to_event(&self) -> bess_agent::AgentEvent {
+        use bess_agent::{AgentEvent::*, GuardAction};
+        let (peer, estimator) = (self.peer, estimator_of(self.estimator));
+        match self.kind {
+            0 => FunnelStarted {
+                peer,
+                estimator,
+                rho0: self.a,
+                start: self.b,
+                restart: self.restart != 0,
+            },
+            1 => EdgeDropped { peer, estimator },
+            2 => FunnelViolation {
+                peer,
+                estimator,
+                xi: self.a,
+            },
+            3 => Guard {
+                peer,
+                estimator,
+                action: GuardAction::ForcedTrigger,
+            },
+            4 => Guard {
+                peer,
+                estimator,
+                action: GuardAction::MarginExchange,
+            },
+            _ => Guard {
+                peer,
+                estimator,
+                action: GuardAction::Retry,
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bess_agent::AgentEvent;
+
+    #[test]
+    fn edge_messages_round_trip() {
+        let cases = [
+            Payload::Request {
+                value: 0.25,
+                rate: -1.5,
+            },
+            Payload::Reply {
+                value: 0.125,
+                rate: 2.0,
+                apply_tick: 9,
+                funnel_rho0: 0.6,
+                funnel_start: 3.0,
+            },
+            Payload::Sample { value: -3.0 },
+        ];
+        for payload in cases {
+            let m = EdgeMessage {
+                from: 3,
+                to: 4,
+                estimator: Estimator::Soc,
+                seq: 7,
+                sent_tick: 8,
+                payload,
+            };
+            let h = Header {
+                sender: 3,
+                ..Default::default()
+            };
+            assert_eq!(EdgeMsg::from_message(&m, h).to_message(), m);
+        }
+    }
+
+    #[test]
+    fn agent_events_round_trip() {
+        let events = [
+            AgentEvent::FunnelStarted {
+                peer: 2,
+                estimator: Estimator::Power,
+                rho0: 0.6,
+                start: 3.0,
+                restart: true,
+            },
+            AgentEvent::EdgeDropped {
+                peer: 5,
+                estimator: Estimator::Soc,
+            },
+            AgentEvent::FunnelViolation {
+                peer: 1,
+                estimator: Estimator::Soc,
+                xi: 1.2,
+            },
+            AgentEvent::Guard {
+                peer: 1,
+                estimator: Estimator::Power,
+                action: bess_agent::GuardAction::MarginExchange,
+            },
+        ];
+        for e in events {
+            assert_eq!(
+                AgentEventMsg::from_event(&e, Header::default()).to_event(),
+                e
+            );
+        }
+    }
+}

@@ -1,0 +1,325 @@
+//! The iceoryx2 layer shared by every process of a run: the run's namespace, the
+//! service names, and the services opened with one set of QoS (whoever creates a
+//! service fixes its QoS, so every process must open it identically).
+//!
+//! Services of run `R` (all under the iceoryx2 prefix `bess_R_`, so two runs on one
+//! machine never see each other):
+//!
+//! | service | type | publishers → subscribers |
+//! |---|---|---|
+//! | `bess/measurement/{id}` | [`MeasurementMsg`] | plant → agent `id` (+ observers) |
+//! | `bess/setpoint` | [`SetpointMsg`] | every agent → plant (+ observers) |
+//! | `bess/edge/{id}` | [`EdgeMsg`] | agent `id` → its neighbours (+ observers) |
+//! | `bess/agent_event` | [`AgentEventMsg`] | every agent → plant (+ observers) |
+//! | `bess/wake/{id}` | event | plant → agent `id`: a measurement is waiting |
+//! | `bess/wake/plant` | event | agents → plant: a setpoint is waiting |
+
+pub mod messages;
+
+pub use messages::*;
+
+use anyhow::{anyhow, Context, Result};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+/// The iceoryx2 service flavour of every bess-hil port (inter-process).
+pub type Ipc = iceoryx2::service::ipc::Service;
+
+/// Extra subscribers every service allows beyond its own readers (recorder, tools).
+const OBSERVERS: usize = 2;
+/// Subscriber buffer in samples: rides out a 250 ms stall at 1 kHz with margin.
+const BUFFER: usize = 1024;
+
+/// A run's iceoryx2 namespace and sizing.
+#[derive(Debug, Clone)]
+pub struct Namespace {
+    pub run_id: String,
+    /// Number of batteries (sizes publishers, subscribers and nodes).
+    pub batteries: usize,
+    config: Config,
+}
+
+/// A run id made of what `[A-Za-z0-9]` allows: iceoryx2 file names are short and plain.
+pub fn sanitize_run_id(s: &str) -> String {
+    s.chars()
+        .filter(|c| c.is_ascii_alphanumeric())
+        .take(24)
+        .collect()
+}
+
+impl Namespace {
+    pub fn new(run_id: &str, batteries: usize) -> Result<Namespace> {
+        let run_id = sanitize_run_id(run_id);
+        if run_id.is_empty() {
+            return Err(anyhow!("the run id must contain letters or digits"));
+        }
+        let mut config = Config::default();
+        let prefix = format!("bess_{run_id}_");
+        config.global.prefix = FileName::new(prefix.as_bytes())
+            .map_err(|e| anyhow!("run id {run_id:?} makes an invalid iceoryx2 prefix: {e:?}"))?;
+        // The default buffer of expired connections costs ≈ 470 kB heap per subscriber.
+        config
+            .defaults
+            .publish_subscribe
+            .subscriber_expired_connection_buffer = 4;
+        Ok(Namespace {
+            run_id,
+            batteries,
+            config,
+        })
+    }
+
+    pub fn node(&self, name: &str) -> Result<Node<ipc::Service>> {
+        let node_name = NodeName::new(name).map_err(|e| anyhow!("node name {name:?}: {e:?}"))?;
+        NodeBuilder::new()
+            .name(&node_name)
+            .config(&self.config)
+            .create::<ipc::Service>()
+            .map_err(|e| anyhow!("creating iceoryx2 node {name}: {e:?}"))
+    }
+
+    fn max_nodes(&self) -> usize {
+        self.batteries + 2 + OBSERVERS
+    }
+
+    fn pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
+        &self,
+        node: &Node<ipc::Service>,
+        name: &str,
+        publishers: usize,
+        subscribers: usize,
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>>
+    {
+        let service: ServiceName = name
+            .try_into()
+            .map_err(|e| anyhow!("service name {name}: {e:?}"))?;
+        node.service_builder(&service)
+            .publish_subscribe::<T>()
+            .max_publishers(publishers)
+            .max_subscribers(subscribers + OBSERVERS)
+            .max_nodes(self.max_nodes())
+            .subscriber_max_buffer_size(BUFFER)
+            .history_size(0)
+            // Overwrite the oldest on overflow: a stalled or killed reader never
+            // blocks a writer (RetryUntilDelivered without overflow would).
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| anyhow!("opening service {name}: {e:?}"))
+    }
+
+    fn event(
+        &self,
+        node: &Node<ipc::Service>,
+        name: &str,
+        notifiers: usize,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>> {
+        let service: ServiceName = name
+            .try_into()
+            .map_err(|e| anyhow!("service name {name}: {e:?}"))?;
+        node.service_builder(&service)
+            .event()
+            .max_notifiers(notifiers + OBSERVERS)
+            .max_listeners(1 + OBSERVERS)
+            .max_nodes(self.max_nodes())
+            .open_or_create()
+            .map_err(|e| anyhow!("opening event service {name}: {e:?}"))
+    }
+
+    pub fn measurement_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+        id: u32,
+    ) -> Result<Publisher<ipc::Service, MeasurementMsg, ()>> {
+        let name = format!("bess/measurement/{id}");
+        self.pubsub::<MeasurementMsg>(node, &name, 1, 1)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| anyhow!("{name}: {e:?}"))
+    }
+    pub fn measurement_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+        id: u32,
+    ) -> Result<Subscriber<ipc::Service, MeasurementMsg, ()>> {
+        let name = format!("bess/measurement/{id}");
+        self.pubsub::<MeasurementMsg>(node, &name, 1, 1)?
+            .subscriber_builder()
+            .buffer_size(BUFFER)
+            .create()
+            .map_err(|e| anyhow!("{name}: {e:?}"))
+    }
+    pub fn setpoint_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Publisher<ipc::Service, SetpointMsg, ()>> {
+        self.pubsub::<SetpointMsg>(node, "bess/setpoint", self.batteries, 1)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| anyhow!("bess/setpoint: {e:?}"))
+    }
+    pub fn setpoint_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Subscriber<ipc::Service, SetpointMsg, ()>> {
+        self.pubsub::<SetpointMsg>(node, "bess/setpoint", self.batteries, 1)?
+            .subscriber_builder()
+            .buffer_size(BUFFER)
+            .create()
+            .map_err(|e| anyhow!("bess/setpoint: {e:?}"))
+    }
+    /// `readers`: the sender's neighbour count plus the plant's tap.
+    pub fn edge_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+        id: u32,
+        readers: usize,
+    ) -> Result<Publisher<ipc::Service, EdgeMsg, ()>> {
+        let name = format!("bess/edge/{id}");
+        self.pubsub::<EdgeMsg>(node, &name, 1, readers)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| anyhow!("{name}: {e:?}"))
+    }
+    pub fn edge_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+        id: u32,
+        readers: usize,
+    ) -> Result<Subscriber<ipc::Service, EdgeMsg, ()>> {
+        let name = format!("bess/edge/{id}");
+        self.pubsub::<EdgeMsg>(node, &name, 1, readers)?
+            .subscriber_builder()
+            .buffer_size(BUFFER)
+            .create()
+            .map_err(|e| anyhow!("{name}: {e:?}"))
+    }
+    pub fn event_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Publisher<ipc::Service, AgentEventMsg, ()>> {
+        self.pubsub::<AgentEventMsg>(node, "bess/agent_event", self.batteries, 1)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| anyhow!("bess/agent_event: {e:?}"))
+    }
+    pub fn event_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Subscriber<ipc::Service, AgentEventMsg, ()>> {
+        self.pubsub::<AgentEventMsg>(node, "bess/agent_event", self.batteries, 1)?
+            .subscriber_builder()
+            .buffer_size(BUFFER)
+            .create()
+            .map_err(|e| anyhow!("bess/agent_event: {e:?}"))
+    }
+    /// `target`: a battery id, or `None` for the plant's wake-up.
+    pub fn wake_notifier(
+        &self,
+        node: &Node<ipc::Service>,
+        target: Option<u32>,
+    ) -> Result<Notifier<ipc::Service>> {
+        let (name, notifiers) = wake_name(target, self.batteries);
+        self.event(node, &name, notifiers)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| anyhow!("{name}: {e:?}"))
+    }
+    pub fn wake_listener(
+        &self,
+        node: &Node<ipc::Service>,
+        target: Option<u32>,
+    ) -> Result<Listener<ipc::Service>> {
+        let (name, notifiers) = wake_name(target, self.batteries);
+        self.event(node, &name, notifiers)?
+            .listener_builder()
+            .create()
+            .map_err(|e| anyhow!("{name}: {e:?}"))
+    }
+}
+
+fn wake_name(target: Option<u32>, batteries: usize) -> (String, usize) {
+    match target {
+        Some(id) => (format!("bess/wake/{id}"), 1),
+        None => ("bess/wake/plant".to_string(), batteries),
+    }
+}
+
+/// Removes every file iceoryx2 left for run `run_id` (it keeps a small global
+/// management segment per prefix even after a clean stop, and a SIGKILLed process
+/// leaves its segments behind). Call only when no process of the run is alive.
+/// Returns how many files were removed.
+pub fn remove_namespace_files(run_id: &str) -> usize {
+    let prefix = format!("bess_{}_", sanitize_run_id(run_id));
+    let ours = |e: &std::fs::DirEntry| e.file_name().to_string_lossy().starts_with(&prefix);
+    let mut removed = 0;
+    let mut remove = |path: &std::path::Path| {
+        let ok = if path.is_dir() {
+            std::fs::remove_dir_all(path)
+        } else {
+            std::fs::remove_file(path)
+        };
+        removed += ok.is_ok() as usize;
+    };
+    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/services"] {
+        for e in std::fs::read_dir(dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter(|e| ours(e))
+        {
+            remove(&e.path());
+        }
+    }
+    // Node directories are named by node id and hold prefixed files.
+    for node_dir in std::fs::read_dir("/tmp/iceoryx2/nodes")
+        .into_iter()
+        .flatten()
+        .flatten()
+    {
+        let entries: Vec<_> = std::fs::read_dir(node_dir.path())
+            .into_iter()
+            .flatten()
+            .flatten()
+            .collect();
+        if !entries.is_empty() && entries.iter().all(&ours) {
+            remove(&node_dir.path());
+        }
+    }
+    removed
+}
+
+/// CLOCK_MONOTONIC in ns.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes into the timespec we own.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// Asks the kernel to SIGKILL this process when its parent dies, so a child never
+/// outlives the launcher. Returns false if the parent is already gone.
+pub fn die_with_parent() -> bool {
+    // SAFETY: prctl(PR_SET_PDEATHSIG) takes a signal number and touches no memory.
+    unsafe {
+        libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+        libc::getppid() != 1
+    }
+}
+
+/// Send helper: copies a payload into a loaned sample and sends it.
+pub fn send<T: std::fmt::Debug + ZeroCopySend + Copy>(
+    publisher: &Publisher<ipc::Service, T, ()>,
+    value: T,
+) -> Result<()> {
+    publisher
+        .send_copy(value)
+        .map(|_| ())
+        .map_err(|e| anyhow!("send: {e:?}"))
+        .context("publishing a sample")
+}

@@ -1,0 +1,51 @@
+//! The process shells of a multi-process run: [`agent`] (one per battery),
+//! [`plant`] (the emulator that owns time) and [`launcher`] (`bess-hil run`). They
+//! wire the pure agent and plant logic to iceoryx2 ([`crate::ipc`]) and clocks,
+//! and change none of its math.
+
+pub mod agent;
+pub mod clock;
+pub mod launcher;
+pub mod plant;
+
+/// How the plant paces ticks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// Tick on absolute deadlines at the scenario's `tick_rate_hz`; apply the latest
+    /// setpoint each agent delivered; count late ones.
+    Realtime,
+    /// Wait for every live agent's setpoint of tick k before computing tick k+1, as
+    /// fast as possible: bit-identical to `bess-hil sim`.
+    Lockstep,
+}
+
+/// Exit codes shared by the shells and read by the launcher.
+pub mod exit {
+    pub const OK: u8 = 0;
+    /// Bad input or an iceoryx2 failure.
+    pub const ERROR: u8 = 2;
+    /// Agent: the plant stopped sending measurements within the deadline.
+    pub const PLANT_LOST: u8 = 3;
+    /// Plant: an agent stopped answering (lockstep) within the deadline.
+    pub const AGENT_LOST: u8 = 4;
+    /// Terminated by SIGINT/SIGTERM.
+    pub const TERMINATED: u8 = 5;
+}
+
+/// An error that ends a process with a specific [`exit`] code.
+#[derive(Debug, thiserror::Error)]
+#[error("{message}")]
+pub struct Exit {
+    pub code: u8,
+    pub message: String,
+}
+
+pub fn fail(code: u8, message: String) -> anyhow::Error {
+    Exit { code, message }.into()
+}
+
+/// The exit code for an error: its [`Exit`] code, else [`exit::ERROR`].
+pub fn code_of(e: &anyhow::Error) -> u8 {
+    e.downcast_ref::<Exit>().map_or(exit::ERROR, |x| x.code)
+}

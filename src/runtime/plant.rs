@@ -1,0 +1,535 @@
+//! `bess-plant`: the emulator that owns time. Per tick k: apply the timeline, send
+//! every live agent its measurement (and its links' state) and wake it, collect the
+//! setpoints (lockstep: all of tick k; realtime: the latest each agent delivered by
+//! the next deadline), integrate eq. (1), and feed the same [`Metrics`] the
+//! in-process runner uses, tapping the edge and agent-event services so the report
+//! counts exactly what the agents sent.
+//!
+//! Process faults: at a `kill` event the plant SIGKILLs that agent's process (its
+//! pid came with its ready announcement); at `restart` it starts a fresh one. An
+//! agent that stops answering for `agent_deadline` counts as dead from then on.
+//! Either way its links go down, which every neighbour learns from its next
+//! measurement; a restarted agent rejoins through the funnel-restart handshake.
+
+use super::{clock, exit, fail, Mode};
+use crate::ipc::{self, EdgeMsg, Header, Ipc, MeasurementMsg, Namespace, SetpointMsg, PLANT_ID};
+use crate::report::{Metrics, Report, TimingReport};
+use crate::sim::advance_and_observe;
+use anyhow::{anyhow, Context, Result};
+use bess_config::{EventAction, ValidScenario};
+use bess_plant::Plant;
+use iceoryx2::node::Node;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use serde::Serialize;
+use std::path::PathBuf;
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
+
+/// What the plant does after it overran a deadline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OverrunPolicy {
+    /// Run the late ticks back to back until the schedule is caught up.
+    CatchUp,
+    /// Move the next deadline to the next grid point after now.
+    Skip,
+}
+
+/// How to start an agent process (for `restart` events).
+#[derive(Debug, Clone)]
+pub struct AgentCommand {
+    pub program: PathBuf,
+    /// Arguments before `--id N`.
+    pub args: Vec<String>,
+}
+
+pub struct PlantOptions<'a> {
+    pub scenario: &'a ValidScenario,
+    pub run_id: &'a str,
+    pub mode: Mode,
+    pub policy: OverrunPolicy,
+    /// Where `report.json` and `setpoints.csv` go.
+    pub out: Option<PathBuf>,
+    /// How long to wait for every agent to come up.
+    pub startup_timeout: Duration,
+    /// How long an agent may stay silent before it counts as dead.
+    pub agent_deadline: Duration,
+    /// Needed for `restart` events.
+    pub agent_command: Option<AgentCommand>,
+}
+
+/// The plant's iceoryx2 ports.
+struct Ports {
+    node: Node<Ipc>,
+    measurements: Vec<Publisher<Ipc, MeasurementMsg, ()>>,
+    wakes: Vec<Notifier<Ipc>>,
+    setpoints: Subscriber<Ipc, SetpointMsg, ()>,
+    agent_events: Subscriber<Ipc, ipc::AgentEventMsg, ()>,
+    edge_taps: Vec<Subscriber<Ipc, EdgeMsg, ()>>,
+    listener: Listener<Ipc>,
+}
+
+impl Ports {
+    fn open(ns: &Namespace, v: &ValidScenario) -> Result<Ports> {
+        let node = ns.node("bess_plant")?;
+        Ok(Ports {
+            measurements: v
+                .ids
+                .iter()
+                .map(|&id| ns.measurement_publisher(&node, id))
+                .collect::<Result<_>>()?,
+            wakes: v
+                .ids
+                .iter()
+                .map(|&id| ns.wake_notifier(&node, Some(id)))
+                .collect::<Result<_>>()?,
+            setpoints: ns.setpoint_subscriber(&node)?,
+            agent_events: ns.event_subscriber(&node)?,
+            edge_taps: v
+                .ids
+                .iter()
+                .enumerate()
+                .map(|(i, &id)| ns.edge_subscriber(&node, id, v.graph.neighbours(i).len() + 1))
+                .collect::<Result<_>>()?,
+            listener: ns.wake_listener(&node, None)?,
+            node,
+        })
+    }
+
+    fn terminated(&self) -> bool {
+        self.node.wait(Duration::ZERO).is_err()
+    }
+}
+
+/// Per-agent bookkeeping of the plant.
+#[derive(Default)]
+struct Agents {
+    latest: Vec<Option<SetpointMsg>>,
+    pid: Vec<Option<u32>>,
+    ready: Vec<bool>,
+    last_heard: Vec<Option<Instant>>,
+    late: Vec<u64>,
+    children: Vec<Child>,
+    deaths: Vec<String>,
+}
+
+impl Agents {
+    /// Drains the setpoint service: ready announcements and setpoints.
+    fn collect(&mut self, ports: &Ports, v: &ValidScenario) -> Result<()> {
+        while let Some(s) = ports
+            .setpoints
+            .receive()
+            .map_err(|e| anyhow!("receive: {e:?}"))?
+        {
+            let p = *s.payload();
+            let Some(i) = v.index_of(p.header.sender) else {
+                continue;
+            };
+            self.last_heard[i] = Some(Instant::now());
+            if p.ready != 0 {
+                self.ready[i] = true;
+                self.pid[i] = Some(p.pid).filter(|&p| p > 1);
+            } else {
+                self.latest[i] = Some(p);
+            }
+        }
+        Ok(())
+    }
+
+    fn has(&self, i: usize, k: u64) -> bool {
+        self.latest[i].is_some_and(|s| s.header.tick == k)
+    }
+
+    /// Waits until every agent in `which` announced itself.
+    fn await_ready(
+        &mut self,
+        ports: &Ports,
+        v: &ValidScenario,
+        which: &[usize],
+        timeout: Duration,
+    ) -> Result<()> {
+        let started = Instant::now();
+        loop {
+            self.collect(ports, v)?;
+            let missing: Vec<u32> = which
+                .iter()
+                .filter(|&&i| !self.ready[i])
+                .map(|&i| v.ids[i])
+                .collect();
+            if missing.is_empty() {
+                return Ok(());
+            }
+            if ports.terminated() {
+                return Err(fail(
+                    exit::TERMINATED,
+                    "terminated while waiting for agents".into(),
+                ));
+            }
+            if started.elapsed() > timeout {
+                return Err(fail(
+                    exit::AGENT_LOST,
+                    format!("agents {missing:?} did not come up within {timeout:?}"),
+                ));
+            }
+            let _ = ports.listener.timed_wait(|_| {}, Duration::from_millis(20));
+        }
+    }
+
+    fn kill(&mut self, i: usize) {
+        // pid 0 or 1 would signal a process group or init: never.
+        if let Some(pid) = self.pid[i].take().filter(|&p| p > 1) {
+            // SAFETY: kill(2) on the pid the agent announced for this run.
+            unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
+            // Wait until it is gone, so it sends nothing for this tick.
+            let t0 = Instant::now();
+            // SAFETY: signal 0 only checks that the process exists.
+            while unsafe { libc::kill(pid as libc::pid_t, 0) } == 0
+                && t0.elapsed() < Duration::from_secs(2)
+            {
+                if let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+                    if stat.split(") ").nth(1).is_some_and(|s| s.starts_with('Z')) {
+                        break; // a zombie sends nothing
+                    }
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        }
+        self.ready[i] = false;
+        self.latest[i] = None;
+        self.last_heard[i] = None;
+    }
+}
+
+fn percentile(sorted: &[u64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let i = ((sorted.len() - 1) as f64 * q).round() as usize;
+    sorted[i] as f64 / 1000.0
+}
+
+/// Each agent's neighbours with the graph edge that links them.
+fn links_of(v: &ValidScenario) -> Vec<Vec<(usize, u32)>> {
+    (0..v.len())
+        .map(|i| {
+            v.graph
+                .edges()
+                .iter()
+                .enumerate()
+                .filter_map(|(l, &(a, b))| match (a == i, b == i) {
+                    (true, _) => Some((l, v.ids[b])),
+                    (_, true) => Some((l, v.ids[a])),
+                    _ => None,
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Runs the plant; returns the report and the process exit code.
+pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
+    let v = o.scenario;
+    let n = v.len();
+    let time = v.scenario.time;
+    if o.agent_command.is_none() {
+        if let Some(e) = v
+            .scenario
+            .events
+            .iter()
+            .find(|e| e.action == EventAction::Restart)
+        {
+            return Err(anyhow!(
+                "{}: `restart` at {} h needs --agent-program (bess-hil run passes it)",
+                v.scenario.name,
+                e.at
+            ));
+        }
+    }
+    let ns = Namespace::new(o.run_id, n)?;
+    let ports = Ports::open(&ns, v)?;
+    let mut agents = Agents {
+        latest: vec![None; n],
+        pid: vec![None; n],
+        ready: vec![false; n],
+        last_heard: vec![None; n],
+        late: vec![0; n],
+        ..Default::default()
+    };
+    agents.await_ready(&ports, v, &(0..n).collect::<Vec<_>>(), o.startup_timeout)?;
+
+    let mut plant = Plant::new(v);
+    let mut metrics = Metrics::new(v);
+    let mut lateness: Vec<u64> = Vec::new();
+    let (mut overruns, mut overrun_max, mut misses) = (0u64, 0u64, 0u64);
+    let mut log = String::from("tick,battery,power\n");
+    let (mut changes, mut restarted) = (Vec::new(), Vec::new());
+    let mut seq = 0u64;
+    let period_ns = (1e9 / time.tick_rate_hz).round() as u64;
+    let wall_start = ipc::monotonic_ns();
+    let mut deadline = wall_start;
+    let links = links_of(v);
+    let leader = v.scenario.trigger.leader;
+
+    for k in 0..time.ticks() {
+        let t = time.time_of(k);
+        changes.clear();
+        restarted.clear();
+        plant.events_at(k, &mut changes, &mut restarted);
+        for i in 0..n {
+            if !plant.topology.is_alive(i) && agents.ready[i] {
+                agents.kill(i);
+            }
+        }
+        if !restarted.is_empty() {
+            let command = o
+                .agent_command
+                .as_ref()
+                .ok_or_else(|| anyhow!("restart needs an agent command"))?;
+            for &i in &restarted {
+                let child = Command::new(&command.program)
+                    .args(&command.args)
+                    .args(["--id", &v.ids[i].to_string()])
+                    .spawn()
+                    .with_context(|| format!("restarting agent {}", v.ids[i]))?;
+                agents.children.push(child);
+                // Its start-up counts against the same deadline as silence.
+                agents.last_heard[i] = Some(Instant::now());
+            }
+            // Lockstep waits for the newcomers; realtime carries on and lets them
+            // catch up (their setpoints count as late until they do).
+            if o.mode == Mode::Lockstep {
+                agents.await_ready(&ports, v, &restarted, o.startup_timeout)?;
+            }
+        }
+
+        // Measurements for tick k.
+        let average_load = plant.average_load(t);
+        for i in (0..n).filter(|&i| plant.topology.is_alive(i)) {
+            let up = plant.topology.links_up();
+            let mask = links[i]
+                .iter()
+                .filter(|(l, _)| up[*l])
+                .fold(0u64, |m, (_, p)| m | 1 << (p - 1));
+            seq += 1;
+            let msg = MeasurementMsg {
+                header: Header {
+                    sender: PLANT_ID,
+                    seq,
+                    tick: k,
+                    sim_time: t,
+                    send_stamp_ns: ipc::monotonic_ns(),
+                    ..Default::default()
+                },
+                soc: plant.batteries[i].soc,
+                load: plant.load(i, t),
+                average_load: if leader == Some(v.ids[i]) {
+                    average_load
+                } else {
+                    0.0
+                },
+                links_up: mask,
+                connected: plant.topology.is_connected(i) as u8,
+                ..Default::default()
+            };
+            ipc::send(&ports.measurements[i], msg)?;
+            ports.wakes[i]
+                .notify()
+                .map_err(|e| anyhow!("wake agent {}: {e:?}", v.ids[i]))?;
+        }
+
+        // Setpoints for tick k.
+        let mut lost: Vec<usize> = Vec::new();
+        match o.mode {
+            Mode::Lockstep => {
+                let since = Instant::now();
+                loop {
+                    agents.collect(&ports, v)?;
+                    let waiting: Vec<usize> = (0..n)
+                        .filter(|&i| plant.topology.is_alive(i) && !agents.has(i, k))
+                        .collect();
+                    if waiting.is_empty() {
+                        break;
+                    }
+                    if ports.terminated() {
+                        return Err(fail(exit::TERMINATED, format!("terminated at tick {k}")));
+                    }
+                    if since.elapsed() > o.agent_deadline {
+                        lost = waiting;
+                        break;
+                    }
+                    let _ = ports.listener.timed_wait(|_| {}, Duration::from_millis(10));
+                }
+            }
+            Mode::Realtime => {
+                deadline += period_ns;
+                clock::sleep_until(deadline);
+                let late_ns = ipc::monotonic_ns().saturating_sub(deadline);
+                lateness.push(late_ns);
+                if late_ns > period_ns {
+                    misses += 1;
+                    overruns += 1;
+                    let periods = late_ns / period_ns;
+                    overrun_max = overrun_max.max(periods);
+                    if o.policy == OverrunPolicy::Skip {
+                        deadline += periods * period_ns;
+                    }
+                }
+                if ports.terminated() {
+                    return Err(fail(exit::TERMINATED, format!("terminated at tick {k}")));
+                }
+                agents.collect(&ports, v)?;
+                for i in (0..n).filter(|&i| plant.topology.is_alive(i)) {
+                    if !agents.has(i, k) {
+                        agents.late[i] += 1;
+                        let silent =
+                            agents.last_heard[i].is_none_or(|h| h.elapsed() > o.agent_deadline);
+                        if silent {
+                            lost.push(i);
+                        }
+                    }
+                }
+            }
+        }
+        // An agent that stopped answering is dead from this tick on: its links go
+        // down for its neighbours at the next tick.
+        for &i in &lost {
+            let how = match agents.pid[i] {
+                // SAFETY: signal 0 only checks whether the process exists.
+                Some(pid) if unsafe { libc::kill(pid as libc::pid_t, 0) } == 0 => "hung",
+                _ => "exited",
+            };
+            eprintln!(
+                "bess-plant: agent {} {how} (silent for {:?}) at tick {k}; dropping its links",
+                v.ids[i], o.agent_deadline
+            );
+            agents
+                .deaths
+                .push(format!("agent {} {how} at {t:.4} h", v.ids[i]));
+            agents.kill(i);
+            plant
+                .topology
+                .apply(EventAction::Kill, Some(i), None, &mut changes);
+        }
+
+        // Everything the agents sent for this tick is in the taps now (they publish
+        // edge samples and events before their setpoint).
+        for tap in &ports.edge_taps {
+            while let Some(s) = tap.receive().map_err(|e| anyhow!("receive: {e:?}"))? {
+                let m = s.payload().to_message();
+                metrics.on_message(&m, time.time_of(m.sent_tick));
+            }
+        }
+        while let Some(s) = ports
+            .agent_events
+            .receive()
+            .map_err(|e| anyhow!("receive: {e:?}"))?
+        {
+            let e = s.payload();
+            metrics.on_agent_event(e.header.sender, &e.to_event(), e.header.sim_time);
+        }
+
+        let live = |i: usize| plant.topology.is_alive(i) && !lost.contains(&i);
+        let powers: Vec<Option<f64>> = (0..n)
+            .map(|i| agents.latest[i].filter(|_| live(i)).map(|s| s.power))
+            .collect();
+        let estimates: Vec<Option<[f64; 2]>> = (0..n)
+            .map(|i| {
+                agents.latest[i]
+                    .filter(|_| live(i))
+                    .map(|s| [s.power_estimate, s.soc_estimate])
+            })
+            .collect();
+        let rates: Vec<[f64; 2]> = (0..n)
+            .map(|i| {
+                agents.latest[i]
+                    .filter(|_| live(i))
+                    .map_or([0.0; 2], |s| s.h_tilde_rate)
+            })
+            .collect();
+        if o.out.is_some() {
+            for (i, p) in powers.iter().enumerate() {
+                if let Some(p) = p {
+                    log.push_str(&format!("{k},{},{p:?}\n", v.ids[i]));
+                }
+            }
+        }
+        let changed = !changes.is_empty() || k == 0;
+        advance_and_observe(
+            &mut plant,
+            &mut metrics,
+            k,
+            t,
+            time.step,
+            &powers,
+            &estimates,
+            &rates,
+            changed,
+        );
+        if k % (time.ticks() / 10).max(1) == 0 && k > 0 {
+            eprintln!(
+                "bess-plant: tick {k}/{} ({:.0} %)",
+                time.ticks(),
+                100.0 * k as f64 / time.ticks() as f64
+            );
+        }
+    }
+
+    for i in 0..n {
+        seq += 1;
+        let stop = MeasurementMsg {
+            header: Header {
+                sender: PLANT_ID,
+                seq,
+                tick: time.ticks(),
+                sim_time: time.horizon,
+                send_stamp_ns: ipc::monotonic_ns(),
+                ..Default::default()
+            },
+            stop: 1,
+            ..Default::default()
+        };
+        ipc::send(&ports.measurements[i], stop)?;
+        let _ = ports.wakes[i].notify();
+    }
+    for mut c in agents.children.drain(..) {
+        let t0 = Instant::now();
+        while c.try_wait().ok().flatten().is_none() && t0.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let _ = c.kill();
+        let _ = c.wait();
+    }
+
+    let mut report = metrics.report(&plant);
+    report.scenario = v.scenario.name.clone();
+    lateness.sort_unstable();
+    report.timing = Some(TimingReport {
+        mode: format!("{:?}", o.mode).to_lowercase(),
+        tick_rate_hz: time.tick_rate_hz,
+        ticks: time.ticks(),
+        wall_s: (ipc::monotonic_ns() - wall_start) as f64 / 1e9,
+        lateness_p50_us: percentile(&lateness, 0.5),
+        lateness_p99_us: percentile(&lateness, 0.99),
+        lateness_max_us: lateness.last().map_or(0.0, |&x| x as f64 / 1000.0),
+        deadline_misses: misses,
+        overrun_policy: format!("{:?}", o.policy).to_lowercase(),
+        overruns,
+        overrun_max_periods: overrun_max,
+        late_setpoints: agents.late.clone(),
+        agent_deaths: agents.deaths.clone(),
+    });
+    if let Some(dir) = &o.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::write(
+            dir.join("report.json"),
+            serde_json::to_string_pretty(&report)?,
+        )
+        .with_context(|| format!("writing {}", dir.join("report.json").display()))?;
+        std::fs::write(dir.join("setpoints.csv"), log)
+            .with_context(|| format!("writing {}", dir.display()))?;
+    }
+    Ok((report, exit::OK))
+}

@@ -1,0 +1,464 @@
+//! The multi-process runtime, end to end: the real `bess-hil run` launcher starting
+//! the real `bess-plant` and `bess-agent` binaries over real iceoryx2 shared memory.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn out_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("bess-rt-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_bess-hil"))
+        .args(args)
+        .output()
+        .expect("start bess-hil")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+fn report(dir: &Path) -> serde_json::Value {
+    let s = std::fs::read_to_string(dir.join("report.json")).expect("report.json");
+    serde_json::from_str(&s).expect("valid JSON")
+}
+
+/// Pids of live plant and agent processes whose command line names this run id.
+fn processes_of(run_id: &str) -> Vec<u32> {
+    let mut pids = Vec::new();
+    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let cmd = std::fs::read(e.path().join("cmdline")).unwrap_or_default();
+        let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+        let stat = std::fs::read_to_string(e.path().join("stat")).unwrap_or_default();
+        let zombie = stat.split(") ").nth(1).is_some_and(|s| s.starts_with('Z'));
+        let comm = std::fs::read_to_string(e.path().join("comm")).unwrap_or_default();
+        let ours = matches!(comm.trim(), "bess-plant" | "bess-agent");
+        if ours && cmd.contains(&format!("--run-id {run_id} ")) && !zombie {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+/// Files of this run's iceoryx2 namespace still on disk: shared memory in /dev/shm
+/// and the service and node records under /tmp/iceoryx2.
+fn shm_files_of(run_id: &str) -> Vec<String> {
+    let prefix = format!("bess_{run_id}_");
+    let mut found = Vec::new();
+    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
+    while let Some(dir) = dirs.pop() {
+        for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with(&prefix) {
+                found.push(e.path().display().to_string());
+            } else if e.path().is_dir() && dir != Path::new("/dev/shm") {
+                dirs.push(e.path());
+            }
+        }
+    }
+    found
+}
+
+fn sim_report(name: &str) -> serde_json::Value {
+    serde_json::to_value(common::run(&common::load(name))).expect("serialize")
+}
+
+fn without_timing(mut v: serde_json::Value) -> serde_json::Value {
+    if let Some(o) = v.as_object_mut() {
+        o.remove("timing");
+    }
+    v
+}
+
+#[test]
+fn lockstep_case1_is_bit_identical_to_sim() {
+    let dir = out_dir("lockstep");
+    let out = run(&[
+        "run",
+        "case1-event",
+        "--mode",
+        "lockstep",
+        "--run-id",
+        "lockc1",
+        "--out",
+        dir.to_str().unwrap_or(""),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}{}",
+        text(&out.stdout),
+        text(&out.stderr)
+    );
+    // Every setpoint of the run, bit for bit ({:?} prints the shortest exact form).
+    let v = common::load("case1-event");
+    let mut sim = bess_hil::Sim::new(&v);
+    sim.setpoint_log = Some(Vec::new());
+    while !sim.done() {
+        sim.step();
+    }
+    let mut expected = String::from("tick,battery,power\n");
+    for (k, i, p) in sim.setpoint_log.take().unwrap_or_default() {
+        expected.push_str(&format!("{k},{},{p:?}\n", v.ids[i]));
+    }
+    let got = std::fs::read_to_string(dir.join("setpoints.csv")).expect("setpoints.csv");
+    assert_eq!(got.lines().count(), 4 * 90_000 + 1);
+    if got != expected {
+        let (line, (a, b)) = got
+            .lines()
+            .zip(expected.lines())
+            .enumerate()
+            .find(|(_, (a, b))| a != b)
+            .unwrap_or((0, ("", "")));
+        panic!("first divergence at line {line}: run {a:?} vs sim {b:?}");
+    }
+    // And the report computed by the plant from the processes' traffic equals sim's.
+    let mut sim_r = serde_json::to_value(sim.report()).expect("json");
+    sim_r["scenario"] = serde_json::json!("case1-event");
+    assert_eq!(without_timing(report(&dir)), sim_r);
+    assert!(
+        shm_files_of("lockc1").is_empty(),
+        "{:?}",
+        shm_files_of("lockc1")
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn lockstep_kill_and_restart_of_an_agent_process_matches_sim() {
+    // Agent 2 is SIGKILLed at 0.5 h and a fresh process started at 1.0 h.
+    let dir = out_dir("killrestart");
+    let out = run(&[
+        "run",
+        "fault-kill-restart",
+        "--mode",
+        "lockstep",
+        "--run-id",
+        "lockkill",
+        "--out",
+        dir.to_str().unwrap_or(""),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}{}",
+        text(&out.stdout),
+        text(&out.stderr)
+    );
+    let r = report(&dir);
+    assert_eq!(without_timing(r.clone()), sim_report("fault-kill-restart"));
+    for e in r["estimators"].as_array().expect("estimators") {
+        // Survivors kept their funnels; the two edges of agent 2 restarted theirs.
+        assert!(e["funnel_ratio_max"].as_f64().unwrap_or(9.0) < 1.0);
+        assert_eq!(e["guard"]["funnel_restarts"], 2);
+    }
+    assert_eq!(
+        r["timing"]["agent_deaths"].as_array().map(Vec::len),
+        Some(0),
+        "the kill was planned"
+    );
+    assert!(shm_files_of("lockkill").is_empty());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn realtime_kill_and_restart_survivors_keep_the_funnel() {
+    let dir = out_dir("rtkill");
+    let out = run(&[
+        "run",
+        "fault-kill-restart",
+        "--run-id",
+        "rtkill",
+        "--out",
+        dir.to_str().unwrap_or(""),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}{}",
+        text(&out.stdout),
+        text(&out.stderr)
+    );
+    let r = report(&dir);
+    for e in r["estimators"].as_array().expect("estimators") {
+        assert!(
+            e["funnel_ratio_max"].as_f64().unwrap_or(9.0) < 1.0,
+            "{}",
+            e["estimator"]
+        );
+        assert!(
+            e["guard"]["funnel_restarts"].as_u64().unwrap_or(0) >= 2,
+            "{}",
+            e["guard"]
+        );
+    }
+    // The restarted agent rejoined and the system converged like the deterministic
+    // run: final SoC per battery within 1e-3 of sim's (timing differs, the physics not).
+    let sim = sim_report("fault-kill-restart");
+    for (a, b) in r["depletion"]["final_soc"]
+        .as_array()
+        .expect("soc")
+        .iter()
+        .zip(sim["depletion"]["final_soc"].as_array().expect("soc"))
+    {
+        let (a, b) = (a.as_f64().unwrap_or(9.0), b.as_f64().unwrap_or(0.0));
+        assert!((a - b).abs() < 1e-3, "final SoC {a} vs sim {b}");
+    }
+    assert_eq!(r["non_finite_values"], 0);
+    assert!(processes_of("rtkill").is_empty());
+    assert!(shm_files_of("rtkill").is_empty());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_sigkilled_run_never_blocks_the_next_one_with_the_same_id() {
+    let dir = out_dir("stale");
+    let mut launcher = Command::new(env!("CARGO_BIN_EXE_bess-hil"))
+        .args([
+            "run",
+            "default",
+            "--run-id",
+            "stale",
+            "--out",
+            dir.to_str().unwrap_or(""),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn");
+    let t0 = Instant::now();
+    while processes_of("stale").len() < 5 && t0.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    // SIGKILL everything: the launcher gets no chance to clean up.
+    for pid in processes_of("stale") {
+        // SAFETY: SIGKILL to processes of our own test run.
+        unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
+    }
+    // SAFETY: as above.
+    unsafe { libc::kill(launcher.id() as libc::pid_t, libc::SIGKILL) };
+    let _ = launcher.wait();
+    let t0 = Instant::now();
+    while !processes_of("stale").is_empty() && t0.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let out = run(&[
+        "run",
+        "default",
+        "--mode",
+        "lockstep",
+        "--run-id",
+        "stale",
+        "--out",
+        dir.to_str().unwrap_or(""),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(without_timing(report(&dir)), sim_report("default"));
+    assert!(
+        shm_files_of("stale").is_empty(),
+        "{:?}",
+        shm_files_of("stale")
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn realtime_default_at_1khz_completes_with_its_report() {
+    let dir = out_dir("realtime");
+    let started = Instant::now();
+    let out = run(&[
+        "run",
+        "default",
+        "--run-id",
+        "rtdef",
+        "--out",
+        dir.to_str().unwrap_or(""),
+    ]);
+    let wall = started.elapsed();
+    let stdout = text(&out.stdout);
+    println!("{stdout}");
+    assert!(out.status.success(), "{stdout}{}", text(&out.stderr));
+    let r = report(&dir);
+    let t = &r["timing"];
+    assert_eq!(t["mode"], "realtime");
+    assert_eq!(t["ticks"], 20_000);
+    // 20 000 ticks at 1 kHz: the wall time is the schedule's, not as fast as possible.
+    let wall_s = t["wall_s"].as_f64().unwrap_or(0.0);
+    assert!((19.5..40.0).contains(&wall_s), "wall {wall_s} s");
+    assert!(wall >= Duration::from_secs(19));
+    // Generous: late setpoints happen under host stalls, but not on most ticks.
+    for late in t["late_setpoints"].as_array().expect("late") {
+        assert!(
+            late.as_u64().unwrap_or(u64::MAX) < 2_000,
+            "late setpoints {late}"
+        );
+    }
+    for e in r["estimators"].as_array().expect("estimators") {
+        assert!(
+            e["funnel_ratio_max"].as_f64().unwrap_or(9.0) < 1.0,
+            "{}",
+            e["estimator"]
+        );
+    }
+    assert_eq!(r["non_finite_values"], 0);
+    assert!(shm_files_of("rtdef").is_empty());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn two_concurrent_runs_do_not_see_each_other() {
+    let (da, db) = (out_dir("iso-a"), out_dir("iso-b"));
+    let spawn = |id: &str, dir: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_bess-hil"))
+            .args([
+                "run",
+                "default",
+                "--mode",
+                "lockstep",
+                "--run-id",
+                id,
+                "--out",
+                dir.to_str().unwrap_or(""),
+            ])
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("spawn")
+    };
+    let (mut a, mut b) = (spawn("isoa", &da), spawn("isob", &db));
+    assert!(a.wait().expect("wait").success());
+    assert!(b.wait().expect("wait").success());
+    // Each saw exactly its own 4 agents: both reports equal the in-process one.
+    let expected = sim_report("default");
+    assert_eq!(without_timing(report(&da)), expected);
+    assert_eq!(without_timing(report(&db)), expected);
+    std::fs::remove_dir_all(&da).ok();
+    std::fs::remove_dir_all(&db).ok();
+}
+
+#[test]
+fn sigterm_stops_every_process_and_leaves_no_shared_memory() {
+    let dir = out_dir("sigterm");
+    let mut launcher = Command::new(env!("CARGO_BIN_EXE_bess-hil"))
+        .args([
+            "run",
+            "default",
+            "--run-id",
+            "sigterm",
+            "--out",
+            dir.to_str().unwrap_or(""),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let t0 = Instant::now();
+    while processes_of("sigterm").len() < 5 && t0.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert_eq!(processes_of("sigterm").len(), 5, "plant + 4 agents running");
+    std::thread::sleep(Duration::from_secs(1));
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(launcher.id() as libc::pid_t, libc::SIGTERM) };
+    let status = launcher.wait().expect("wait");
+    let mut err = String::new();
+    if let Some(mut e) = launcher.stderr.take() {
+        use std::io::Read;
+        let _ = e.read_to_string(&mut err);
+    }
+    assert_eq!(status.code(), Some(5), "{err}");
+    assert!(err.contains("terminated"), "{err}");
+    assert!(
+        processes_of("sigterm").is_empty(),
+        "orphans: {:?}",
+        processes_of("sigterm")
+    );
+    assert!(
+        shm_files_of("sigterm").is_empty(),
+        "{:?}",
+        shm_files_of("sigterm")
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn plant_death_is_noticed_by_the_agents_and_reported() {
+    let dir = out_dir("plantdeath");
+    let launcher = Command::new(env!("CARGO_BIN_EXE_bess-hil"))
+        .args([
+            "run",
+            "default",
+            "--run-id",
+            "plantdeath",
+            "--out",
+            dir.to_str().unwrap_or(""),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let t0 = Instant::now();
+    while processes_of("plantdeath").len() < 5 && t0.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_secs(1));
+    let plant = processes_of("plantdeath").into_iter().find(|&p| {
+        std::fs::read_to_string(format!("/proc/{p}/comm")).is_ok_and(|c| c.trim() == "bess-plant")
+    });
+    let plant = plant.expect("the plant runs");
+    // SAFETY: SIGKILL to the plant process of our own run.
+    unsafe { libc::kill(plant as libc::pid_t, libc::SIGKILL) };
+    let out = launcher.wait_with_output().expect("wait");
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("bess-plant failed (signal 9)"), "{err}");
+    // The agents noticed on their own, within their plant deadline, with their own code.
+    for id in 1..=4 {
+        assert!(
+            err.contains(&format!("bess-agent {id}: exit code 3 (lost the plant)")),
+            "{err}"
+        );
+    }
+    assert!(
+        processes_of("plantdeath").is_empty(),
+        "orphans: {:?}",
+        processes_of("plantdeath")
+    );
+    assert!(
+        shm_files_of("plantdeath").is_empty(),
+        "{:?}",
+        shm_files_of("plantdeath")
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_input_starts_no_process() {
+    let dir = out_dir("bad");
+    let file = dir.with_extension("toml");
+    let base = std::fs::read_to_string(common::scenario_path("default")).expect("default");
+    std::fs::write(&file, base.replacen("k_r = 5.0", "k_r = 1.0", 1)).expect("write");
+    let out = run(&[
+        "run",
+        file.to_str().unwrap_or(""),
+        "--run-id",
+        "badinput",
+        "--out",
+        dir.to_str().unwrap_or(""),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).contains("estimator.power.k_r"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(!dir.join("report.json").exists());
+    assert!(processes_of("badinput").is_empty());
+    std::fs::remove_file(&file).ok();
+}
