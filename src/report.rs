@@ -66,6 +66,9 @@ struct PerEstimator {
     forced_triggers: u64,
     margin_exchanges: u64,
     retries: u64,
+    dropped: u64,
+    duplicated: u64,
+    delayed: u64,
     agent_funnel_violations: u64,
     funnel_restarts: u64,
 }
@@ -197,6 +200,17 @@ impl Metrics {
                 if from < peer {
                     self.per[estimator.index()].agent_funnel_violations += 1;
                 }
+            }
+            AgentEvent::LinkFault {
+                estimator,
+                copies,
+                delay_ticks,
+                ..
+            } => {
+                let per = &mut self.per[estimator.index()];
+                per.dropped += (copies == 0) as u64;
+                per.duplicated += (copies > 1) as u64;
+                per.delayed += (copies > 0 && delay_ticks > 0) as u64;
             }
             AgentEvent::Guard {
                 estimator, action, ..
@@ -388,6 +402,11 @@ impl Metrics {
                     min_inter_event_time_s: min_gap.map(|g| g * 3600.0),
                     min_inter_event_ticks: min_gap.map(|g| (g / self.dt).round() as u64),
                     h_tilde_rate_max: p.h_tilde_rate_max,
+                    link_faults: LinkFaultReport {
+                        dropped: p.dropped,
+                        duplicated: p.duplicated,
+                        delayed: p.delayed,
+                    },
                     guard: GuardReport {
                         forced_triggers: p.forced_triggers,
                         margin_exchanges: p.margin_exchanges,
@@ -491,6 +510,14 @@ pub struct GuardReport {
     pub funnel_restarts: u64,
 }
 
+/// Messages the lossy-link transport dropped, duplicated or delayed.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+pub struct LinkFaultReport {
+    pub dropped: u64,
+    pub duplicated: u64,
+    pub delayed: u64,
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct EstimatorReport {
     pub estimator: String,
@@ -522,6 +549,8 @@ pub struct EstimatorReport {
     pub min_inter_event_ticks: Option<u64>,
     /// Largest observed |dh̃/dt| (per hour): the h̄ of eq. (16)-(17) actually seen.
     pub h_tilde_rate_max: f64,
+    /// Faults injected into this estimator's messages (lossy links).
+    pub link_faults: LinkFaultReport,
     pub guard: GuardReport,
 }
 
@@ -643,6 +672,14 @@ impl std::fmt::Display for Report {
                 "  guard                 {} forced triggers, {} margin exchanges, {} violations, {} funnel restarts",
                 e.guard.forced_triggers, e.guard.margin_exchanges, e.guard.funnel_violations, e.guard.funnel_restarts
             )?;
+            let lf = &e.link_faults;
+            if lf.dropped + lf.duplicated + lf.delayed + e.guard.retries > 0 {
+                writeln!(
+                    f,
+                    "  lossy links           {} dropped, {} duplicated, {} delayed; {} requests retried",
+                    lf.dropped, lf.duplicated, lf.delayed, e.guard.retries
+                )?;
+            }
         }
         let sd = &self.supply_demand;
         writeln!(

@@ -18,6 +18,8 @@ pub struct Sim<'a> {
     outputs: Vec<StepOutput>,
     /// Messages sent at the previous tick, per receiving agent index.
     inboxes: Vec<Vec<EdgeMessage>>,
+    /// Messages a lossy link delays: `(tick the sender puts it on the wire, message)`.
+    delayed: Vec<(u64, EdgeMessage)>,
     links: Vec<Vec<LinkChange>>,
     changes: Vec<TopologyChange>,
     restarted: Vec<usize>,
@@ -47,6 +49,7 @@ impl<'a> Sim<'a> {
             agents,
             outputs: vec![StepOutput::default(); n],
             inboxes: vec![Vec::new(); n],
+            delayed: Vec::new(),
             links: vec![Vec::new(); n],
             changes: Vec::new(),
             restarted: Vec::new(),
@@ -96,6 +99,8 @@ impl<'a> Sim<'a> {
         for i in 0..v.len() {
             if !self.plant.topology.is_alive(i) {
                 self.agents[i] = None;
+                let id = v.ids[i];
+                self.delayed.retain(|(_, m)| m.from != id);
             }
         }
         for &i in &self.restarted {
@@ -141,6 +146,20 @@ impl<'a> Sim<'a> {
         for inbox in &mut self.inboxes {
             inbox.clear();
         }
+        // Delayed messages whose time has come go on the wire (a dead sender's
+        // queue died with it: see the kill handling above).
+        let mut i = 0;
+        while i < self.delayed.len() {
+            if self.delayed[i].0 == k {
+                let (_, m) = self.delayed.swap_remove(i);
+                self.metrics.on_message(&m, t);
+                if let Some(j) = v.index_of(m.to) {
+                    self.inboxes[j].push(m);
+                }
+            } else {
+                i += 1;
+            }
+        }
         for i in 0..v.len() {
             if self.agents[i].is_none() {
                 continue;
@@ -148,10 +167,22 @@ impl<'a> Sim<'a> {
             if let Some(log) = &mut self.message_log {
                 log.extend_from_slice(&self.outputs[i].messages);
             }
-            for m in &self.outputs[i].messages {
-                self.metrics.on_message(m, t);
-                if let Some(j) = v.index_of(m.to) {
-                    self.inboxes[j].push(*m);
+            // The transport's verdict: on the wire now (delivered next tick), later,
+            // twice, or never. The metrics count what goes on the wire, when it does.
+            for (m, verdict) in self.outputs[i]
+                .messages
+                .iter()
+                .zip(&self.outputs[i].verdicts)
+            {
+                for _ in 0..verdict.copies {
+                    if verdict.delay_ticks == 0 {
+                        self.metrics.on_message(m, t);
+                        if let Some(j) = v.index_of(m.to) {
+                            self.inboxes[j].push(*m);
+                        }
+                    } else {
+                        self.delayed.push((k + verdict.delay_ticks, *m));
+                    }
                 }
             }
             for e in &self.outputs[i].events {

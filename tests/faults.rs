@@ -73,3 +73,69 @@ fn link_flaps_keep_the_funnel_and_the_symmetry() {
     common::assert_funnel_held(&r);
     assert_sums_below(sums, 1e-9);
 }
+
+#[test]
+fn under_ten_percent_drops_the_ends_of_an_edge_disagree_only_briefly() {
+    let v = common::load("fault-lossy-links");
+    let mut sim = Sim::new(&v);
+    let (mut longest, mut mismatched_ticks, mut run) =
+        (0u64, 0u64, std::collections::HashMap::new());
+    while !sim.done() {
+        sim.step();
+        for &(a, b) in v.graph.edges() {
+            let (Some(x), Some(y)) = (&sim.agents[a], &sim.agents[b]) else {
+                continue;
+            };
+            for e in Estimator::BOTH {
+                let held = |agent: &bess_agent::Agent, peer: u32| {
+                    agent
+                        .estimator(e)
+                        .edges()
+                        .iter()
+                        .find(|l| l.peer == peer)
+                        .and_then(|l| l.held().map(|h| h.h))
+                };
+                let (hx, hy) = (held(x, v.ids[b]), held(y, v.ids[a]));
+                let agree = match (hx, hy) {
+                    (Some(p), Some(q)) => p == -q,
+                    (None, None) => true,
+                    _ => false,
+                };
+                let r = run.entry((a, b, e)).or_insert(0u64);
+                if agree {
+                    *r = 0;
+                } else {
+                    *r += 1;
+                    mismatched_ticks += 1;
+                    longest = longest.max(*r);
+                }
+            }
+        }
+    }
+    let r = sim.report();
+    println!("{r}");
+    let dropped: u64 = r.estimators.iter().map(|e| e.link_faults.dropped).sum();
+    let retries: u64 = r.estimators.iter().map(|e| e.guard.retries).sum();
+    println!("dropped {dropped}, retries {retries}, edge-ticks with H_ij ≠ −H_ji: {mismatched_ticks}, longest run {longest} ticks");
+    assert!(dropped > 100, "the scenario really loses messages");
+    assert!(retries > 0);
+    // Each failed attempt (request or reply lost: ≈ 19 %) costs a 10-tick retry, so
+    // runs are short and rare: a few consecutive losses at worst.
+    let edge_ticks = (v.scenario.time.ticks() * v.graph.edges().len() as u64 * 2) as f64;
+    assert!(
+        (mismatched_ticks as f64) < 0.05 * edge_ticks,
+        "{mismatched_ticks} of {edge_ticks} edge-ticks"
+    );
+    assert!(
+        longest <= 100,
+        "ends disagreed for {longest} ticks in a row"
+    );
+    common::assert_funnel_held(&r);
+    for e in &r.estimators {
+        assert!(
+            e.steady_error.is_some_and(|x| x <= e.steady_bound),
+            "{}",
+            e.estimator
+        );
+    }
+}

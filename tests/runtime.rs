@@ -169,6 +169,38 @@ fn lockstep_kill_and_restart_of_an_agent_process_matches_sim() {
 }
 
 #[test]
+fn lockstep_with_lossy_links_matches_sim() {
+    // Faults are drawn from the seed per message, so the processes inject exactly
+    // the drops, duplicates and delays the in-process runner does.
+    let dir = out_dir("lossy");
+    let out = run(&[
+        "run",
+        "fault-lossy-links",
+        "--mode",
+        "lockstep",
+        "--run-id",
+        "lossy",
+        "--out",
+        dir.to_str().unwrap_or(""),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}{}",
+        text(&out.stdout),
+        text(&out.stderr)
+    );
+    let r = report(&dir);
+    assert_eq!(without_timing(r.clone()), sim_report("fault-lossy-links"));
+    assert!(
+        r["estimators"][0]["link_faults"]["dropped"]
+            .as_u64()
+            .unwrap_or(0)
+            > 50
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn realtime_kill_and_restart_survivors_keep_the_funnel() {
     let dir = out_dir("rtkill");
     let out = run(&[

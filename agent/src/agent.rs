@@ -6,6 +6,7 @@ use crate::allocation::allocate;
 use crate::config::AgentConfig;
 use crate::estimator::{AverageEstimator, EstimatorStats, EstimatorTelemetry, Law};
 use crate::message::{AgentEvent, EdgeMessage, Estimator, LinkChange};
+use crate::transport::Verdict;
 use bess_config::TriggerMode;
 
 /// The plant's measurement of this battery at a tick.
@@ -55,6 +56,8 @@ pub struct StepOutput {
     pub events: Vec<AgentEvent>,
     /// Per estimator (index [`Estimator::index`]).
     pub telemetry: [EstimatorTelemetry; 2],
+    /// What the transport does with each of `messages` (lossy links), same order.
+    pub verdicts: Vec<Verdict>,
 }
 
 /// One battery agent.
@@ -149,6 +152,23 @@ impl Agent {
         for (k, est) in self.estimators.iter_mut().enumerate() {
             est.integrate(input.time, sh.dt, signals[k].0, &sh);
         }
+        out.verdicts.clear();
+        for m in &out.messages {
+            let v = if self.config.transport.is_lossless() {
+                Verdict::DELIVER
+            } else {
+                self.config.transport.verdict(m)
+            };
+            if v.is_fault() {
+                out.events.push(AgentEvent::LinkFault {
+                    peer: m.to,
+                    estimator: m.estimator,
+                    copies: v.copies,
+                    delay_ticks: v.delay_ticks,
+                });
+            }
+            out.verdicts.push(v);
+        }
     }
 }
 
@@ -199,6 +219,7 @@ mod tests {
             allocation: AllocationRule::Paper,
             epsilon: 1e-3,
             is_leader: false,
+            transport: Default::default(),
         }
     }
 

@@ -1,6 +1,7 @@
 //! What one agent knows of the scenario: its neighbours, its two estimators'
 //! parameters and the trigger mode, derived once from a validated scenario.
 
+use crate::transport::Transport;
 use crate::trigger::Threshold;
 use bess_config::{
     AllocationRule, EstimatorParams, PeerModel, SelfRule, TriggerMode, TriggerParams, ValidScenario,
@@ -85,6 +86,8 @@ pub struct AgentConfig {
     pub epsilon: f64,
     /// Node baseline: this agent is fed the network average load.
     pub is_leader: bool,
+    /// Lossy-link faults this agent's transport injects into what it sends.
+    pub transport: Transport,
 }
 
 impl AgentConfig {
@@ -120,6 +123,11 @@ impl AgentConfig {
             allocation: s.allocation.rule,
             epsilon: s.allocation.epsilon,
             is_leader: s.trigger.mode == TriggerMode::Node && s.trigger.leader == Some(id),
+            transport: Transport {
+                seed: s.seed,
+                faults: s.link_faults.clone(),
+                dt: s.time.step,
+            },
         })
     }
 

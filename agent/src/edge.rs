@@ -308,7 +308,7 @@ impl EdgeLink {
                     if let Some((_, own)) = self.own_sample.filter(|s| s.0 == msg.sent_tick) {
                         self.own_sample = None;
                         let pair = Pending {
-                            apply_tick: ctx.tick,
+                            apply_tick: msg.sent_tick + 1,
                             own,
                             peer: value,
                             peer_rate: 0.0,
@@ -338,7 +338,9 @@ impl EdgeLink {
             self.funnel = funnel;
         }
         let delta = own - peer;
-        let t = ctx.time;
+        // Both ends evaluate the pair at the agreed apply tick, not when they happen
+        // to settle it: a late reply then still gives exactly opposite terms.
+        let t = pair.apply_tick as f64 * sh.dt;
         let restart_funnel = |ctx: &mut Tick| {
             let rho0 = cfg.params.rho0.max(RESTART_MARGIN * delta.abs());
             ctx.events.push(AgentEvent::FunnelStarted {

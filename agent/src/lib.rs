@@ -24,8 +24,10 @@ pub mod edge;
 pub mod estimator;
 pub mod funnel;
 pub mod message;
+pub mod transport;
 pub mod trigger;
 
 pub use agent::{Agent, Measurement, Setpoint, StepInput, StepOutput};
 pub use config::{AgentConfig, AgentConfigError};
 pub use message::{AgentEvent, EdgeMessage, Estimator, GuardAction, LinkChange, Payload};
+pub use transport::{Transport, Verdict};

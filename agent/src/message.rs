@@ -120,4 +120,12 @@ pub enum AgentEvent {
         estimator: Estimator,
         action: GuardAction,
     },
+    /// The transport injected a fault into a message to `peer` (lossy link):
+    /// `copies` 0 = dropped, 2 = duplicated; `delay_ticks` extra delay.
+    LinkFault {
+        peer: u32,
+        estimator: Estimator,
+        copies: u8,
+        delay_ticks: u64,
+    },
 }

@@ -30,6 +30,37 @@ pub struct Scenario {
     pub allocation: AllocationConfig,
     #[serde(default, rename = "event")]
     pub events: Vec<Event>,
+    /// Lossy links: faults injected at the sending agent's transport layer.
+    #[serde(default, rename = "link_fault")]
+    pub link_faults: Vec<LinkFault>,
+}
+
+/// Message faults on one link (or every link), drawn per message from the scenario
+/// seed, so a run and its replay inject the same faults.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LinkFault {
+    /// The link `[a, b]` (both directions); omitted: every link.
+    #[serde(default)]
+    pub link: Option<[u32; 2]>,
+    /// Probability that a message is lost.
+    #[serde(default)]
+    pub drop: f64,
+    /// Probability that a message is delivered twice.
+    #[serde(default)]
+    pub duplicate: f64,
+    /// Fixed extra delivery delay, in ticks.
+    #[serde(default)]
+    pub delay_ticks: u64,
+    /// Random extra delay, uniform in 0..=jitter_ticks.
+    #[serde(default)]
+    pub jitter_ticks: u64,
+    /// Active from this time (time unit); default: the start.
+    #[serde(default)]
+    pub from: Option<f64>,
+    /// Active until this time; default: the end.
+    #[serde(default)]
+    pub until: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]

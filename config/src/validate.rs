@@ -536,6 +536,46 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
         (_, leader) => only(&mut p, leader.is_some(), "trigger.leader", "node"),
     }
     p.finite_positive("allocation.epsilon", s.allocation.epsilon);
+    for (k, lf) in s.link_faults.iter().enumerate() {
+        let f = |x: &str| format!("link_fault[{k}].{x}");
+        for (name, prob) in [("drop", lf.drop), ("duplicate", lf.duplicate)] {
+            p.check(
+                (0.0..=1.0).contains(&prob),
+                &f(name),
+                prob,
+                "a probability must lie in [0, 1]",
+            );
+        }
+        if lf.delay_ticks + lf.jitter_ticks > 10_000 {
+            p.add(
+                f("delay_ticks"),
+                lf.delay_ticks + lf.jitter_ticks,
+                "delay + jitter must be ≤ 10000 ticks",
+            );
+        }
+        if let Some([a, b]) = lf.link {
+            let known = match (index_of(a), index_of(b)) {
+                (Some(ia), Some(ib)) => edges.contains(&(ia.min(ib), ia.max(ib))),
+                _ => false,
+            };
+            if !known {
+                p.add(
+                    f("link"),
+                    format!("[{a}, {b}]"),
+                    "not an edge of graph.edges",
+                );
+            }
+        }
+        if let (Some(from), Some(until)) = (lf.from, lf.until) {
+            if until < from {
+                p.add(
+                    f("until"),
+                    until,
+                    format!("must not be before from = {from}"),
+                );
+            }
+        }
+    }
 
     // Derived facts and the step limit.
     let lambda_max = graph.laplacian_max_eigenvalue();

@@ -235,6 +235,19 @@ impl AgentEventMsg {
                 estimator: estimator_code(estimator),
                 ..base
             },
+            LinkFault {
+                peer,
+                estimator,
+                copies,
+                delay_ticks,
+            } => AgentEventMsg {
+                peer,
+                kind: 6,
+                estimator: estimator_code(estimator),
+                restart: copies,
+                a: delay_ticks as f64,
+                ..base
+            },
         }
     }
 
@@ -264,6 +277,12 @@ impl AgentEventMsg {
                 peer,
                 estimator,
                 action: GuardAction::MarginExchange,
+            },
+            6 => LinkFault {
+                peer,
+                estimator,
+                copies: self.restart,
+                delay_ticks: self.a as u64,
             },
             _ => Guard {
                 peer,

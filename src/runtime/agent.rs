@@ -78,7 +78,10 @@ pub fn run(o: AgentOptions) -> Result<u8> {
 
     let mut out = StepOutput::default();
     let mut inbox: Vec<EdgeMessage> = Vec::new();
-    let mut early: Vec<EdgeMessage> = Vec::new();
+    // Messages put on the wire at this agent's current tick or later (by a faster
+    // neighbour), keyed by that wire tick.
+    let mut early: Vec<(u64, EdgeMessage)> = Vec::new();
+    let mut delayed: Vec<(u64, EdgeMessage)> = Vec::new();
     let mut links = Vec::new();
     let mut prev_mask: Option<u64> = None;
     let mut pending: Vec<MeasurementMsg> = Vec::new();
@@ -133,10 +136,11 @@ pub fn run(o: AgentOptions) -> Result<u8> {
                 return Ok(exit::OK);
             }
             let tick = m.header.tick;
-            // Messages sent before this tick are applied now (the ordering rule).
+            // Messages put on the wire before this tick are applied now (the ordering
+            // rule; the wire tick is the header's, which a lossy link may delay).
             inbox.clear();
-            early.retain(|x| {
-                let due = x.sent_tick < tick;
+            early.retain(|(wire, x)| {
+                let due = *wire < tick;
                 if due {
                     inbox.push(*x);
                 }
@@ -151,10 +155,11 @@ pub fn run(o: AgentOptions) -> Result<u8> {
                     if msg.to != o.id {
                         continue;
                     }
-                    if msg.sent_tick < tick {
+                    let wire = s.payload().header.tick;
+                    if wire < tick {
                         inbox.push(msg);
                     } else {
-                        early.push(msg);
+                        early.push((wire, msg));
                     }
                 }
             }
@@ -177,11 +182,24 @@ pub fn run(o: AgentOptions) -> Result<u8> {
                 inbox: &inbox,
             };
             agent.step(&input, &mut out);
-            for msg in &out.messages {
-                ipc::send(
-                    &edges_out,
-                    EdgeMsg::from_message(msg, header(tick, m.header.sim_time)),
-                )?;
+            // Lossy links: the transport's verdict decides when (and how often) a
+            // message goes on the wire; delayed ones wait in this process.
+            for (msg, v) in out.messages.iter().zip(&out.verdicts) {
+                for _ in 0..v.copies {
+                    delayed.push((tick + v.delay_ticks, *msg));
+                }
+            }
+            let mut i = 0;
+            while i < delayed.len() {
+                if delayed[i].0 <= tick {
+                    let (_, msg) = delayed.remove(i);
+                    ipc::send(
+                        &edges_out,
+                        EdgeMsg::from_message(&msg, header(tick, m.header.sim_time)),
+                    )?;
+                } else {
+                    i += 1;
+                }
             }
             for e in &out.events {
                 ipc::send(

@@ -418,8 +418,9 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
         // edge samples and events before their setpoint).
         for tap in &ports.edge_taps {
             while let Some(s) = tap.receive().map_err(|e| anyhow!("receive: {e:?}"))? {
+                // Counted when it went on the wire (a lossy link may delay it).
                 let m = s.payload().to_message();
-                metrics.on_message(&m, time.time_of(m.sent_tick));
+                metrics.on_message(&m, time.time_of(s.payload().header.tick));
             }
         }
         while let Some(s) = ports
