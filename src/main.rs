@@ -54,6 +54,8 @@ enum Command {
         /// Run id (iceoryx2 namespace); default: scenario name + pid.
         #[arg(long)]
         run_id: Option<String>,
+        #[command(flatten)]
+        controls: bess_hil::runtime::launcher::RunControls,
     },
     /// Play a scenario deterministically in one process and print its report.
     Sim {
@@ -167,6 +169,7 @@ fn run(cli: Cli) -> Result<()> {
             out,
             json,
             run_id,
+            controls,
         } => {
             let path = resolve(&scenario)?;
             let v = bess_config::load(&path)?;
@@ -178,6 +181,7 @@ fn run(cli: Cli) -> Result<()> {
                     policy,
                     out,
                     run_id,
+                    controls,
                 },
             )?;
             println!("{report}");
@@ -186,6 +190,10 @@ fn run(cli: Cli) -> Result<()> {
                     "timing ({}): {} ticks in {:.2} s; lateness p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; {} misses, {} overruns; late setpoints {:?}",
                     t.mode, t.ticks, t.wall_s, t.lateness_p50_us, t.lateness_p99_us, t.lateness_max_us, t.deadline_misses, t.overruns, t.late_setpoints
                 );
+                println!("real-time controls in force: {}", t.controls.join("; "));
+                for d in &t.agent_deaths {
+                    println!("unplanned: {d}");
+                }
             }
             if let Some(out) = json {
                 std::fs::write(&out, serde_json::to_string_pretty(&report)?)

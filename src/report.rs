@@ -601,6 +601,8 @@ pub struct TimingReport {
     pub late_setpoints: Vec<u64>,
     /// Agents the plant found dead or hung (not the scenario's planned kills).
     pub agent_deaths: Vec<String>,
+    /// Real-time controls in force per process ("cpu, fifo (refused: mlockall)").
+    pub controls: Vec<String>,
 }
 
 /// The report of one run (`bess-hil sim --json` writes this).

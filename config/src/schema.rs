@@ -33,6 +33,31 @@ pub struct Scenario {
     /// Lossy links: faults injected at the sending agent's transport layer.
     #[serde(default, rename = "link_fault")]
     pub link_faults: Vec<LinkFault>,
+    /// Real-time controls of the processes (optional; flags override).
+    #[serde(default)]
+    pub realtime: RealtimeConfig,
+}
+
+/// Per-process real-time controls for `bess-hil run`. Each process applies what it
+/// can, says once what the OS refused, and the report lists what was in force.
+#[derive(Debug, Clone, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RealtimeConfig {
+    /// Pin the plant to this CPU.
+    #[serde(default)]
+    pub plant_cpu: Option<usize>,
+    /// Pin agents to these CPUs, round robin in battery order.
+    #[serde(default)]
+    pub agent_cpus: Vec<usize>,
+    /// SCHED_FIFO priority of the plant (1..=99); agents run one below it.
+    #[serde(default)]
+    pub fifo_priority: Option<i32>,
+    /// Lock all memory (mlockall) in every process.
+    #[serde(default)]
+    pub mlockall: bool,
+    /// Timer slack in ns for SCHED_OTHER processes (the kernel default is 50 µs).
+    #[serde(default)]
+    pub timer_slack_ns: Option<u64>,
 }
 
 /// Message faults on one link (or every link), drawn per message from the scenario

@@ -536,6 +536,14 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
         (_, leader) => only(&mut p, leader.is_some(), "trigger.leader", "node"),
     }
     p.finite_positive("allocation.epsilon", s.allocation.epsilon);
+    if let Some(prio) = s.realtime.fifo_priority {
+        p.check(
+            (2..=99).contains(&prio),
+            "realtime.fifo_priority",
+            prio as f64,
+            "SCHED_FIFO priority must lie in 2..=99 (agents run one below)",
+        );
+    }
     for (k, lf) in s.link_faults.iter().enumerate() {
         let f = |x: &str| format!("link_fault[{k}].{x}");
         for (name, prob) in [("drop", lf.drop), ("duplicate", lf.duplicate)] {

@@ -26,6 +26,8 @@ struct Args {
     /// Stop (exit code 3) when the plant sends nothing for this many seconds.
     #[arg(long, default_value_t = 5.0)]
     plant_deadline_s: f64,
+    #[command(flatten)]
+    controls: runtime::controls::ControlArgs,
 }
 
 fn main() -> std::process::ExitCode {
@@ -43,6 +45,10 @@ fn main() -> std::process::ExitCode {
                 run_id: &args.run_id,
                 mode: args.mode,
                 plant_deadline: Duration::from_secs_f64(args.plant_deadline_s.max(0.01)),
+                controls: args.controls.over(runtime::controls::Controls::agent(
+                    &v.scenario.realtime,
+                    v.index_of(args.id).unwrap_or(0),
+                )),
             })
         });
     match result {

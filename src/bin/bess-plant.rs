@@ -35,6 +35,8 @@ struct Args {
     /// The bess-agent binary, for `restart` events (bess-hil run passes it).
     #[arg(long)]
     agent_program: Option<PathBuf>,
+    #[command(flatten)]
+    controls: runtime::controls::ControlArgs,
 }
 
 fn main() -> std::process::ExitCode {
@@ -51,6 +53,9 @@ fn main() -> std::process::ExitCode {
                 out: args.out.clone(),
                 startup_timeout: Duration::from_secs_f64(args.startup_timeout_s.max(0.1)),
                 agent_deadline: Duration::from_secs_f64(args.agent_deadline_s.max(0.01)),
+                controls: args
+                    .controls
+                    .over(runtime::controls::Controls::plant(&v.scenario.realtime)),
                 agent_command: args.agent_program.clone().map(|program| {
                     runtime::plant::AgentCommand {
                         program,

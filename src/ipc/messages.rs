@@ -63,7 +63,45 @@ pub struct SetpointMsg {
     /// execute `kill` events on the real process.
     pub pid: u32,
     pub ready: u8,
-    pub _reserved: [u8; 7],
+    /// Ready announcement: real-time controls asked for / in force (bit sets of
+    /// `runtime::controls`).
+    pub controls_requested: u8,
+    pub controls_granted: u8,
+    pub _reserved: [u8; 5],
+}
+
+/// One edge message an agent applied at a tick, identified as logged on the wire.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("bess_hil::AppliedRef")]
+pub struct AppliedRef {
+    pub from: u32,
+    pub exchange: u32,
+    /// The tick it went on the wire (its header tick).
+    pub wire_tick: u64,
+    pub estimator: u8,
+    pub kind: u8,
+    pub _reserved: [u8; 6],
+}
+
+/// Applied-message refs per telemetry sample; more go into further samples.
+pub const APPLIED_PER_SAMPLE: usize = 16;
+
+/// Agent → observers, every tick: per-step telemetry and the edge messages the step
+/// applied (so a replay can feed each step exactly its inputs).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("bess_hil::Telemetry")]
+pub struct TelemetryMsg {
+    pub header: Header,
+    /// Largest local |x̂_i − x̂_j(held)|/ρ per estimator.
+    pub local_funnel_ratio: [f64; 2],
+    /// Wall time of the step, ns (0 in continuation samples).
+    pub compute_ns: u64,
+    /// Index of this sample among the tick's telemetry samples.
+    pub part: u32,
+    pub applied_count: u32,
+    pub applied: [AppliedRef; APPLIED_PER_SAMPLE],
 }
 
 /// Agent → neighbours: one edge message, only when a trigger fires.

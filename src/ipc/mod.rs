@@ -11,6 +11,7 @@
 //! | `bess/setpoint` | [`SetpointMsg`] | every agent → plant (+ observers) |
 //! | `bess/edge/{id}` | [`EdgeMsg`] | agent `id` → its neighbours (+ observers) |
 //! | `bess/agent_event` | [`AgentEventMsg`] | every agent → plant (+ observers) |
+//! | `bess/telemetry` | [`TelemetryMsg`] | every agent → observers (recorder) |
 //! | `bess/wake/{id}` | event | plant → agent `id`: a measurement is waiting |
 //! | `bess/wake/plant` | event | agents → plant: a setpoint is waiting |
 
@@ -214,6 +215,25 @@ impl Namespace {
             .buffer_size(BUFFER)
             .create()
             .map_err(|e| anyhow!("bess/agent_event: {e:?}"))
+    }
+    pub fn telemetry_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Publisher<ipc::Service, TelemetryMsg, ()>> {
+        self.pubsub::<TelemetryMsg>(node, "bess/telemetry", self.batteries, 0)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| anyhow!("bess/telemetry: {e:?}"))
+    }
+    pub fn telemetry_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Subscriber<ipc::Service, TelemetryMsg, ()>> {
+        self.pubsub::<TelemetryMsg>(node, "bess/telemetry", self.batteries, 0)?
+            .subscriber_builder()
+            .buffer_size(BUFFER)
+            .create()
+            .map_err(|e| anyhow!("bess/telemetry: {e:?}"))
     }
     /// `target`: a battery id, or `None` for the plant's wake-up.
     pub fn wake_notifier(

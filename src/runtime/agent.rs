@@ -4,7 +4,10 @@
 //! triggers produced), agent events and the setpoint, and wake the plant.
 
 use super::{exit, Mode};
-use crate::ipc::{self, AgentEventMsg, EdgeMsg, Header, MeasurementMsg, Namespace, SetpointMsg};
+use crate::ipc::{
+    self, AgentEventMsg, AppliedRef, EdgeMsg, Header, MeasurementMsg, Namespace, SetpointMsg,
+    TelemetryMsg, APPLIED_PER_SAMPLE,
+};
 use anyhow::{Context, Result};
 use bess_agent::{Agent, AgentConfig, EdgeMessage, LinkChange, Measurement, StepInput, StepOutput};
 use bess_config::ValidScenario;
@@ -17,6 +20,7 @@ pub struct AgentOptions<'a> {
     pub mode: Mode,
     /// Give up (exit code [`exit::PLANT_LOST`]) when no measurement came for this long.
     pub plant_deadline: Duration,
+    pub controls: super::controls::Controls,
 }
 
 /// Link changes from the plant's link mask: the diff against the previous tick, or,
@@ -52,6 +56,9 @@ pub fn run(o: AgentOptions) -> Result<u8> {
     let events = ns.event_publisher(&node)?;
     let plant = ns.wake_notifier(&node, None)?;
     let edges_out = ns.edge_publisher(&node, o.id, neighbours.len() + 1)?;
+    let telemetry = ns.telemetry_publisher(&node)?;
+    let in_force = o.controls.apply(&format!("bess-agent {}", o.id));
+    let mut applied: Vec<AppliedRef> = Vec::new();
     let edges_in = neighbours
         .iter()
         .map(|&p| {
@@ -98,6 +105,8 @@ pub fn run(o: AgentOptions) -> Result<u8> {
                     header: header(0, 0.0),
                     ready: 1,
                     pid: std::process::id(),
+                    controls_requested: in_force.requested,
+                    controls_granted: in_force.granted,
                     ..Default::default()
                 },
             )?;
@@ -139,10 +148,12 @@ pub fn run(o: AgentOptions) -> Result<u8> {
             // Messages put on the wire before this tick are applied now (the ordering
             // rule; the wire tick is the header's, which a lossy link may delay).
             inbox.clear();
+            applied.clear();
             early.retain(|(wire, x)| {
                 let due = *wire < tick;
                 if due {
                     inbox.push(*x);
+                    applied.push(applied_ref(*wire, x));
                 }
                 !due
             });
@@ -158,6 +169,7 @@ pub fn run(o: AgentOptions) -> Result<u8> {
                     let wire = s.payload().header.tick;
                     if wire < tick {
                         inbox.push(msg);
+                        applied.push(applied_ref(wire, &msg));
                     } else {
                         early.push((wire, msg));
                     }
@@ -181,7 +193,9 @@ pub fn run(o: AgentOptions) -> Result<u8> {
                 links: &links,
                 inbox: &inbox,
             };
+            let started = ipc::monotonic_ns();
             agent.step(&input, &mut out);
+            let compute_ns = ipc::monotonic_ns() - started;
             // Lossy links: the transport's verdict decides when (and how often) a
             // message goes on the wire; delayed ones wait in this process.
             for (msg, v) in out.messages.iter().zip(&out.verdicts) {
@@ -223,7 +237,38 @@ pub fn run(o: AgentOptions) -> Result<u8> {
             plant
                 .notify()
                 .map_err(|e| anyhow::anyhow!("notify plant: {e:?}"))?;
+            // Telemetry after the setpoint, off the plant's critical path.
+            let parts = applied.len().div_ceil(APPLIED_PER_SAMPLE).max(1);
+            for part in 0..parts {
+                let lo = (part * APPLIED_PER_SAMPLE).min(applied.len());
+                let chunk = &applied[lo..(lo + APPLIED_PER_SAMPLE).min(applied.len())];
+                let mut t = TelemetryMsg {
+                    header: header(tick, m.header.sim_time),
+                    local_funnel_ratio: [
+                        out.telemetry[0].local_funnel_ratio,
+                        out.telemetry[1].local_funnel_ratio,
+                    ],
+                    compute_ns: if part == 0 { compute_ns } else { 0 },
+                    part: part as u32,
+                    applied_count: chunk.len() as u32,
+                    ..Default::default()
+                };
+                t.applied[..chunk.len()].copy_from_slice(chunk);
+                ipc::send(&telemetry, t)?;
+            }
         }
+    }
+}
+
+fn applied_ref(wire_tick: u64, m: &EdgeMessage) -> AppliedRef {
+    let e = EdgeMsg::from_message(m, Header::default());
+    AppliedRef {
+        from: m.from,
+        exchange: m.seq,
+        wire_tick,
+        estimator: e.estimator,
+        kind: e.kind,
+        ..Default::default()
     }
 }
 

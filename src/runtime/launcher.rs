@@ -32,6 +32,49 @@ pub struct RunOptions<'a> {
     pub out: PathBuf,
     /// Run id (namespace); default: scenario name + launcher pid.
     pub run_id: Option<String>,
+    /// Real-time overrides for every process (on top of the scenario's `[realtime]`).
+    pub controls: RunControls,
+}
+
+/// `bess-hil run` real-time flags, handed to each child as its own flags.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct RunControls {
+    /// Pin the plant to CPU N.
+    #[arg(long, value_name = "N")]
+    pub plant_cpu: Option<usize>,
+    /// Pin agents to these CPUs, round robin (e.g. `0` or `0,1`).
+    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    pub agent_cpus: Vec<usize>,
+    /// SCHED_FIFO priority of the plant; agents run one below it.
+    #[arg(long, value_name = "PRIO")]
+    pub fifo: Option<i32>,
+    /// mlockall in every process.
+    #[arg(long)]
+    pub mlockall: bool,
+}
+
+impl RunControls {
+    fn flags(cpu: Option<usize>, fifo: Option<i32>, mlockall: bool) -> Vec<String> {
+        let mut f = Vec::new();
+        if let Some(c) = cpu {
+            f.extend(["--cpu".to_string(), c.to_string()]);
+        }
+        if let Some(p) = fifo {
+            f.extend(["--fifo".to_string(), p.to_string()]);
+        }
+        if mlockall {
+            f.push("--mlockall".into());
+        }
+        f
+    }
+    fn plant(&self) -> Vec<String> {
+        Self::flags(self.plant_cpu, self.fifo, self.mlockall)
+    }
+    fn agent(&self, index: usize) -> Vec<String> {
+        let cpu =
+            (!self.agent_cpus.is_empty()).then(|| self.agent_cpus[index % self.agent_cpus.len()]);
+        Self::flags(cpu, self.fifo.map(|p| p - 1), self.mlockall)
+    }
 }
 
 struct Proc {
@@ -139,6 +182,7 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<(Report, u8)> {
             out,
         ])
         .args(["--agent-program", agent_program])
+        .args(o.controls.plant())
         .spawn()
         .context("starting bess-plant")?;
     procs.push(Proc {
@@ -160,8 +204,9 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<(Report, u8)> {
         planned_kills.contains(&p.name)
             && p.status.is_some_and(|s| s.signal() == Some(libc::SIGKILL))
     };
-    for &id in &v.ids {
+    for (index, &id) in v.ids.iter().enumerate() {
         let child = Command::new(&agent_bin)
+            .args(o.controls.agent(index))
             .args([
                 "--scenario",
                 scenario,

@@ -5,6 +5,7 @@
 
 pub mod agent;
 pub mod clock;
+pub mod controls;
 pub mod launcher;
 pub mod plant;
 

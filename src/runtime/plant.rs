@@ -59,6 +59,7 @@ pub struct PlantOptions<'a> {
     pub agent_deadline: Duration,
     /// Needed for `restart` events.
     pub agent_command: Option<AgentCommand>,
+    pub controls: super::controls::Controls,
 }
 
 /// The plant's iceoryx2 ports.
@@ -109,6 +110,7 @@ impl Ports {
 struct Agents {
     latest: Vec<Option<SetpointMsg>>,
     pid: Vec<Option<u32>>,
+    controls: Vec<super::controls::InForce>,
     ready: Vec<bool>,
     last_heard: Vec<Option<Instant>>,
     late: Vec<u64>,
@@ -132,6 +134,10 @@ impl Agents {
             if p.ready != 0 {
                 self.ready[i] = true;
                 self.pid[i] = Some(p.pid).filter(|&p| p > 1);
+                self.controls[i] = super::controls::InForce {
+                    requested: p.controls_requested,
+                    granted: p.controls_granted,
+                };
             } else {
                 self.latest[i] = Some(p);
             }
@@ -250,9 +256,11 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
     }
     let ns = Namespace::new(o.run_id, n)?;
     let ports = Ports::open(&ns, v)?;
+    let plant_controls = o.controls.apply("bess-plant");
     let mut agents = Agents {
         latest: vec![None; n],
         pid: vec![None; n],
+        controls: vec![Default::default(); n],
         ready: vec![false; n],
         last_heard: vec![None; n],
         late: vec![0; n],
@@ -521,6 +529,9 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
         overrun_max_periods: overrun_max,
         late_setpoints: agents.late.clone(),
         agent_deaths: agents.deaths.clone(),
+        controls: std::iter::once(format!("plant: {}", plant_controls.describe()))
+            .chain((0..n).map(|i| format!("agent {}: {}", v.ids[i], agents.controls[i].describe())))
+            .collect(),
     });
     if let Some(dir) = &o.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
