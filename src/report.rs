@@ -599,6 +599,15 @@ pub struct TimingReport {
     pub overrun_max_periods: u64,
     /// Per battery (file order): ticks whose setpoint had not arrived by the deadline.
     pub late_setpoints: Vec<u64>,
+    /// Plant compute time per tick (wake-up to sleep), µs (realtime only).
+    pub compute_p50_us: f64,
+    pub compute_p99_us: f64,
+    pub compute_max_us: f64,
+    /// Idle time left before each deadline, µs (realtime only).
+    pub idle_min_us: f64,
+    pub idle_p50_us: f64,
+    /// Each overrun as `(tick, periods late)`, the first 1000.
+    pub overrun_log: Vec<(u64, u64)>,
     /// Agents the plant found dead or hung (not the scenario's planned kills).
     pub agent_deaths: Vec<String>,
     /// Real-time controls in force per process ("cpu, fifo (refused: mlockall)").

@@ -278,6 +278,9 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
     let period_ns = (1e9 / time.tick_rate_hz).round() as u64;
     let wall_start = ipc::monotonic_ns();
     let mut deadline = wall_start;
+    let mut woke_at = wall_start;
+    let (mut compute, mut idle, mut overrun_log): (Vec<u64>, Vec<u64>, Vec<(u64, u64)>) =
+        Default::default();
     let links = links_of(v);
     let leader = v.scenario.trigger.leader;
 
@@ -373,14 +376,23 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
             }
             Mode::Realtime => {
                 deadline += period_ns;
+                // Per tick, as OPAL-RT's monitor shows them: compute time since the
+                // last wake-up, idle time left before the deadline, and lateness.
+                let before_sleep = ipc::monotonic_ns();
+                compute.push(before_sleep.saturating_sub(woke_at));
+                idle.push(deadline.saturating_sub(before_sleep));
                 clock::sleep_until(deadline);
-                let late_ns = ipc::monotonic_ns().saturating_sub(deadline);
+                woke_at = ipc::monotonic_ns();
+                let late_ns = woke_at.saturating_sub(deadline);
                 lateness.push(late_ns);
                 if late_ns > period_ns {
                     misses += 1;
                     overruns += 1;
                     let periods = late_ns / period_ns;
                     overrun_max = overrun_max.max(periods);
+                    if overrun_log.len() < 1000 {
+                        overrun_log.push((k, periods));
+                    }
                     if o.policy == OverrunPolicy::Skip {
                         deadline += periods * period_ns;
                     }
@@ -515,6 +527,8 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
     let mut report = metrics.report(&plant);
     report.scenario = v.scenario.name.clone();
     lateness.sort_unstable();
+    compute.sort_unstable();
+    idle.sort_unstable();
     report.timing = Some(TimingReport {
         mode: format!("{:?}", o.mode).to_lowercase(),
         tick_rate_hz: time.tick_rate_hz,
@@ -528,6 +542,12 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
         overruns,
         overrun_max_periods: overrun_max,
         late_setpoints: agents.late.clone(),
+        compute_p50_us: percentile(&compute, 0.5),
+        compute_p99_us: percentile(&compute, 0.99),
+        compute_max_us: compute.last().map_or(0.0, |&x| x as f64 / 1000.0),
+        idle_min_us: idle.first().map_or(0.0, |&x| x as f64 / 1000.0),
+        idle_p50_us: percentile(&idle, 0.5),
+        overrun_log,
         agent_deaths: agents.deaths.clone(),
         controls: std::iter::once(format!("plant: {}", plant_controls.describe()))
             .chain((0..n).map(|i| format!("agent {}: {}", v.ids[i], agents.controls[i].describe())))
