@@ -11,21 +11,21 @@
 //! Either way its links go down, which every neighbour learns from its next
 //! measurement; a restarted agent rejoins through the funnel-restart handshake.
 
+mod agents;
+mod ports;
+
 use super::{clock, exit, fail, Mode};
-use crate::ipc::{self, EdgeMsg, Header, Ipc, MeasurementMsg, Namespace, SetpointMsg, PLANT_ID};
+use crate::ipc::{self, Header, MeasurementMsg, Namespace, PLANT_ID};
 use crate::report::{Metrics, Report, TimingReport};
 use crate::sim::advance_and_observe;
+use agents::Agents;
 use anyhow::{anyhow, Context, Result};
 use bess_config::{EventAction, ValidScenario};
 use bess_plant::Plant;
-use iceoryx2::node::Node;
-use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
+use ports::Ports;
 use serde::Serialize;
 use std::path::PathBuf;
-use std::process::{Child, Command};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// What the plant does after it overran a deadline.
@@ -60,153 +60,6 @@ pub struct PlantOptions<'a> {
     /// Needed for `restart` events.
     pub agent_command: Option<AgentCommand>,
     pub controls: super::controls::Controls,
-}
-
-/// The plant's iceoryx2 ports.
-struct Ports {
-    node: Node<Ipc>,
-    measurements: Vec<Publisher<Ipc, MeasurementMsg, ()>>,
-    wakes: Vec<Notifier<Ipc>>,
-    setpoints: Subscriber<Ipc, SetpointMsg, ()>,
-    agent_events: Subscriber<Ipc, ipc::AgentEventMsg, ()>,
-    edge_taps: Vec<Subscriber<Ipc, EdgeMsg, ()>>,
-    listener: Listener<Ipc>,
-}
-
-impl Ports {
-    fn open(ns: &Namespace, v: &ValidScenario) -> Result<Ports> {
-        let node = ns.node("bess_plant")?;
-        Ok(Ports {
-            measurements: v
-                .ids
-                .iter()
-                .map(|&id| ns.measurement_publisher(&node, id))
-                .collect::<Result<_>>()?,
-            wakes: v
-                .ids
-                .iter()
-                .map(|&id| ns.wake_notifier(&node, Some(id)))
-                .collect::<Result<_>>()?,
-            setpoints: ns.setpoint_subscriber(&node)?,
-            agent_events: ns.event_subscriber(&node)?,
-            edge_taps: v
-                .ids
-                .iter()
-                .enumerate()
-                .map(|(i, &id)| ns.edge_subscriber(&node, id, v.graph.neighbours(i).len() + 1))
-                .collect::<Result<_>>()?,
-            listener: ns.wake_listener(&node, None)?,
-            node,
-        })
-    }
-
-    fn terminated(&self) -> bool {
-        self.node.wait(Duration::ZERO).is_err()
-    }
-}
-
-/// Per-agent bookkeeping of the plant.
-#[derive(Default)]
-struct Agents {
-    latest: Vec<Option<SetpointMsg>>,
-    pid: Vec<Option<u32>>,
-    controls: Vec<super::controls::InForce>,
-    ready: Vec<bool>,
-    last_heard: Vec<Option<Instant>>,
-    late: Vec<u64>,
-    children: Vec<Child>,
-    deaths: Vec<String>,
-}
-
-impl Agents {
-    /// Drains the setpoint service: ready announcements and setpoints.
-    fn collect(&mut self, ports: &Ports, v: &ValidScenario) -> Result<()> {
-        while let Some(s) = ports
-            .setpoints
-            .receive()
-            .map_err(|e| anyhow!("receive: {e:?}"))?
-        {
-            let p = *s.payload();
-            let Some(i) = v.index_of(p.header.sender) else {
-                continue;
-            };
-            self.last_heard[i] = Some(Instant::now());
-            if p.ready != 0 {
-                self.ready[i] = true;
-                self.pid[i] = Some(p.pid).filter(|&p| p > 1);
-                self.controls[i] = super::controls::InForce {
-                    requested: p.controls_requested,
-                    granted: p.controls_granted,
-                };
-            } else {
-                self.latest[i] = Some(p);
-            }
-        }
-        Ok(())
-    }
-
-    fn has(&self, i: usize, k: u64) -> bool {
-        self.latest[i].is_some_and(|s| s.header.tick == k)
-    }
-
-    /// Waits until every agent in `which` announced itself.
-    fn await_ready(
-        &mut self,
-        ports: &Ports,
-        v: &ValidScenario,
-        which: &[usize],
-        timeout: Duration,
-    ) -> Result<()> {
-        let started = Instant::now();
-        loop {
-            self.collect(ports, v)?;
-            let missing: Vec<u32> = which
-                .iter()
-                .filter(|&&i| !self.ready[i])
-                .map(|&i| v.ids[i])
-                .collect();
-            if missing.is_empty() {
-                return Ok(());
-            }
-            if ports.terminated() {
-                return Err(fail(
-                    exit::TERMINATED,
-                    "terminated while waiting for agents".into(),
-                ));
-            }
-            if started.elapsed() > timeout {
-                return Err(fail(
-                    exit::AGENT_LOST,
-                    format!("agents {missing:?} did not come up within {timeout:?}"),
-                ));
-            }
-            let _ = ports.listener.timed_wait(|_| {}, Duration::from_millis(20));
-        }
-    }
-
-    fn kill(&mut self, i: usize) {
-        // pid 0 or 1 would signal a process group or init: never.
-        if let Some(pid) = self.pid[i].take().filter(|&p| p > 1) {
-            // SAFETY: kill(2) on the pid the agent announced for this run.
-            unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
-            // Wait until it is gone, so it sends nothing for this tick.
-            let t0 = Instant::now();
-            // SAFETY: signal 0 only checks that the process exists.
-            while unsafe { libc::kill(pid as libc::pid_t, 0) } == 0
-                && t0.elapsed() < Duration::from_secs(2)
-            {
-                if let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) {
-                    if stat.split(") ").nth(1).is_some_and(|s| s.starts_with('Z')) {
-                        break; // a zombie sends nothing
-                    }
-                }
-                std::thread::sleep(Duration::from_millis(1));
-            }
-        }
-        self.ready[i] = false;
-        self.latest[i] = None;
-        self.last_heard[i] = None;
-    }
 }
 
 fn percentile(sorted: &[u64], q: f64) -> f64 {

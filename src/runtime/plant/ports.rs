@@ -1,0 +1,55 @@
+//! The plant's iceoryx2 ports: one measurement publisher and wake-up notifier per
+//! agent, the setpoint and agent-event subscribers, a tap on every edge service.
+
+use crate::ipc::{AgentEventMsg, EdgeMsg, Ipc, MeasurementMsg, Namespace, SetpointMsg};
+use anyhow::Result;
+use bess_config::ValidScenario;
+use iceoryx2::node::Node;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use std::time::Duration;
+
+/// The plant's iceoryx2 ports.
+pub(super) struct Ports {
+    pub node: Node<Ipc>,
+    pub measurements: Vec<Publisher<Ipc, MeasurementMsg, ()>>,
+    pub wakes: Vec<Notifier<Ipc>>,
+    pub setpoints: Subscriber<Ipc, SetpointMsg, ()>,
+    pub agent_events: Subscriber<Ipc, AgentEventMsg, ()>,
+    pub edge_taps: Vec<Subscriber<Ipc, EdgeMsg, ()>>,
+    pub listener: Listener<Ipc>,
+}
+
+impl Ports {
+    pub fn open(ns: &Namespace, v: &ValidScenario) -> Result<Ports> {
+        let node = ns.node("bess_plant")?;
+        Ok(Ports {
+            measurements: v
+                .ids
+                .iter()
+                .map(|&id| ns.measurement_publisher(&node, id))
+                .collect::<Result<_>>()?,
+            wakes: v
+                .ids
+                .iter()
+                .map(|&id| ns.wake_notifier(&node, Some(id)))
+                .collect::<Result<_>>()?,
+            setpoints: ns.setpoint_subscriber(&node)?,
+            agent_events: ns.event_subscriber(&node)?,
+            edge_taps: v
+                .ids
+                .iter()
+                .enumerate()
+                .map(|(i, &id)| ns.edge_subscriber(&node, id, v.graph.neighbours(i).len() + 1))
+                .collect::<Result<_>>()?,
+            listener: ns.wake_listener(&node, None)?,
+            node,
+        })
+    }
+
+    pub fn terminated(&self) -> bool {
+        self.node.wait(Duration::ZERO).is_err()
+    }
+}
