@@ -1,3 +1,34 @@
-//! bess-hil recorder: subscribes to every service of a run and writes all traffic to
-//! MCAP. Not built yet; this crate reserves its place in the workspace layering
-//! (config → agent, plant → recorder → CLI).
+//! bess-hil recorder library: everything that turns samples into an MCAP file that
+//! standard tools open, with no I/O beyond the file itself.
+//!
+//! Data flow: a message type describes itself as a ros2msg schema
+//! ([`Ros2Message`]: fields in declaration order, generated from one field list);
+//! [`encode`] writes it as CDR (little endian, with the 4-byte encapsulation
+//! header that Foxglove and the Python decoders need); [`LogWriter`] puts schemas,
+//! channels, messages, metadata and attachments into a zstd-chunked MCAP file and
+//! flushes it at least every 100 ms so a SIGKILL loses only the chunk in progress.
+//! The `bess-recorder` process (next step) wires this to iceoryx2.
+
+mod schema;
+mod writer;
+
+pub use schema::{decode_with_schema, encode, Field, FieldType, Ros2Message, Value};
+pub use writer::{LogWriter, WriterOptions};
+
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum RecorderError {
+    #[error("MCAP: {0}")]
+    Mcap(#[from] mcap::McapError),
+    #[error("CDR: {0}")]
+    Cdr(#[from] cdr::Error),
+    #[error("I/O on {path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("schema: {0}")]
+    Schema(String),
+}

@@ -7,12 +7,13 @@ use iceoryx2::prelude::*;
 
 /// Sender, sequence number, the tick and sim time it belongs to, and a
 /// CLOCK_MONOTONIC send stamp (iceoryx2 headers carry no time).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
 #[repr(C)]
 #[type_name("bess_hil::Header")]
 pub struct Header {
     /// Battery id, or [`PLANT_ID`] for the plant.
     pub sender: u32,
+    #[serde(skip)]
     pub _reserved: u32,
     pub seq: u64,
     pub tick: u64,
@@ -26,7 +27,7 @@ pub struct Header {
 pub const PLANT_ID: u32 = 0;
 
 /// Plant → one agent, every tick: its measurement and the state of its links.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
 #[repr(C)]
 #[type_name("bess_hil::Measurement")]
 pub struct MeasurementMsg {
@@ -40,11 +41,12 @@ pub struct MeasurementMsg {
     pub connected: u8,
     /// 1: the run is over; the agent answers nothing and exits.
     pub stop: u8,
+    #[serde(skip)]
     pub _reserved: [u8; 6],
 }
 
 /// Agent → plant, every tick (and once with `ready = 1` before tick 0).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
 #[repr(C)]
 #[type_name("bess_hil::Setpoint")]
 pub struct SetpointMsg {
@@ -67,11 +69,12 @@ pub struct SetpointMsg {
     /// `runtime::controls`).
     pub controls_requested: u8,
     pub controls_granted: u8,
+    #[serde(skip)]
     pub _reserved: [u8; 5],
 }
 
 /// One edge message an agent applied at a tick, identified as logged on the wire.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
 #[repr(C)]
 #[type_name("bess_hil::AppliedRef")]
 pub struct AppliedRef {
@@ -81,6 +84,7 @@ pub struct AppliedRef {
     pub wire_tick: u64,
     pub estimator: u8,
     pub kind: u8,
+    #[serde(skip)]
     pub _reserved: [u8; 6],
 }
 
@@ -89,7 +93,7 @@ pub const APPLIED_PER_SAMPLE: usize = 16;
 
 /// Agent → observers, every tick: per-step telemetry and the edge messages the step
 /// applied (so a replay can feed each step exactly its inputs).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
 #[repr(C)]
 #[type_name("bess_hil::Telemetry")]
 pub struct TelemetryMsg {
@@ -105,7 +109,7 @@ pub struct TelemetryMsg {
 }
 
 /// Agent → neighbours: one edge message, only when a trigger fires.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
 #[repr(C)]
 #[type_name("bess_hil::EdgeSample")]
 pub struct EdgeMsg {
@@ -115,8 +119,10 @@ pub struct EdgeMsg {
     pub estimator: u8,
     /// 0 request, 1 reply, 2 sample.
     pub kind: u8,
+    #[serde(skip)]
     pub _reserved: [u8; 2],
     pub exchange: u32,
+    #[serde(skip)]
     pub _reserved2: u32,
     pub sent_tick: u64,
     pub apply_tick: u64,
@@ -129,7 +135,7 @@ pub struct EdgeMsg {
 
 /// Agent → observers: one [`bess_agent::AgentEvent`] (funnel starts, drops,
 /// violations, guard actions).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
 #[repr(C)]
 #[type_name("bess_hil::AgentEvent")]
 pub struct AgentEventMsg {
@@ -140,6 +146,7 @@ pub struct AgentEventMsg {
     pub kind: u8,
     pub estimator: u8,
     pub restart: u8,
+    #[serde(skip)]
     pub _reserved: u8,
     /// ρ0 (funnel started) or ξ (violation).
     pub a: f64,

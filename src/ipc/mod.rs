@@ -16,6 +16,7 @@
 //! | `bess/wake/plant` | event | agents → plant: a setpoint is waiting |
 
 pub mod messages;
+pub mod ros2;
 
 pub use messages::*;
 

@@ -1,0 +1,266 @@
+//! ros2msg descriptions of the shared-memory payloads, for the MCAP log. The field
+//! lists follow the `#[repr(C)]` declarations (reserved padding is not logged); a
+//! test decodes CDR by each schema and compares every field, by name and value,
+//! with the struct, so a schema that drifts from its type fails.
+
+use super::messages::*;
+use bess_recorder::{Field, FieldType, Ros2Message};
+
+const F64: FieldType = FieldType::F64;
+const U64: FieldType = FieldType::U64;
+const U32: FieldType = FieldType::U32;
+const U8: FieldType = FieldType::U8;
+const HEADER: FieldType = FieldType::Nested("bess_hil/Header", header_fields);
+const APPLIED: FieldType = FieldType::Nested("bess_hil/AppliedRef", applied_fields);
+
+fn f(name: &'static str, ty: FieldType) -> Field {
+    Field { name, ty }
+}
+
+fn header_fields() -> Vec<Field> {
+    vec![
+        f("sender", U32),
+        f("seq", U64),
+        f("tick", U64),
+        f("sim_time", F64),
+        f("send_stamp_ns", U64),
+    ]
+}
+
+fn applied_fields() -> Vec<Field> {
+    vec![
+        f("from", U32),
+        f("exchange", U32),
+        f("wire_tick", U64),
+        f("estimator", U8),
+        f("kind", U8),
+    ]
+}
+
+impl Ros2Message for MeasurementMsg {
+    const TYPE_NAME: &'static str = "bess_hil/msg/Measurement";
+    fn fields() -> Vec<Field> {
+        vec![
+            f("header", HEADER),
+            f("soc", F64),
+            f("load", F64),
+            f("average_load", F64),
+            f("links_up", U64),
+            f("connected", U8),
+            f("stop", U8),
+        ]
+    }
+}
+
+impl Ros2Message for SetpointMsg {
+    const TYPE_NAME: &'static str = "bess_hil/msg/Setpoint";
+    fn fields() -> Vec<Field> {
+        vec![
+            f("header", HEADER),
+            f("power", F64),
+            f("power_estimate", F64),
+            f("soc_estimate", F64),
+            f("h_tilde_rate", FieldType::Array(&F64, 2)),
+            f("messages_applied", U32),
+            f("pid", U32),
+            f("ready", U8),
+            f("controls_requested", U8),
+            f("controls_granted", U8),
+        ]
+    }
+}
+
+impl Ros2Message for EdgeMsg {
+    const TYPE_NAME: &'static str = "bess_hil/msg/EdgeSample";
+    fn fields() -> Vec<Field> {
+        vec![
+            f("header", HEADER),
+            f("to", U32),
+            f("estimator", U8),
+            f("kind", U8),
+            f("exchange", U32),
+            f("sent_tick", U64),
+            f("apply_tick", U64),
+            f("value", F64),
+            f("rate", F64),
+            f("funnel_rho0", F64),
+            f("funnel_start", F64),
+        ]
+    }
+}
+
+impl Ros2Message for AgentEventMsg {
+    const TYPE_NAME: &'static str = "bess_hil/msg/AgentEvent";
+    fn fields() -> Vec<Field> {
+        vec![
+            f("header", HEADER),
+            f("peer", U32),
+            f("kind", U8),
+            f("estimator", U8),
+            f("restart", U8),
+            f("a", F64),
+            f("b", F64),
+        ]
+    }
+}
+
+impl Ros2Message for TelemetryMsg {
+    const TYPE_NAME: &'static str = "bess_hil/msg/Telemetry";
+    fn fields() -> Vec<Field> {
+        vec![
+            f("header", HEADER),
+            f("local_funnel_ratio", FieldType::Array(&F64, 2)),
+            f("compute_ns", U64),
+            f("part", U32),
+            f("applied_count", U32),
+            f("applied", FieldType::Array(&APPLIED, APPLIED_PER_SAMPLE)),
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bess_recorder::{decode_with_schema, encode, Value};
+    use serde_json::Value as Json;
+
+    /// Compares a decoded value with the struct's serde view, field by field.
+    fn same(decoded: &Value, json: &Json, path: &str) {
+        match (decoded, json) {
+            (Value::Record(fields), Json::Object(map)) => {
+                assert_eq!(
+                    fields.len(),
+                    map.len(),
+                    "{path}: field count (schema vs struct)"
+                );
+                for (name, v) in fields {
+                    let j = map
+                        .get(name)
+                        .unwrap_or_else(|| panic!("{path}.{name}: not a field of the struct"));
+                    same(v, j, &format!("{path}.{name}"));
+                }
+            }
+            (Value::List(items), Json::Array(js)) => {
+                assert_eq!(items.len(), js.len(), "{path}: length");
+                for (i, (v, j)) in items.iter().zip(js).enumerate() {
+                    same(v, j, &format!("{path}[{i}]"));
+                }
+            }
+            (Value::Int(i), j) => assert_eq!(Some(*i), j.as_u64(), "{path}"),
+            (Value::Float(x), j) => assert_eq!(Some(*x), j.as_f64(), "{path}"),
+            _ => panic!("{path}: shape differs: {decoded:?} vs {json}"),
+        }
+    }
+
+    fn check<T: Ros2Message>(msg: &T) {
+        let bytes = encode(msg).expect("encode");
+        let decoded = decode_with_schema(&bytes, &T::fields()).expect("decode by schema");
+        same(
+            &decoded,
+            &serde_json::to_value(msg).expect("json"),
+            T::TYPE_NAME,
+        );
+    }
+
+    fn header() -> Header {
+        Header {
+            sender: 3,
+            seq: 11,
+            tick: 12,
+            sim_time: 0.0012,
+            send_stamp_ns: 99,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn every_schema_matches_its_struct_field_by_field() {
+        // Distinct values everywhere, so a swapped field cannot pass.
+        check(&MeasurementMsg {
+            header: header(),
+            soc: 0.8,
+            load: 0.1,
+            average_load: 0.09,
+            links_up: 5,
+            connected: 1,
+            stop: 2,
+            ..Default::default()
+        });
+        check(&SetpointMsg {
+            header: header(),
+            power: 0.11,
+            power_estimate: 0.12,
+            soc_estimate: 0.7,
+            h_tilde_rate: [3.0, 4.0],
+            messages_applied: 6,
+            pid: 77,
+            ready: 1,
+            controls_requested: 7,
+            controls_granted: 3,
+            ..Default::default()
+        });
+        check(&EdgeMsg {
+            header: header(),
+            to: 4,
+            estimator: 1,
+            kind: 2,
+            exchange: 13,
+            sent_tick: 14,
+            apply_tick: 15,
+            value: 0.5,
+            rate: -0.25,
+            funnel_rho0: 0.6,
+            funnel_start: 3.0,
+            ..Default::default()
+        });
+        check(&AgentEventMsg {
+            header: header(),
+            peer: 2,
+            kind: 6,
+            estimator: 1,
+            restart: 2,
+            a: 1.5,
+            b: 2.5,
+            ..Default::default()
+        });
+        let mut t = TelemetryMsg {
+            header: header(),
+            local_funnel_ratio: [0.3, 0.4],
+            compute_ns: 1234,
+            part: 1,
+            applied_count: 2,
+            ..Default::default()
+        };
+        t.applied[0] = AppliedRef {
+            from: 1,
+            exchange: 2,
+            wire_tick: 3,
+            estimator: 1,
+            kind: 1,
+            ..Default::default()
+        };
+        t.applied[1] = AppliedRef {
+            from: 5,
+            exchange: 6,
+            wire_tick: 7,
+            estimator: 0,
+            kind: 2,
+            ..Default::default()
+        };
+        check(&t);
+    }
+
+    #[test]
+    fn schemas_carry_the_nested_header() {
+        let s = SetpointMsg::schema();
+        assert!(
+            s.starts_with("bess_hil/Header header\nfloat64 power\n"),
+            "{s}"
+        );
+        assert!(
+            s.contains("MSG: bess_hil/Header\nuint32 sender\nuint64 seq\n"),
+            "{s}"
+        );
+        assert!(TelemetryMsg::schema().contains("bess_hil/AppliedRef[16] applied"));
+    }
+}
