@@ -10,6 +10,7 @@
 //! Message ordering rule shared by every runner: a message sent at tick k is
 //! applied by its receiver at tick k + 1, so results never depend on scheduling.
 
+pub mod replay;
 pub mod report;
 pub mod sim;
 

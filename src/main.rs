@@ -56,6 +56,14 @@ enum Command {
         run_id: Option<String>,
         #[command(flatten)]
         controls: bess_hil::runtime::launcher::RunControls,
+        /// Do not record the run to OUT/run.mcap.
+        #[arg(long)]
+        no_record: bool,
+    },
+    /// Offline tools on a recorded run's MCAP log.
+    Replay {
+        #[command(subcommand)]
+        what: ReplayCommand,
     },
     /// Play a scenario deterministically in one process and print its report.
     Sim {
@@ -70,6 +78,18 @@ enum Command {
         /// Hide the progress bar.
         #[arg(long)]
         quiet: bool,
+    },
+}
+
+#[derive(Subcommand)]
+enum ReplayCommand {
+    /// Recompute the run's report from the log alone (the scenario is attached to it).
+    Report {
+        /// The run's .mcap file (a killed, unfinished file is read up to its last chunk).
+        file: PathBuf,
+        /// Also write the report as JSON to this file.
+        #[arg(long, value_name = "OUT")]
+        json: Option<PathBuf>,
     },
 }
 
@@ -170,6 +190,7 @@ fn run(cli: Cli) -> Result<()> {
             json,
             run_id,
             controls,
+            no_record,
         } => {
             let path = resolve(&scenario)?;
             let v = bess_config::load(&path)?;
@@ -182,6 +203,7 @@ fn run(cli: Cli) -> Result<()> {
                     out,
                     run_id,
                     controls,
+                    record: !no_record,
                 },
             )?;
             println!("{report}");
@@ -202,6 +224,23 @@ fn run(cli: Cli) -> Result<()> {
             let bad = claims_violated(&report);
             if !bad.is_empty() {
                 anyhow::bail!("claims violated: {}", bad.join("; "));
+            }
+        }
+        Command::Replay {
+            what: ReplayCommand::Report { file, json },
+        } => {
+            let bytes =
+                std::fs::read(&file).with_context(|| format!("reading {}", file.display()))?;
+            let log = bess_recorder::Log::read(&bytes)
+                .with_context(|| format!("reading {} as MCAP", file.display()))?;
+            if !log.complete {
+                eprintln!("note: {} has no summary (its writer was killed); read up to its last complete chunk", file.display());
+            }
+            let report = bess_hil::replay::report(&log)?;
+            println!("{report}");
+            if let Some(out) = json {
+                std::fs::write(&out, serde_json::to_string_pretty(&report)?)
+                    .with_context(|| format!("writing {}", out.display()))?;
             }
         }
         Command::Sim {

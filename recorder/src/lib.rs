@@ -9,9 +9,11 @@
 //! flushes it at least every 100 ms so a SIGKILL loses only the chunk in progress.
 //! The `bess-recorder` process (next step) wires this to iceoryx2.
 
+mod reader;
 mod schema;
 mod writer;
 
+pub use reader::{Log, LoggedMessage};
 pub use schema::{decode_with_schema, encode, Field, FieldType, Ros2Message, Value};
 pub use writer::{LogWriter, WriterOptions};
 

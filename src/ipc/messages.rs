@@ -7,7 +7,9 @@ use iceoryx2::prelude::*;
 
 /// Sender, sequence number, the tick and sim time it belongs to, and a
 /// CLOCK_MONOTONIC send stamp (iceoryx2 headers carry no time).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
+)]
 #[repr(C)]
 #[type_name("bess_hil::Header")]
 pub struct Header {
@@ -27,7 +29,9 @@ pub struct Header {
 pub const PLANT_ID: u32 = 0;
 
 /// Plant → one agent, every tick: its measurement and the state of its links.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
+)]
 #[repr(C)]
 #[type_name("bess_hil::Measurement")]
 pub struct MeasurementMsg {
@@ -46,7 +50,9 @@ pub struct MeasurementMsg {
 }
 
 /// Agent → plant, every tick (and once with `ready = 1` before tick 0).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
+)]
 #[repr(C)]
 #[type_name("bess_hil::Setpoint")]
 pub struct SetpointMsg {
@@ -74,7 +80,9 @@ pub struct SetpointMsg {
 }
 
 /// One edge message an agent applied at a tick, identified as logged on the wire.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
+)]
 #[repr(C)]
 #[type_name("bess_hil::AppliedRef")]
 pub struct AppliedRef {
@@ -93,7 +101,9 @@ pub const APPLIED_PER_SAMPLE: usize = 16;
 
 /// Agent → observers, every tick: per-step telemetry and the edge messages the step
 /// applied (so a replay can feed each step exactly its inputs).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
+)]
 #[repr(C)]
 #[type_name("bess_hil::Telemetry")]
 pub struct TelemetryMsg {
@@ -109,7 +119,9 @@ pub struct TelemetryMsg {
 }
 
 /// Agent → neighbours: one edge message, only when a trigger fires.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
+)]
 #[repr(C)]
 #[type_name("bess_hil::EdgeSample")]
 pub struct EdgeMsg {
@@ -135,7 +147,9 @@ pub struct EdgeMsg {
 
 /// Agent → observers: one [`bess_agent::AgentEvent`] (funnel starts, drops,
 /// violations, guard actions).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
+)]
 #[repr(C)]
 #[type_name("bess_hil::AgentEvent")]
 pub struct AgentEventMsg {

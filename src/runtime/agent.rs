@@ -67,12 +67,17 @@ pub fn run(o: AgentOptions) -> Result<u8> {
         })
         .collect::<Result<Vec<_>>>()?;
 
-    let mut seq = 0u64;
-    let mut header = |tick: u64, time: f64| {
-        seq += 1;
+    // One sequence per service, so a reader can count gaps (lost samples).
+    const SETPOINT: usize = 0;
+    const EDGE: usize = 1;
+    const EVENT: usize = 2;
+    const TELEMETRY: usize = 3;
+    let mut seqs = [0u64; 4];
+    let mut header = |service: usize, tick: u64, time: f64| {
+        seqs[service] += 1;
         Header {
             sender: o.id,
-            seq,
+            seq: seqs[service],
             tick,
             sim_time: time,
             send_stamp_ns: ipc::monotonic_ns(),
@@ -102,7 +107,7 @@ pub fn run(o: AgentOptions) -> Result<u8> {
             ipc::send(
                 &setpoints,
                 SetpointMsg {
-                    header: header(0, 0.0),
+                    header: header(SETPOINT, 0, 0.0),
                     ready: 1,
                     pid: std::process::id(),
                     controls_requested: in_force.requested,
@@ -209,7 +214,7 @@ pub fn run(o: AgentOptions) -> Result<u8> {
                     let (_, msg) = delayed.remove(i);
                     ipc::send(
                         &edges_out,
-                        EdgeMsg::from_message(&msg, header(tick, m.header.sim_time)),
+                        EdgeMsg::from_message(&msg, header(EDGE, tick, m.header.sim_time)),
                     )?;
                 } else {
                     i += 1;
@@ -218,14 +223,14 @@ pub fn run(o: AgentOptions) -> Result<u8> {
             for e in &out.events {
                 ipc::send(
                     &events,
-                    AgentEventMsg::from_event(e, header(tick, m.header.sim_time)),
+                    AgentEventMsg::from_event(e, header(EVENT, tick, m.header.sim_time)),
                 )?;
             }
             let s = out.setpoint;
             ipc::send(
                 &setpoints,
                 SetpointMsg {
-                    header: header(tick, m.header.sim_time),
+                    header: header(SETPOINT, tick, m.header.sim_time),
                     power: s.power,
                     power_estimate: s.power_estimate,
                     soc_estimate: s.soc_estimate,
@@ -243,7 +248,7 @@ pub fn run(o: AgentOptions) -> Result<u8> {
                 let lo = (part * APPLIED_PER_SAMPLE).min(applied.len());
                 let chunk = &applied[lo..(lo + APPLIED_PER_SAMPLE).min(applied.len())];
                 let mut t = TelemetryMsg {
-                    header: header(tick, m.header.sim_time),
+                    header: header(TELEMETRY, tick, m.header.sim_time),
                     local_funnel_ratio: [
                         out.telemetry[0].local_funnel_ratio,
                         out.telemetry[1].local_funnel_ratio,

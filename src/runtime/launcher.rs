@@ -34,6 +34,8 @@ pub struct RunOptions<'a> {
     pub run_id: Option<String>,
     /// Real-time overrides for every process (on top of the scenario's `[realtime]`).
     pub controls: RunControls,
+    /// Record every sample to `out/run.mcap` (bess-recorder).
+    pub record: bool,
 }
 
 /// `bess-hil run` real-time flags, handed to each child as its own flags.
@@ -134,6 +136,58 @@ fn describe(status: std::process::ExitStatus) -> String {
     }
 }
 
+/// Starts bess-recorder and waits until it records (it prints one line then).
+fn start_recorder(scenario: &str, run_id: &str, mode: &str, out: &str) -> Result<Child> {
+    use std::io::BufRead;
+    let mcap = Path::new(out).join("run.mcap");
+    let mut child = Command::new(sibling("bess-recorder")?)
+        .args([
+            "--scenario",
+            scenario,
+            "--run-id",
+            run_id,
+            "--mode",
+            mode,
+            "--report-dir",
+            out,
+        ])
+        .arg("--out")
+        .arg(&mcap)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .context("starting bess-recorder")?;
+    let stdout = child
+        .stdout
+        .take()
+        .ok_or_else(|| anyhow!("bess-recorder has no stdout"))?;
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut line = String::new();
+        let _ = std::io::BufReader::new(stdout).read_line(&mut line);
+        let _ = tx.send(line);
+    });
+    match rx.recv_timeout(Duration::from_secs(20)) {
+        Ok(line) if line.contains("recording") => Ok(child),
+        _ => {
+            let _ = child.kill();
+            let _ = child.wait();
+            Err(anyhow!("bess-recorder did not start within 20 s"))
+        }
+    }
+}
+
+/// SIGTERM, then up to 10 s to finish the file, then SIGKILL.
+fn stop_recorder(child: &mut Child) {
+    // SAFETY: kill() on our own child.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+    let t0 = Instant::now();
+    while child.try_wait().ok().flatten().is_none() && t0.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+}
+
 /// Plays `v` as separate processes; returns the report and the launcher's exit code.
 pub fn run(v: &ValidScenario, o: RunOptions) -> Result<(Report, u8)> {
     let run_id = crate::ipc::sanitize_run_id(&o.run_id.clone().unwrap_or_else(|| {
@@ -163,6 +217,12 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<(Report, u8)> {
     let _ = std::fs::remove_file(o.out.join("report.json"));
     install_signal_handlers();
 
+    // The recorder first (its subscribers must exist before tick 0), stopped last.
+    let mut recorder = if o.record {
+        Some(start_recorder(scenario, &run_id, &mode, out)?)
+    } else {
+        None
+    };
     let mut procs: Vec<Proc> = Vec::new();
     let agent_bin = sibling("bess-agent")?;
     let agent_program = agent_bin
@@ -287,6 +347,9 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<(Report, u8)> {
         let _ = p.child.kill();
         p.status = p.child.wait().ok();
         failure.get_or_insert(format!("{} did not stop and was killed", p.name));
+    }
+    if let Some(r) = recorder.as_mut() {
+        stop_recorder(r);
     }
     // Every process of the run is gone: nothing of its namespace may stay behind.
     crate::ipc::remove_namespace_files(&run_id);

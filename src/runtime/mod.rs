@@ -8,6 +8,7 @@ pub mod clock;
 pub mod controls;
 pub mod launcher;
 pub mod plant;
+pub mod recorder;
 
 /// How the plant paces ticks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]

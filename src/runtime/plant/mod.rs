@@ -127,7 +127,8 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
     let (mut overruns, mut overrun_max, mut misses) = (0u64, 0u64, 0u64);
     let mut log = String::from("tick,battery,power\n");
     let (mut changes, mut restarted) = (Vec::new(), Vec::new());
-    let mut seq = 0u64;
+    // One sequence per measurement service (per agent), so readers can count gaps.
+    let mut seq = vec![0u64; n];
     let period_ns = (1e9 / time.tick_rate_hz).round() as u64;
     let wall_start = ipc::monotonic_ns();
     let mut deadline = wall_start;
@@ -177,11 +178,11 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
                 .iter()
                 .filter(|(l, _)| up[*l])
                 .fold(0u64, |m, (_, p)| m | 1 << (p - 1));
-            seq += 1;
+            seq[i] += 1;
             let msg = MeasurementMsg {
                 header: Header {
                     sender: PLANT_ID,
-                    seq,
+                    seq: seq[i],
                     tick: k,
                     sim_time: t,
                     send_stamp_ns: ipc::monotonic_ns(),
@@ -351,12 +352,12 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
         }
     }
 
-    for i in 0..n {
-        seq += 1;
+    for (i, seq) in seq.iter_mut().enumerate() {
+        *seq += 1;
         let stop = MeasurementMsg {
             header: Header {
                 sender: PLANT_ID,
-                seq,
+                seq: *seq,
                 tick: time.ticks(),
                 sim_time: time.horizon,
                 send_stamp_ns: ipc::monotonic_ns(),

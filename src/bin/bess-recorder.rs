@@ -1,0 +1,53 @@
+//! `bess-recorder`: writes every sample of a run to MCAP (see `bess_hil::runtime::recorder`).
+
+use bess_hil::runtime::{self, recorder::RecorderOptions};
+use clap::Parser;
+use std::path::PathBuf;
+
+/// Records every iceoryx2 sample of a bess-hil run into one MCAP file (ros2msg
+/// schemas, CDR messages, zstd chunks, flushed every 100 ms). Stops and finishes
+/// the file on SIGINT/SIGTERM. Normally started by `bess-hil run`.
+#[derive(Parser)]
+#[command(name = "bess-recorder", version)]
+struct Args {
+    /// Scenario file (attached to the log).
+    #[arg(long)]
+    scenario: PathBuf,
+    /// Run id: the iceoryx2 namespace of the run.
+    #[arg(long, default_value = "manual")]
+    run_id: String,
+    /// The run's mode, for the run_info record.
+    #[arg(long, default_value = "realtime")]
+    mode: String,
+    /// The MCAP file to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Directory where the plant writes report.json (stored as run_result at the end).
+    #[arg(long)]
+    report_dir: Option<PathBuf>,
+}
+
+fn main() -> std::process::ExitCode {
+    let args = Args::parse();
+    bess_hil::ipc::die_with_parent();
+    let result = std::fs::read_to_string(&args.scenario)
+        .map_err(anyhow::Error::from)
+        .and_then(|text| Ok((bess_config::load(&args.scenario)?, text)))
+        .and_then(|(v, text)| {
+            runtime::recorder::run(RecorderOptions {
+                scenario: &v,
+                scenario_text: text,
+                run_id: &args.run_id,
+                mode: args.mode.clone(),
+                out: args.out.clone(),
+                report_dir: args.report_dir.clone(),
+            })
+        });
+    match result {
+        Ok(code) => std::process::ExitCode::from(code),
+        Err(e) => {
+            eprintln!("bess-recorder: error: {e:#}");
+            std::process::ExitCode::from(runtime::code_of(&e))
+        }
+    }
+}

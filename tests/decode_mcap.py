@@ -1,0 +1,44 @@
+"""Decodes a bess-hil run log with an independent reader (the `mcap` and
+`mcap-ros2-support` Python packages) and checks it against the run's report.
+
+usage: python3 tests/decode_mcap.py OUT_DIR   (OUT_DIR has run.mcap and report.json)
+"""
+import json
+import sys
+from collections import Counter
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+out = sys.argv[1]
+report = json.load(open(f"{out}/report.json"))
+ticks = report["ticks"]
+n = report["batteries"]
+counts = Counter()
+first_setpoint = None
+with open(f"{out}/run.mcap", "rb") as f:
+    reader = make_reader(f, decoder_factories=[DecoderFactory()])
+    summary = reader.get_summary()
+    assert summary is not None and summary.statistics.message_count > 0, "no summary / messages"
+    meta = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert meta["run_info"]["scenario"] == report["scenario"], meta["run_info"]
+    assert json.loads(meta["run_result"]["report_json"])["ticks"] == ticks
+    lost = {k: v for k, v in meta["recorder_stats"].items() if k.endswith(".lost") and v != "0"}
+    assert not lost, f"lost samples: {lost}"
+    assert [a.name for a in reader.iter_attachments()] == ["scenario.toml"]
+    for schema, channel, message, m in reader.iter_decoded_messages():
+        counts[channel.topic] += 1
+        if channel.topic == "bess/setpoint" and m.ready == 0 and first_setpoint is None:
+            first_setpoint = m
+
+# One measurement per tick per agent (+ the stop message), and setpoints to match.
+for i in range(1, n + 1):
+    assert counts[f"bess/measurement/{i}"] == ticks + 1, counts
+assert counts["bess/setpoint"] >= n * ticks * 0.95, counts
+# Field values: the first setpoint is tick 0's, and every edge sample is an event.
+assert first_setpoint.header.tick == 0 and 0.0 < first_setpoint.power < 1.0, first_setpoint
+edges = sum(v for k, v in counts.items() if k.startswith("bess/edge/"))
+events = sum(e["events_total"] for e in report["estimators"])
+assert edges == events, f"edge samples {edges} vs events in the report {events}"
+print(f"decoded {sum(counts.values())} messages on {len(counts)} channels with the Python mcap reader; "
+      f"{edges} edge samples = report events; no losses")
