@@ -77,15 +77,7 @@ pub fn report(log: &Log) -> Result<Report> {
                 latest[i] = None;
             }
         }
-        let powers: Vec<Option<f64>> = latest.iter().map(|s| s.map(|s| s.power)).collect();
-        let estimates: Vec<Option<[f64; 2]>> = latest
-            .iter()
-            .map(|s| s.map(|s| [s.power_estimate, s.soc_estimate]))
-            .collect();
-        let rates: Vec<[f64; 2]> = latest
-            .iter()
-            .map(|s| s.map_or([0.0; 2], |s| s.h_tilde_rate))
-            .collect();
+        let (powers, estimates, rates) = crate::ipc::setpoint_columns(&latest);
         advance_and_observe(
             &mut plant,
             &mut metrics,

@@ -29,8 +29,8 @@ fn report(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&s).expect("valid JSON")
 }
 
-/// Pids of live plant and agent processes whose command line names this run id.
-fn processes_of(run_id: &str) -> Vec<u32> {
+/// Pids of live processes with one of these names whose command line names this run.
+fn pids_of(run_id: &str, names: &[&str]) -> Vec<u32> {
     let mut pids = Vec::new();
     for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
         let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
@@ -41,12 +41,16 @@ fn processes_of(run_id: &str) -> Vec<u32> {
         let stat = std::fs::read_to_string(e.path().join("stat")).unwrap_or_default();
         let zombie = stat.split(") ").nth(1).is_some_and(|s| s.starts_with('Z'));
         let comm = std::fs::read_to_string(e.path().join("comm")).unwrap_or_default();
-        let ours = matches!(comm.trim(), "bess-plant" | "bess-agent");
-        if ours && cmd.contains(&format!("--run-id {run_id} ")) && !zombie {
+        if names.contains(&comm.trim()) && cmd.contains(&format!("--run-id {run_id} ")) && !zombie {
             pids.push(pid);
         }
     }
     pids
+}
+
+/// Pids of this run's live plant and agent processes.
+fn processes_of(run_id: &str) -> Vec<u32> {
+    pids_of(run_id, &["bess-plant", "bess-agent"])
 }
 
 /// Files of this run's iceoryx2 namespace still on disk: shared memory in /dev/shm
@@ -66,6 +70,29 @@ fn shm_files_of(run_id: &str) -> Vec<String> {
         }
     }
     found
+}
+
+/// Starts `bess-hil run default` (realtime) in the background and waits until its
+/// plant and 4 agents are up.
+fn start_run(run_id: &str, dir: &Path, stderr: Stdio) -> std::process::Child {
+    let child = Command::new(env!("CARGO_BIN_EXE_bess-hil"))
+        .args([
+            "run",
+            "default",
+            "--run-id",
+            run_id,
+            "--out",
+            dir.to_str().unwrap_or(""),
+        ])
+        .stdout(Stdio::null())
+        .stderr(stderr)
+        .spawn()
+        .expect("spawn bess-hil run");
+    let t0 = Instant::now();
+    while processes_of(run_id).len() < 5 && t0.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child
 }
 
 fn sim_report(name: &str) -> serde_json::Value {
@@ -271,23 +298,7 @@ fn realtime_kill_and_restart_survivors_keep_the_funnel() {
 #[test]
 fn a_sigkilled_run_never_blocks_the_next_one_with_the_same_id() {
     let dir = out_dir("stale");
-    let mut launcher = Command::new(env!("CARGO_BIN_EXE_bess-hil"))
-        .args([
-            "run",
-            "default",
-            "--run-id",
-            "stale",
-            "--out",
-            dir.to_str().unwrap_or(""),
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("spawn");
-    let t0 = Instant::now();
-    while processes_of("stale").len() < 5 && t0.elapsed() < Duration::from_secs(10) {
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let mut launcher = start_run("stale", &dir, Stdio::null());
     std::thread::sleep(Duration::from_millis(500));
     // SIGKILL everything: the launcher gets no chance to clean up.
     for pid in processes_of("stale") {
@@ -377,43 +388,13 @@ fn realtime_default_at_1khz_completes_with_its_report() {
 #[test]
 fn a_sigkilled_recorder_leaves_a_log_readable_up_to_its_last_flush() {
     let dir = out_dir("reckill");
-    let launcher = Command::new(env!("CARGO_BIN_EXE_bess-hil"))
-        .args([
-            "run",
-            "default",
-            "--run-id",
-            "reckill",
-            "--out",
-            dir.to_str().unwrap_or(""),
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("spawn");
-    let recorder = || {
-        std::fs::read_dir("/proc")
-            .into_iter()
-            .flatten()
-            .flatten()
-            .find_map(|e| {
-                let comm = std::fs::read_to_string(e.path().join("comm")).unwrap_or_default();
-                let cmd = String::from_utf8_lossy(
-                    &std::fs::read(e.path().join("cmdline")).unwrap_or_default(),
-                )
-                .replace('\0', " ");
-                (comm.trim() == "bess-recorder" && cmd.contains("--run-id reckill "))
-                    .then(|| e.file_name().to_string_lossy().parse::<i32>().ok())
-                    .flatten()
-            })
-    };
-    let t0 = Instant::now();
-    while processes_of("reckill").len() < 5 && t0.elapsed() < Duration::from_secs(10) {
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let launcher = start_run("reckill", &dir, Stdio::null());
     std::thread::sleep(Duration::from_secs(3));
-    let pid = recorder().expect("the recorder runs");
+    let pid = *pids_of("reckill", &["bess-recorder"])
+        .first()
+        .expect("the recorder runs");
     // SAFETY: SIGKILL to the recorder of our own run.
-    unsafe { libc::kill(pid, libc::SIGKILL) };
+    unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
     let _ = launcher.wait_with_output();
     let bytes = std::fs::read(dir.join("run.mcap")).expect("run.mcap");
     let log = bess_recorder::Log::read(&bytes).expect("readable despite the missing end");
@@ -473,23 +454,7 @@ fn two_concurrent_runs_do_not_see_each_other() {
 #[test]
 fn sigterm_stops_every_process_and_leaves_no_shared_memory() {
     let dir = out_dir("sigterm");
-    let mut launcher = Command::new(env!("CARGO_BIN_EXE_bess-hil"))
-        .args([
-            "run",
-            "default",
-            "--run-id",
-            "sigterm",
-            "--out",
-            dir.to_str().unwrap_or(""),
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn");
-    let t0 = Instant::now();
-    while processes_of("sigterm").len() < 5 && t0.elapsed() < Duration::from_secs(10) {
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let mut launcher = start_run("sigterm", &dir, Stdio::piped());
     assert_eq!(processes_of("sigterm").len(), 5, "plant + 4 agents running");
     std::thread::sleep(Duration::from_secs(1));
     // SAFETY: signalling our own child.
@@ -518,28 +483,11 @@ fn sigterm_stops_every_process_and_leaves_no_shared_memory() {
 #[test]
 fn plant_death_is_noticed_by_the_agents_and_reported() {
     let dir = out_dir("plantdeath");
-    let launcher = Command::new(env!("CARGO_BIN_EXE_bess-hil"))
-        .args([
-            "run",
-            "default",
-            "--run-id",
-            "plantdeath",
-            "--out",
-            dir.to_str().unwrap_or(""),
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn");
-    let t0 = Instant::now();
-    while processes_of("plantdeath").len() < 5 && t0.elapsed() < Duration::from_secs(10) {
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let launcher = start_run("plantdeath", &dir, Stdio::piped());
     std::thread::sleep(Duration::from_secs(1));
-    let plant = processes_of("plantdeath").into_iter().find(|&p| {
-        std::fs::read_to_string(format!("/proc/{p}/comm")).is_ok_and(|c| c.trim() == "bess-plant")
-    });
-    let plant = plant.expect("the plant runs");
+    let plant = *pids_of("plantdeath", &["bess-plant"])
+        .first()
+        .expect("the plant runs");
     // SAFETY: SIGKILL to the plant process of our own run.
     unsafe { libc::kill(plant as libc::pid_t, libc::SIGKILL) };
     let out = launcher.wait_with_output().expect("wait");

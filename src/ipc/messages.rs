@@ -79,6 +79,24 @@ pub struct SetpointMsg {
     pub _reserved: [u8; 5],
 }
 
+/// The columns the plant and the metrics need from the setpoints in force at a
+/// tick (`None`: no live agent): powers, `[P̂, Ê]` estimates, `[power, soc]` |dh̃/dt|.
+pub type SetpointColumns = (Vec<Option<f64>>, Vec<Option<[f64; 2]>>, Vec<[f64; 2]>);
+
+pub fn setpoint_columns(in_force: &[Option<SetpointMsg>]) -> SetpointColumns {
+    (
+        in_force.iter().map(|s| s.map(|s| s.power)).collect(),
+        in_force
+            .iter()
+            .map(|s| s.map(|s| [s.power_estimate, s.soc_estimate]))
+            .collect(),
+        in_force
+            .iter()
+            .map(|s| s.map_or([0.0; 2], |s| s.h_tilde_rate))
+            .collect(),
+    )
+}
+
 /// One edge message an agent applied at a tick, identified as logged on the wire.
 #[derive(
     Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,

@@ -307,23 +307,10 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
         }
 
         let live = |i: usize| plant.topology.is_alive(i) && !lost.contains(&i);
-        let powers: Vec<Option<f64>> = (0..n)
-            .map(|i| agents.latest[i].filter(|_| live(i)).map(|s| s.power))
+        let in_force: Vec<_> = (0..n)
+            .map(|i| agents.latest[i].filter(|_| live(i)))
             .collect();
-        let estimates: Vec<Option<[f64; 2]>> = (0..n)
-            .map(|i| {
-                agents.latest[i]
-                    .filter(|_| live(i))
-                    .map(|s| [s.power_estimate, s.soc_estimate])
-            })
-            .collect();
-        let rates: Vec<[f64; 2]> = (0..n)
-            .map(|i| {
-                agents.latest[i]
-                    .filter(|_| live(i))
-                    .map_or([0.0; 2], |s| s.h_tilde_rate)
-            })
-            .collect();
+        let (powers, estimates, rates) = ipc::setpoint_columns(&in_force);
         if o.out.is_some() {
             for (i, p) in powers.iter().enumerate() {
                 if let Some(p) = p {
