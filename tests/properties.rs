@@ -1,7 +1,7 @@
 //! Property tests over random connected graphs (up to 12 batteries) and random
-//! load terms, with the reference parameters: no NaN ever, the funnel is never
-//! left, and the average tracking stays exact (Σ_i z_i = 0, which holds only if
-//! both ends of every edge always apply exactly opposite terms: Σ_ij H_ij = 0).
+//! load terms, with the reference parameters: no NaN ever, a funnel exceedance is
+//! never silent, and the average tracking stays exact (Σ_i z_i = 0, which holds
+//! only if both ends of every edge always apply exactly opposite terms).
 
 use bess_agent::Estimator;
 use bess_config::*;
@@ -171,7 +171,7 @@ fn scenario(c: &Case) -> Scenario {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(32))]
     #[test]
-    fn funnel_holds_no_nan_and_tracking_stays_exact(c in case()) {
+    fn no_nan_exceedances_reported_and_tracking_stays_exact(c in case()) {
         let v = validate(scenario(&c), "property").map_err(|e| TestCaseError::fail(e.to_string()))?;
         let mut sim = Sim::new(&v);
         while !sim.done() {
@@ -179,16 +179,132 @@ proptest! {
         }
         let r = sim.report();
         prop_assert_eq!(r.non_finite_values, 0);
+        // The funnel is not guaranteed here: the paper's Theorem 1 assumes eq. (10)
+        // monitored with the true h_ij(t), which no end can see between events (see
+        // the counterexample test below). What must hold is that leaving it is never
+        // silent: the report flags every exceedance.
         for e in &r.estimators {
-            prop_assert!(
-                e.funnel_ratio_max < 1.0 || e.guard.funnel_violations > 0,
-                "{} funnel left silently: {}", e.estimator, e.funnel_ratio_max
-            );
-            prop_assert!(e.funnel_ratio_max < 1.0, "{} funnel left: {}", e.estimator, e.funnel_ratio_max);
+            prop_assert_eq!(e.funnel_reached_one, e.funnel_exceeded_ticks > 0);
+            prop_assert_eq!(e.funnel_reached_one, e.funnel_ratio_max >= 1.0);
         }
         for est in Estimator::BOTH {
             let sum: f64 = sim.agents.iter().flatten().map(|a| a.estimator(est).state()).sum();
             prop_assert!(sum.abs() < 1e-9, "{:?}: Σ z_i = {} (Σ H_ij ≠ 0 somewhere)", est, sum);
         }
     }
+}
+
+/// A counterexample proptest found: six batteries, a load step 3 min into the run.
+/// The true disagreement on an edge leaves the power funnel (max |δ|/ρ ≈ 1.08)
+/// between events, while each end's own view (its estimate against its model of
+/// the peer) stays inside, so no agent reports a violation: the event trigger (10)
+/// as implementable does not carry Theorem 1's guarantee. The report says so.
+#[test]
+fn event_trigger_can_leave_the_funnel_between_events_and_the_report_says_so() {
+    let edges = vec![(0, 1), (0, 2), (2, 3), (0, 4), (2, 5), (0, 3)];
+    let term = |base: f64, a: f64, p: f64, ph: f64, ra: f64, rp: f64, h: f64, at: f64| {
+        vec![
+            LoadTerm::Constant { value: base },
+            LoadTerm::Sine {
+                amplitude: a,
+                period: p,
+                phase: ph,
+            },
+            LoadTerm::Sine {
+                amplitude: ra,
+                period: rp,
+                phase: 0.0,
+            },
+            LoadTerm::SmoothStep {
+                height: h,
+                at,
+                width: 0.06,
+            },
+        ]
+    };
+    let loads = vec![
+        term(
+            0.10836106851436171,
+            0.031428870451250854,
+            0.9079223156117477,
+            1.5704827391181146,
+            0.00992653488103034,
+            0.18612630995298113,
+            -0.014144728500798056,
+            0.3002206486630801,
+        ),
+        term(
+            0.14168930571705599,
+            0.007675570826452247,
+            0.7406625759468239,
+            2.4124171316320133,
+            0.006328660495384629,
+            0.15,
+            0.02733274821489176,
+            0.27543331937840376,
+        ),
+        term(
+            0.14885660998792158,
+            0.017324810105187303,
+            0.7614359456958883,
+            2.771669703067326,
+            0.013243076744666597,
+            0.28883361937945506,
+            0.027535750362496416,
+            0.05,
+        ),
+        term(
+            0.1398776380975723,
+            0.0019212632836336637,
+            0.6,
+            1.892025422632562,
+            0.005730721622938769,
+            0.25405013996406317,
+            -0.027463592891503828,
+            0.22681395935698118,
+        ),
+        term(
+            0.1420336434383831,
+            0.0072676481032664325,
+            0.7535032832567815,
+            5.07827535589283,
+            0.010692587249108315,
+            0.1520740238704097,
+            0.01565638082555959,
+            0.39576342791868185,
+        ),
+        term(
+            0.05,
+            0.007682787276942504,
+            0.814861919093593,
+            6.001058289709878,
+            0.003973913901974817,
+            0.15,
+            0.0,
+            0.05,
+        ),
+    ];
+    let c = Case {
+        n: 6,
+        edges,
+        soc0: vec![0.6; 6],
+        loads,
+        mode: TriggerMode::Event,
+    };
+    let v = validate(scenario(&c), "counterexample").expect("valid");
+    let r = bess_hil::simulate(&v, |_, _| {});
+    let p = r.estimator(Estimator::Power);
+    println!(
+        "power funnel ratio max {:.4}, agent-reported violations {}",
+        p.funnel_ratio_max, p.guard.funnel_violations
+    );
+    assert!(
+        p.funnel_ratio_max > 1.0,
+        "the counterexample no longer leaves the funnel: update this test and the README"
+    );
+    assert!(
+        p.funnel_reached_one && p.funnel_exceeded_ticks > 0,
+        "the exceedance is in the report"
+    );
+    assert_eq!(r.non_finite_values, 0);
 }
