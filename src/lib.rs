@@ -11,6 +11,7 @@
 //! applied by its receiver at tick k + 1, so results never depend on scheduling.
 
 pub mod driver;
+pub mod files;
 pub mod offline;
 pub mod replay;
 pub mod report;

@@ -63,6 +63,8 @@ enum Command {
         no_record: bool,
         #[command(flatten)]
         segments: bess_hil::runtime::recorder::SegmentArgs,
+        #[command(flatten)]
+        supervision: bess_hil::runtime::launcher::SupervisionArgs,
         /// Override the scenario's plant tick rate (realtime).
         #[arg(long, value_name = "HZ")]
         tick_rate_hz: Option<f64>,
@@ -204,6 +206,10 @@ struct LogArgs {
     /// killed, unfinished file is read up to its last complete chunk.
     #[arg(required = true, value_name = "FILE.mcap")]
     files: Vec<PathBuf>,
+    /// Drop chunks that fail their CRC check instead of refusing the log; the
+    /// result is then marked partial (exit 7) and lists what was dropped.
+    #[arg(long)]
+    skip_corrupt: bool,
 }
 
 #[derive(Subcommand)]
@@ -357,17 +363,53 @@ fn with_overrides(
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let file = out.join("scenario.toml");
     let text = toml::to_string(&v.scenario).context("writing the changed scenario as TOML")?;
-    std::fs::write(&file, text).with_context(|| format!("writing {}", file.display()))?;
+    bess_hil::files::write_atomic(&file, text)?;
     Ok((v, file))
 }
 
-/// Opens a run's log and says so when it was cut short.
+/// Opens a run's log and says so when it was cut short or damaged.
 fn open_log(log: &LogArgs) -> Result<(bess_recorder::Log, Vec<PathBuf>)> {
-    let (l, files) = bess_hil::replay::load(&log.files)?;
-    if !l.complete {
+    let options = bess_recorder::ReadOptions {
+        skip_corrupt: log.skip_corrupt,
+    };
+    let (l, files) = bess_hil::replay::load_with(&log.files, options)?;
+    if let Some(at) = l.truncated_at {
+        eprintln!(
+            "note: the log ends early (at byte {at} of {}): read up to its last complete record",
+            l.bytes
+        );
+    } else if !l.complete {
         eprintln!("note: the log has no summary (its writer was killed); read up to its last complete chunk");
     }
+    for c in &l.corrupt {
+        eprintln!("note: dropped corrupt {c}");
+    }
     Ok((l, files))
+}
+
+/// The exit status of a report: a violated claim, else a partial span, else OK.
+fn verdict(report: &bess_hil::Report) -> Result<()> {
+    use bess_hil::runtime::{exit, fail};
+    let bad = claims_violated(report);
+    if !bad.is_empty() {
+        return Err(fail(
+            exit::CHECK_FAILED,
+            format!("claims violated: {}", bad.join("; ")),
+        ));
+    }
+    let c = &report.coverage;
+    if !c.complete {
+        return Err(fail(
+            exit::PARTIAL,
+            format!(
+                "partial: the claims hold on ticks 0–{} of {} only ({})",
+                c.ticks_covered.saturating_sub(1),
+                c.ticks_planned,
+                c.reason.as_deref().unwrap_or("no reason recorded")
+            ),
+        ));
+    }
+    Ok(())
 }
 
 fn replay(what: ReplayCommand) -> Result<()> {
@@ -376,10 +418,8 @@ fn replay(what: ReplayCommand) -> Result<()> {
             let (l, files) = open_log(&log)?;
             let report = bess_hil::replay::report(&l, &files)?;
             println!("{report}");
-            if let Some(out) = json {
-                std::fs::write(&out, serde_json::to_string_pretty(&report)?)
-                    .with_context(|| format!("writing {}", out.display()))?;
-            }
+            write_json(json, &report)?;
+            verdict(&report)?;
         }
         ReplayCommand::Verify { log } => {
             let (l, _) = open_log(&log)?;
@@ -389,10 +429,15 @@ fn replay(what: ReplayCommand) -> Result<()> {
                     "{} agent-steps identical ({} not verifiable: inputs missing from the log)",
                     v.identical, v.unverifiable
                 ),
-                Some(d) => anyhow::bail!(
-                    "first divergence: {d} ({} agent-steps identical before it)",
-                    v.identical
-                ),
+                Some(d) => {
+                    return Err(bess_hil::runtime::fail(
+                        bess_hil::runtime::exit::CHECK_FAILED,
+                        format!(
+                            "first divergence: {d} ({} agent-steps identical before it)",
+                            v.identical
+                        ),
+                    ))
+                }
             }
         }
         ReplayCommand::Plot { log, out } => {
@@ -411,7 +456,11 @@ fn replay(what: ReplayCommand) -> Result<()> {
         }
         ReplayCommand::Export { log, csv } => {
             let (l, _) = open_log(&log)?;
-            for (f, rows) in bess_hil::offline::export::export(&l, &csv)? {
+            let written = bess_hil::offline::export::export(&l, &csv)?;
+            if written.is_empty() {
+                anyhow::bail!("the log holds no messages: nothing to export");
+            }
+            for (f, rows) in written {
                 println!("{} ({rows} rows)", f.display());
             }
         }
@@ -458,8 +507,7 @@ fn replay(what: ReplayCommand) -> Result<()> {
 
 fn write_json<T: serde::Serialize>(out: Option<PathBuf>, value: &T) -> Result<()> {
     if let Some(out) = out {
-        std::fs::write(&out, serde_json::to_string_pretty(value)?)
-            .with_context(|| format!("writing {}", out.display()))?;
+        bess_hil::files::write_json(&out, value)?;
     }
     Ok(())
 }
@@ -611,7 +659,7 @@ fn figures(out: &Path) -> Result<()> {
         let v = bess_config::load(&path)?;
         let dir = out.join(case);
         eprintln!("{case}: running in lockstep, recorded to {}", dir.display());
-        let (report, _) = bess_hil::runtime::launcher::run(
+        let outcome = bess_hil::runtime::launcher::run(
             &v,
             bess_hil::runtime::launcher::RunOptions {
                 scenario_path: &path,
@@ -622,8 +670,18 @@ fn figures(out: &Path) -> Result<()> {
                 controls: Default::default(),
                 record: true,
                 segments: Default::default(),
+                supervision: v.scenario.supervision,
+                on_recorder_failure: Default::default(),
+                require_space: false,
             },
         )?;
+        if outcome.code != bess_hil::runtime::exit::OK {
+            return Err(bess_hil::runtime::fail(
+                outcome.code,
+                format!("{case}: {}", outcome.message.unwrap_or_default()),
+            ));
+        }
+        let report = outcome.report;
         let (log, files) = bess_hil::replay::load(&[dir.join("run.mcap")])?;
         let (_, trace) = bess_hil::replay::replay(&log, &files, Some(4000))?;
         let trace = trace.ok_or_else(|| anyhow::anyhow!("no trace"))?;
@@ -679,6 +737,7 @@ fn run(cli: Cli) -> Result<()> {
             controls,
             no_record,
             segments,
+            supervision,
             tick_rate_hz,
             ticks,
             max_miss_rate,
@@ -695,7 +754,7 @@ fn run(cli: Cli) -> Result<()> {
                 max_p99_lateness_us,
             };
             gates.check_values()?;
-            let (report, _) = bess_hil::runtime::launcher::run(
+            let outcome = bess_hil::runtime::launcher::run(
                 &v,
                 bess_hil::runtime::launcher::RunOptions {
                     scenario_path: &path,
@@ -706,8 +765,12 @@ fn run(cli: Cli) -> Result<()> {
                     controls,
                     record: !no_record,
                     segments,
+                    supervision: supervision.over(v.scenario.supervision)?,
+                    on_recorder_failure: supervision.on_recorder_failure,
+                    require_space: supervision.require_space,
                 },
             )?;
+            let report = outcome.report;
             println!("{report}");
             if let Some(s) = &report.schedulability {
                 println!("{s}");
@@ -718,22 +781,44 @@ fn run(cli: Cli) -> Result<()> {
                     println!("unplanned: {d}");
                 }
             }
-            if let Some(out) = json {
-                std::fs::write(&out, serde_json::to_string_pretty(&report)?)
-                    .with_context(|| format!("writing {}", out.display()))?;
+            if let Err(e) = write_json(json, &report) {
+                eprintln!("warning: {e:#}");
             }
-            let bad = claims_violated(&report);
-            if !bad.is_empty() {
-                anyhow::bail!("claims violated: {}", bad.join("; "));
+            if outcome.code != bess_hil::runtime::exit::OK {
+                let bad = claims_violated(&report);
+                let also = if bad.is_empty() {
+                    String::new()
+                } else {
+                    format!("; claims violated on what was measured: {}", bad.join("; "))
+                };
+                return Err(bess_hil::runtime::fail(
+                    outcome.code,
+                    format!("{}{also}", outcome.message.unwrap_or_default()),
+                ));
             }
+            verdict(&report)?;
             if let Some(t) = &report.timing {
                 gates.check(t)?;
             }
         }
         Command::Recover { input, output } => {
-            let log = bess_recorder::Log::read_file(&input)
-                .with_context(|| format!("reading {} as MCAP", input.display()))?;
-            if log.complete {
+            // Salvage: every chunk that passes its CRC check, nothing that does not.
+            let log = bess_recorder::Log::read_file_with(
+                &input,
+                bess_recorder::ReadOptions { skip_corrupt: true },
+            )?;
+            for c in &log.corrupt {
+                eprintln!("dropped corrupt {c}");
+            }
+            if let Some(at) = log.truncated_at {
+                eprintln!(
+                    "{} ends early: {} of {} bytes were readable",
+                    input.display(),
+                    at,
+                    log.bytes
+                );
+            }
+            if log.complete && log.corrupt.is_empty() {
                 eprintln!(
                     "note: {} is already complete; rewriting it anyway",
                     input.display()
@@ -742,9 +827,11 @@ fn run(cli: Cli) -> Result<()> {
             log.write_to(&output)
                 .with_context(|| format!("writing {}", output.display()))?;
             println!(
-                "recovered {} messages on {} channels, {} metadata records, {} attachments into {}",
+                "recovered {} messages on {} channels ({} chunks; {} corrupt chunks or records dropped), {} metadata records, {} attachments into {}",
                 log.messages.len(),
                 log.channels.len(),
+                log.chunks,
+                log.corrupt.len(),
                 log.metadata.len(),
                 log.attachments.len(),
                 output.display()
@@ -767,8 +854,7 @@ fn run(cli: Cli) -> Result<()> {
             let s = bess_hil::schedulability::from_log(&l)?;
             println!("{s}");
             if let Some(out) = json {
-                std::fs::write(&out, serde_json::to_string_pretty(&s)?)
-                    .with_context(|| format!("writing {}", out.display()))?;
+                bess_hil::files::write_json(&out, &s)?;
             }
             gates.check_schedulability(&s)?;
         }
@@ -794,13 +880,14 @@ fn run(cli: Cli) -> Result<()> {
                 bess_hil::simulate_logged(&v, messages.is_some(), |done, _| bar.set_position(done));
             bar.finish_and_clear();
             if let Some(out) = messages {
-                std::fs::write(&out, bess_hil::messages_csv(&log, v.scenario.time.step))
-                    .with_context(|| format!("writing {}", out.display()))?;
+                bess_hil::files::write_atomic(
+                    &out,
+                    bess_hil::messages_csv(&log, v.scenario.time.step),
+                )?;
             }
             println!("{report}");
             if let Some(out) = json {
-                let text = serde_json::to_string_pretty(&report)?;
-                std::fs::write(&out, text).with_context(|| format!("writing {}", out.display()))?;
+                bess_hil::files::write_json(&out, &report)?;
             }
         }
     }

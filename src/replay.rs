@@ -8,13 +8,18 @@
 //! per-channel message counts and losses. The other offline tools live in
 //! [`crate::offline`].
 
-use crate::ipc::{AgentEventMsg, EdgeMsg, PlantTickMsg, SetpointMsg, NO_SETPOINT};
-use crate::report::{ChannelCount, Metrics, RecordingReport, Report};
+use crate::ipc::{
+    AgentEventMsg, EdgeMsg, PlantTickMsg, SetpointMsg, SupervisionKind, SupervisionMsg,
+    LAUNCHER_ID, NO_SETPOINT, PLANT_ID,
+};
+use crate::report::{
+    ChannelCount, ChannelGap, Coverage, Crash, Metrics, RecordingReport, Report, SupervisionReport,
+};
 use crate::sim::advance_and_observe;
 use anyhow::{anyhow, Context, Result};
 use bess_config::ValidScenario;
 use bess_plant::Plant;
-use bess_recorder::Log;
+use bess_recorder::{Log, ReadOptions};
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
@@ -41,25 +46,39 @@ pub fn log_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
     Ok(files)
 }
 
-/// Reads one log, or a run's segments as one log.
+/// Reads one log, or a run's segments as one log; a corrupt chunk is an error.
 pub fn load(paths: &[PathBuf]) -> Result<(Log, Vec<PathBuf>)> {
+    load_with(paths, ReadOptions::default())
+}
+
+/// [`load`] with the reader's options (e.g. skip corrupt chunks).
+pub fn load_with(paths: &[PathBuf], options: ReadOptions) -> Result<(Log, Vec<PathBuf>)> {
     let files = log_files(paths)?;
     let logs = files
         .iter()
-        .map(|f| Log::read_file(f).with_context(|| format!("reading {} as MCAP", f.display())))
-        .collect::<Result<Vec<_>>>()?;
+        .map(|f| Log::read_file_with(f, options))
+        .collect::<Result<Vec<_>, _>>()?;
     let log = Log::merge(logs).context("reading the files as one run's segments")?;
     Ok((log, files))
 }
 
-/// The scenario attached to a log.
+/// The scenario attached to a log, with the CSV load files attached beside it.
 pub fn scenario_of(log: &Log) -> Result<ValidScenario> {
+    use crate::runtime::recorder::{LOAD_FILE_PREFIX, SCENARIO_ATTACHMENT};
     let text = log
         .attachments
-        .get("scenario.toml")
-        .ok_or_else(|| anyhow!("the log has no scenario.toml attachment"))?;
+        .get(SCENARIO_ATTACHMENT)
+        .ok_or_else(|| anyhow!("the log has no {SCENARIO_ATTACHMENT} attachment"))?;
     let text = std::str::from_utf8(text).context("scenario.toml is not UTF-8")?;
-    Ok(bess_config::from_str(text, "scenario.toml (from the log)")?)
+    let files = |name: &str| {
+        let bytes = log.attachments.get(&format!("{LOAD_FILE_PREFIX}{name}"))?;
+        String::from_utf8(bytes.clone()).ok()
+    };
+    Ok(bess_config::from_str_with_files(
+        text,
+        "scenario.toml (from the log)",
+        &files,
+    )?)
 }
 
 pub fn decode<T: serde::de::DeserializeOwned>(data: &[u8], topic: &str) -> Result<T> {
@@ -133,7 +152,183 @@ pub fn report(log: &Log, files: &[PathBuf]) -> Result<Report> {
     Ok(replay(log, files, None)?.0)
 }
 
-/// The report, and with `trace_samples` the run's time series for figures.
+/// What the report needs from a log, decoded once, in log order.
+#[derive(Default)]
+struct Inputs {
+    /// Setpoints by (sender, tick): a restarted agent continues the tick order.
+    setpoints: BTreeMap<(u32, u64), SetpointMsg>,
+    edges: BTreeMap<u64, Vec<EdgeMsg>>,
+    events: BTreeMap<u64, Vec<AgentEventMsg>>,
+    ticks: BTreeMap<u64, PlantTickMsg>,
+    /// The plant's departures and rejoins by tick; the launcher's give-ups.
+    supervision: BTreeMap<u64, Vec<SupervisionMsg>>,
+    given_up: Vec<u32>,
+    gaps: Vec<ChannelGap>,
+}
+
+impl Inputs {
+    fn of(log: &Log) -> Result<Inputs> {
+        let mut x = Inputs::default();
+        // Per (channel, sender): the last sequence number and its tick.
+        let mut last: HashMap<(&str, u32), (u32, u64)> = HashMap::new();
+        let mut note =
+            |topic: &'static str, h: &crate::ipc::Header, seq: u32, gaps: &mut Vec<ChannelGap>| {
+                // The launcher's notices carry no plant tick: their gaps cannot place a cut.
+                if h.sender == LAUNCHER_ID {
+                    return;
+                }
+                if let Some((prev, tick)) = last.insert((topic, h.sender), (seq, h.tick)) {
+                    // A restarted agent starts its sequences again at 1.
+                    if let Some(jump) = seq.checked_sub(prev).filter(|&d| d > 1) {
+                        gaps.push(ChannelGap {
+                            topic: topic.into(),
+                            sender: h.sender,
+                            missing: u64::from(jump - 1),
+                            after_tick: tick,
+                        });
+                    }
+                }
+            };
+        for m in &log.messages {
+            if m.topic == "bess/setpoint" {
+                let s: SetpointMsg = decode(&m.data, &m.topic)?;
+                note("bess/setpoint", &s.header, m.sequence, &mut x.gaps);
+                if s.ready == 0 {
+                    x.setpoints.insert((s.header.sender, s.header.tick), s);
+                }
+            } else if m.topic.starts_with("bess/edge/") {
+                let e: EdgeMsg = decode(&m.data, &m.topic)?;
+                note("bess/edge", &e.header, m.sequence, &mut x.gaps);
+                x.edges.entry(e.header.tick).or_default().push(e);
+            } else if m.topic == "bess/agent_event" {
+                let e: AgentEventMsg = decode(&m.data, &m.topic)?;
+                note("bess/agent_event", &e.header, m.sequence, &mut x.gaps);
+                x.events.entry(e.header.tick).or_default().push(e);
+            } else if m.topic == "bess/plant_tick" {
+                let t: PlantTickMsg = decode(&m.data, &m.topic)?;
+                x.ticks.insert(t.header.tick, t);
+            } else if m.topic == "bess/supervision" {
+                let s: SupervisionMsg = decode(&m.data, &m.topic)?;
+                note("bess/supervision", &s.header, m.sequence, &mut x.gaps);
+                match (s.header.sender, SupervisionKind::try_from(s.kind)) {
+                    (PLANT_ID, Ok(SupervisionKind::Departed | SupervisionKind::Rejoined)) => {
+                        x.supervision.entry(s.header.tick).or_default().push(s);
+                    }
+                    (LAUNCHER_ID, Ok(SupervisionKind::GivenUp)) => x.given_up.push(s.battery),
+                    _ => {}
+                }
+            }
+        }
+        for g in x.gaps.iter_mut().filter(|g| g.topic == "bess/edge") {
+            g.topic = format!("bess/edge/{}", g.sender);
+        }
+        Ok(x)
+    }
+
+    /// The setpoint of battery `id` the plant had in force at tick `k`, `age`
+    /// ticks old as the plant recorded it (saturated at 254: the newest one at
+    /// least that old).
+    fn in_force(&self, id: u32, k: u64, age: u8) -> Option<&SetpointMsg> {
+        let tick = k.checked_sub(u64::from(age))?;
+        if age < NO_SETPOINT - 1 {
+            self.setpoints.get(&(id, tick))
+        } else {
+            self.setpoints
+                .range((id, 0)..=(id, tick))
+                .next_back()
+                .map(|(_, s)| s)
+        }
+    }
+}
+
+/// How many ticks from 0 have every input the report needs, and why not more.
+/// A tick is covered when its plant tick is recorded, every setpoint the plant
+/// had in force is recorded, no channel the report reads has a sequence gap
+/// before it, and (a log that ends early) every agent live at the end has
+/// recorded its setpoint of that tick: the recorder ends chunks only between
+/// drain passes and drains setpoints before edges and events, so an agent's
+/// setpoint of tick k in the log means everything it sent up to tick k is too.
+fn coverage(log: &Log, v: &ValidScenario, x: &Inputs) -> Coverage {
+    let planned = v.scenario.time.ticks();
+    let mut cut = planned;
+    let mut reason: Option<String> = None;
+    let mut at = |tick: u64, why: String, cut: &mut u64| {
+        if tick < *cut {
+            *cut = tick;
+            reason = Some(why);
+        }
+    };
+    // A log from before plant ticks were recorded (the channel is not declared).
+    let old_log = !log.channels.contains_key("bess/plant_tick");
+    if !old_log {
+        for k in 0..planned {
+            let Some(pt) = x.ticks.get(&k) else {
+                at(k, format!("no plant tick {k} in the log"), &mut cut);
+                break;
+            };
+            let missing = v.ids.iter().enumerate().find(|&(i, &id)| {
+                let age = pt.age_of(i);
+                age != NO_SETPOINT && x.in_force(id, k, age).is_none()
+            });
+            if let Some((i, &id)) = missing {
+                at(
+                    k,
+                    format!(
+                        "the setpoint battery {id} had in force at tick {k} ({} ticks old) is not in the log",
+                        pt.age_of(i)
+                    ),
+                    &mut cut,
+                );
+                break;
+            }
+        }
+    }
+    for g in &x.gaps {
+        at(
+            g.after_tick,
+            format!(
+                "{} samples of sender {} missing on {} after tick {}",
+                g.missing, g.sender, g.topic, g.after_tick
+            ),
+            &mut cut,
+        );
+    }
+    let ended_early = !log.complete || log.truncated_at.is_some() || !log.corrupt.is_empty();
+    if ended_early && cut > 0 {
+        // Agents with a setpoint in force at the last covered tick must have
+        // recorded their own setpoint of every covered tick.
+        let last = x.ticks.get(&(cut - 1));
+        for (i, &id) in v.ids.iter().enumerate() {
+            let live = last.is_none_or(|pt| pt.age_of(i) != NO_SETPOINT);
+            let newest = x
+                .setpoints
+                .range((id, 0)..=(id, u64::MAX))
+                .next_back()
+                .map(|(&(_, t), _)| t);
+            if let (true, Some(t)) = (live, newest) {
+                at(
+                    t.saturating_add(1),
+                    format!(
+                        "the log ends: the last setpoint of battery {id} recorded is of tick {t}"
+                    ),
+                    &mut cut,
+                );
+            }
+        }
+    }
+    Coverage {
+        complete: cut == planned,
+        reason: if cut == planned { None } else { reason },
+        ticks_planned: planned,
+        ticks_covered: cut,
+        gaps: x.gaps.clone(),
+        corrupt_chunks: log.corrupt.iter().map(|c| c.to_string()).collect(),
+    }
+}
+
+/// The report, and with `trace_samples` the run's time series for figures. Claims
+/// are computed over the ticks the log covers with complete inputs only (see
+/// [`Coverage`]); a report of a log that ends early or has gaps says so.
 pub fn replay(
     log: &Log,
     files: &[PathBuf],
@@ -142,66 +337,71 @@ pub fn replay(
     let v = scenario_of(log)?;
     let n = v.len();
     let time = v.scenario.time;
-    let mut setpoints: HashMap<(u32, u64), SetpointMsg> = HashMap::new();
-    let mut by_tick: BTreeMap<u64, Vec<SetpointMsg>> = BTreeMap::new();
-    let mut edges: BTreeMap<u64, Vec<EdgeMsg>> = BTreeMap::new();
-    let mut events: BTreeMap<u64, Vec<AgentEventMsg>> = BTreeMap::new();
-    let mut ticks: BTreeMap<u64, PlantTickMsg> = BTreeMap::new();
-    for m in &log.messages {
-        if m.topic == "bess/setpoint" {
-            let s: SetpointMsg = decode(&m.data, &m.topic)?;
-            if s.ready == 0 {
-                setpoints.insert((s.header.sender, s.header.tick), s);
-                by_tick.entry(s.header.tick).or_default().push(s);
-            }
-        } else if m.topic.starts_with("bess/edge/") {
-            let e: EdgeMsg = decode(&m.data, &m.topic)?;
-            edges.entry(e.header.tick).or_default().push(e);
-        } else if m.topic == "bess/agent_event" {
-            let e: AgentEventMsg = decode(&m.data, &m.topic)?;
-            events.entry(e.header.tick).or_default().push(e);
-        } else if m.topic == "bess/plant_tick" {
-            let t: PlantTickMsg = decode(&m.data, &m.topic)?;
-            ticks.insert(t.header.tick, t);
-        }
-    }
+    let x = Inputs::of(log)?;
+    let mut cov = coverage(log, &v, &x);
     let mut plant = Plant::new(&v);
     let mut metrics = Metrics::new(&v);
     if let Some(samples) = trace_samples {
-        metrics = metrics.with_trace(time.ticks(), samples);
+        metrics = metrics.with_trace(cov.ticks_covered, samples);
     }
     let mut latest: Vec<Option<SetpointMsg>> = vec![None; n];
     let (mut changes, mut restarted) = (Vec::new(), Vec::new());
-    for k in 0..time.ticks() {
+    // What the supervisor did, as the plant applied it.
+    let mut sup = SupervisionReport {
+        ticks_without_agent: vec![0; n],
+        given_up: x.given_up.clone(),
+        ..SupervisionReport::default()
+    };
+    let mut out = vec![false; n];
+    for k in 0..cov.ticks_covered {
         let t = time.time_of(k);
         changes.clear();
         plant.events_at(k, &mut changes, &mut restarted);
-        for e in edges.get(&k).into_iter().flatten() {
+        for s in x.supervision.get(&k).into_iter().flatten() {
+            let Some(i) = v.index_of(s.battery) else {
+                continue;
+            };
+            let Ok(kind) = SupervisionKind::try_from(s.kind) else {
+                continue;
+            };
+            crate::runtime::plant::supervised::apply(&mut plant, i, kind, &mut changes);
+            out[i] = kind == SupervisionKind::Departed;
+            match kind {
+                SupervisionKind::Departed => sup.crashes.push(Crash {
+                    battery: s.battery,
+                    pid: s.pid,
+                    tick: k,
+                    how: s.how(),
+                }),
+                _ => sup.restarts.push((s.battery, k)),
+            }
+        }
+        for (i, &o) in out.iter().enumerate() {
+            sup.ticks_without_agent[i] += u64::from(o);
+        }
+        for e in x.edges.get(&k).into_iter().flatten() {
             metrics.on_message(&e.to_message(), t);
         }
-        for e in events.get(&k).into_iter().flatten() {
+        for e in x.events.get(&k).into_iter().flatten() {
             metrics.on_agent_event(e.header.sender, &e.to_event(), e.header.sim_time);
         }
-        match ticks.get(&k) {
-            // What the plant applied, as it recorded it.
+        match x.ticks.get(&k) {
+            // What the plant applied, as it recorded it (all there: covered).
             Some(pt) => {
                 for (i, slot) in latest.iter_mut().enumerate() {
                     let age = pt.age_of(i);
                     *slot = (age != NO_SETPOINT)
-                        .then(|| setpoints.get(&(v.ids[i], k.saturating_sub(age as u64))))
+                        .then(|| x.in_force(v.ids[i], k, age))
                         .flatten()
                         .copied();
                 }
             }
-            // An older log (or the tick's sample was lost): the latest setpoint of a
-            // live agent.
+            // An older log without plant ticks: the latest setpoint of a live agent.
             None => {
-                for s in by_tick.get(&k).into_iter().flatten() {
-                    if let Some(i) = v.index_of(s.header.sender) {
-                        latest[i] = Some(*s);
-                    }
-                }
                 for (i, slot) in latest.iter_mut().enumerate() {
+                    if let Some(s) = x.setpoints.get(&(v.ids[i], k)) {
+                        *slot = Some(*s);
+                    }
                     if !plant.topology.is_alive(i) {
                         *slot = None;
                     }
@@ -223,7 +423,12 @@ pub fn replay(
     }
     let mut r = metrics.report(&plant);
     r.scenario = v.scenario.name.clone();
-    let ticks: Vec<PlantTickMsg> = ticks.into_values().collect();
+    cov.ticks_covered = r.ticks;
+    r.coverage = cov;
+    if !(sup.crashes.is_empty() && sup.given_up.is_empty()) {
+        r.supervision = Some(sup);
+    }
+    let ticks: Vec<PlantTickMsg> = x.ticks.into_values().collect();
     if !ticks.is_empty() {
         let chain: Vec<u64> = ticks
             .iter()
@@ -231,7 +436,12 @@ pub fn replay(
             .map(|t| t.chain_max_ns)
             .collect();
         let wall_s = match (ticks.first(), ticks.last()) {
-            (Some(a), Some(b)) => (b.header.send_stamp_ns - a.header.send_stamp_ns) as f64 / 1e9,
+            (Some(a), Some(b)) => {
+                b.header
+                    .send_stamp_ns
+                    .saturating_sub(a.header.send_stamp_ns) as f64
+                    / 1e9
+            }
             _ => 0.0,
         };
         r.timing = Some(crate::timing::summarize(
@@ -251,6 +461,16 @@ pub fn replay(
     }
     r.recording = Some(recording_of(log, files));
     Ok((r, metrics.trace.take()))
+}
+
+/// The last plant tick a log holds (where its recording stopped).
+pub fn last_tick(log: &Log) -> Option<u64> {
+    log.messages
+        .iter()
+        .rev()
+        .find(|m| m.topic == "bess/plant_tick")
+        .and_then(|m| decode::<PlantTickMsg>(&m.data, &m.topic).ok())
+        .map(|t| t.header.tick)
 }
 
 /// The path of a run's log in its output directory: `run.mcap`, or the directory

@@ -506,6 +506,9 @@ impl Metrics {
             timing: None,
             recording: None,
             schedulability: None,
+            coverage: Coverage::whole(self.ticks),
+            supervision: None,
+            failures: Vec::new(),
         }
     }
 }
@@ -722,6 +725,84 @@ pub struct Report {
     /// The schedulability report from the run's log (recorded runs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub schedulability: Option<crate::schedulability::Schedulability>,
+    /// Which part of the scenario the claims above were measured on: all of it, or
+    /// (a stopped run, a cut or damaged log) the ticks before `ticks_covered`.
+    #[serde(default)]
+    pub coverage: Coverage,
+    /// Unplanned process failures and what the supervisor did about them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub supervision: Option<SupervisionReport>,
+    /// Every process of the run that failed (crashed, was killed, exited non-zero),
+    /// as the launcher saw it; empty for a clean run.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub failures: Vec<String>,
+}
+
+/// What a report's claims stand on. A partial report measures every claim over
+/// ticks `0..ticks_covered` only and says why it stops there.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+pub struct Coverage {
+    /// True when every planned tick was played (run) or has complete inputs (log).
+    pub complete: bool,
+    /// Why the report stops early (a failure, a signal, the end of a cut log, a gap).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    pub ticks_planned: u64,
+    /// Claims are measured over ticks `0..ticks_covered`.
+    pub ticks_covered: u64,
+    /// Sequence gaps in the recorded channels the report needs, in log order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub gaps: Vec<ChannelGap>,
+    /// Chunks of the log dropped for failing their integrity check.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub corrupt_chunks: Vec<String>,
+}
+
+impl Coverage {
+    /// Every one of `ticks` played.
+    pub fn whole(ticks: u64) -> Coverage {
+        Coverage {
+            complete: true,
+            ticks_planned: ticks,
+            ticks_covered: ticks,
+            ..Coverage::default()
+        }
+    }
+}
+
+/// Samples one sender never delivered on one channel (its sequence numbers jump).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ChannelGap {
+    pub topic: String,
+    pub sender: u32,
+    /// Samples missing between the two recorded ones.
+    pub missing: u64,
+    /// Tick of the last sample before the gap.
+    pub after_tick: u64,
+}
+
+/// One unplanned exit of an agent process.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Crash {
+    pub battery: u32,
+    pub pid: u32,
+    /// The plant tick at which the supervisor saw it.
+    pub tick: u64,
+    /// "signal 9", "exit code 2", …
+    pub how: String,
+}
+
+/// Unplanned agent exits, restarts, and how long each battery ran without its agent.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+pub struct SupervisionReport {
+    pub policy: String,
+    pub crashes: Vec<Crash>,
+    /// `(battery, tick)` of each respawn the supervisor made.
+    pub restarts: Vec<(u32, u64)>,
+    /// Per battery (file order): ticks its bus ran without a live agent after a crash.
+    pub ticks_without_agent: Vec<u64>,
+    /// Batteries left without an agent (restart limit reached or policy `never`).
+    pub given_up: Vec<u32>,
 }
 
 impl Report {
@@ -741,6 +822,28 @@ impl std::fmt::Display for Report {
             "scenario {}: {} batteries, {} ticks, {:.3} h simulated",
             self.scenario, self.batteries, self.ticks, self.simulated_h
         )?;
+        let c = &self.coverage;
+        if !c.complete {
+            writeln!(
+                f,
+                "PARTIAL: claims cover ticks 0–{} of {} only{}",
+                c.ticks_covered.saturating_sub(1),
+                c.ticks_planned,
+                c.reason
+                    .as_ref()
+                    .map_or(String::new(), |r| format!(" ({r})"))
+            )?;
+        }
+        for g in &c.gaps {
+            writeln!(
+                f,
+                "  gap on {} (sender {}): {} samples missing after tick {}",
+                g.topic, g.sender, g.missing, g.after_tick
+            )?;
+        }
+        for x in &c.corrupt_chunks {
+            writeln!(f, "  dropped corrupt {x}")?;
+        }
         for e in &self.estimators {
             writeln!(f, "{} estimator", e.estimator)?;
             writeln!(
@@ -804,6 +907,39 @@ impl std::fmt::Display for Report {
             d.final_soc_spread
         )?;
         write!(f, "non-finite values: {}", self.non_finite_values)?;
+        for x in &self.failures {
+            write!(f, "\nFAILED: {x}")?;
+        }
+        if let Some(s) = &self.supervision {
+            write!(
+                f,
+                "\nsupervision ({}): {} crashes, {} restarts",
+                if s.policy.is_empty() {
+                    "as recorded"
+                } else {
+                    &s.policy
+                },
+                s.crashes.len(),
+                s.restarts.len()
+            )?;
+            for c in &s.crashes {
+                write!(
+                    f,
+                    "\n  agent {} (pid {}) crashed at tick {}: {}",
+                    c.battery, c.pid, c.tick, c.how
+                )?;
+            }
+            if !s.given_up.is_empty() {
+                write!(f, "\n  left without an agent: {:?}", s.given_up)?;
+            }
+            if s.ticks_without_agent.iter().any(|&t| t > 0) {
+                write!(
+                    f,
+                    "\n  ticks without an agent per battery: {:?}",
+                    s.ticks_without_agent
+                )?;
+            }
+        }
         if let Some(t) = &self.timing {
             write!(
                 f,

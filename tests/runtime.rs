@@ -3,11 +3,11 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{out_dir, text};
+use common::{out_dir, pids_of, processes_of, shm_files_of, text};
 
 fn run(args: &[&str]) -> Output {
     common::bess_hil(args)
@@ -16,49 +16,6 @@ fn run(args: &[&str]) -> Output {
 fn report(dir: &Path) -> serde_json::Value {
     let s = std::fs::read_to_string(dir.join("report.json")).expect("report.json");
     serde_json::from_str(&s).expect("valid JSON")
-}
-
-/// Pids of live processes with one of these names whose command line names this run.
-fn pids_of(run_id: &str, names: &[&str]) -> Vec<u32> {
-    let mut pids = Vec::new();
-    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let cmd = std::fs::read(e.path().join("cmdline")).unwrap_or_default();
-        let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
-        let stat = std::fs::read_to_string(e.path().join("stat")).unwrap_or_default();
-        let zombie = stat.split(") ").nth(1).is_some_and(|s| s.starts_with('Z'));
-        let comm = std::fs::read_to_string(e.path().join("comm")).unwrap_or_default();
-        if names.contains(&comm.trim()) && cmd.contains(&format!("--run-id {run_id} ")) && !zombie {
-            pids.push(pid);
-        }
-    }
-    pids
-}
-
-/// Pids of this run's live plant and agent processes.
-fn processes_of(run_id: &str) -> Vec<u32> {
-    pids_of(run_id, &["bess-plant", "bess-agent"])
-}
-
-/// Files of this run's iceoryx2 namespace still on disk: shared memory in /dev/shm
-/// and the service and node records under /tmp/iceoryx2.
-fn shm_files_of(run_id: &str) -> Vec<String> {
-    let prefix = format!("bess_{run_id}_");
-    let mut found = Vec::new();
-    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
-    while let Some(dir) = dirs.pop() {
-        for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if name.starts_with(&prefix) {
-                found.push(e.path().display().to_string());
-            } else if e.path().is_dir() && dir != Path::new("/dev/shm") {
-                dirs.push(e.path());
-            }
-        }
-    }
-    found
 }
 
 /// Starts `bess-hil run default` (realtime) in the background and waits until its
@@ -73,7 +30,7 @@ fn start_run(run_id: &str, dir: &Path, stderr: Stdio) -> std::process::Child {
             "--out",
             dir.to_str().unwrap_or(""),
         ])
-        .stdout(Stdio::null())
+        .stdout(Stdio::piped())
         .stderr(stderr)
         .spawn()
         .expect("spawn bess-hil run");
@@ -492,6 +449,14 @@ fn sigterm_stops_every_process_and_leaves_no_shared_memory() {
     }
     assert_eq!(status.code(), Some(5), "{err}");
     assert!(err.contains("terminated"), "{err}");
+    // The report of what happened up to the signal, marked partial, on stdout.
+    let mut out = String::new();
+    if let Some(mut o) = launcher.stdout.take() {
+        use std::io::Read;
+        let _ = o.read_to_string(&mut out);
+    }
+    assert!(out.contains("PARTIAL: claims cover ticks 0–"), "{out}");
+    assert!(out.contains("terminated by a signal"), "{out}");
     assert!(
         processes_of("sigterm").is_empty(),
         "orphans: {:?}",
@@ -506,7 +471,7 @@ fn sigterm_stops_every_process_and_leaves_no_shared_memory() {
 }
 
 #[test]
-fn plant_death_is_noticed_by_the_agents_and_reported() {
+fn plant_death_stops_every_agent_within_a_second_and_still_reports() {
     let dir = out_dir("plantdeath");
     let launcher = start_run("plantdeath", &dir, Stdio::piped());
     std::thread::sleep(Duration::from_secs(1));
@@ -515,17 +480,32 @@ fn plant_death_is_noticed_by_the_agents_and_reported() {
         .expect("the plant runs");
     // SAFETY: SIGKILL to the plant process of our own run.
     unsafe { libc::kill(plant as libc::pid_t, libc::SIGKILL) };
+    let killed = Instant::now();
     let out = launcher.wait_with_output().expect("wait");
     let err = text(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("bess-plant failed (signal 9)"), "{err}");
-    // The agents noticed on their own, within their plant deadline, with their own code.
+    // The launcher told every agent at once (they did not wait out their deadline).
     for id in 1..=4 {
         assert!(
-            err.contains(&format!("bess-agent {id}: exit code 3 (lost the plant)")),
+            err.contains(&format!("bess-agent {id}: exit code 5 (terminated)")),
             "{err}"
         );
     }
+    assert!(
+        killed.elapsed() < Duration::from_secs(4),
+        "stopping took {:?}",
+        killed.elapsed()
+    );
+    // What happened up to the crash, from the log, marked partial.
+    let stdout = text(&out.stdout);
+    assert!(
+        stdout.contains("PARTIAL: claims cover ticks 0–"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("recomputed from the log"), "{stdout}");
+    let r = report(&dir);
+    assert_eq!(r["coverage"]["complete"], false);
     assert!(
         processes_of("plantdeath").is_empty(),
         "orphans: {:?}",

@@ -36,8 +36,25 @@ pub fn load(path: &Path) -> Result<ValidScenario, ConfigError> {
     })?;
     let mut scenario = parse(&text, &path.display().to_string())?;
     let base = path.parent().unwrap_or(Path::new("."));
-    schema::resolve_csv(&mut scenario, base, &path.display().to_string())?;
+    let read = |csv: &str| {
+        let p = base.join(csv);
+        std::fs::read_to_string(&p).map_err(|e| format!("cannot read {}: {e}", p.display()))
+    };
+    schema::resolve_csv(&mut scenario, &read, &path.display().to_string())?;
     validate(scenario, &path.display().to_string())
+}
+
+/// Parses and validates scenario text whose CSV load files come from `files` (by
+/// the name the scenario gives them): a log's attachments.
+pub fn from_str_with_files(
+    text: &str,
+    file: &str,
+    files: &dyn Fn(&str) -> Option<String>,
+) -> Result<ValidScenario, ConfigError> {
+    let mut scenario = parse(text, file)?;
+    let read = |csv: &str| files(csv).ok_or_else(|| format!("{csv} is not in the log"));
+    schema::resolve_csv(&mut scenario, &read, file)?;
+    validate(scenario, file)
 }
 
 /// Parses scenario text; `file` is only used in error messages.

@@ -5,7 +5,6 @@
 
 use crate::error::ConfigError;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 
 /// One whole run.
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
@@ -36,6 +35,77 @@ pub struct Scenario {
     /// Real-time controls of the processes (optional; flags override).
     #[serde(default)]
     pub realtime: RealtimeConfig,
+    /// What `bess-hil run` does when an agent process exits unplanned (optional;
+    /// flags override).
+    #[serde(default)]
+    pub supervision: SupervisionConfig,
+}
+
+/// When the launcher starts a new agent process after one exited unplanned (not a
+/// scenario `kill`), in the spirit of systemd's `Restart=` and dora's restart policy.
+#[derive(Debug, Clone, Copy, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum RestartPolicy {
+    /// Never: the battery departs (its bus and links drop, as for `isolate`) and the
+    /// run completes without it.
+    #[default]
+    Never,
+    /// After a crash: a signal, or an exit code other than "terminated on request"
+    /// (5, the agent's answer to SIGTERM/SIGINT).
+    OnFailure,
+    /// After any exit before the run ended, a requested stop included. (Exit code 0
+    /// means the plant ended the run, which is never restarted.)
+    Always,
+}
+
+impl RestartPolicy {
+    pub const ALL: [RestartPolicy; 3] = [
+        RestartPolicy::Never,
+        RestartPolicy::OnFailure,
+        RestartPolicy::Always,
+    ];
+    /// The one spelling used in files, flags and reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RestartPolicy::Never => "never",
+            RestartPolicy::OnFailure => "on-failure",
+            RestartPolicy::Always => "always",
+        }
+    }
+}
+
+impl std::str::FromStr for RestartPolicy {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        RestartPolicy::ALL
+            .into_iter()
+            .find(|p| p.as_str() == s)
+            .ok_or_else(|| format!("{s:?}: expected one of never, on-failure, always"))
+    }
+}
+
+/// `[supervision]`: restart policy for unplanned agent exits.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SupervisionConfig {
+    pub restart: RestartPolicy,
+    /// At most this many restarts of one battery's agent within `window_s`; past it
+    /// the battery stays departed.
+    pub max_restarts: u32,
+    pub window_s: f64,
+    /// Wait this long (wall clock) after an exit before starting the new process.
+    pub backoff_ms: f64,
+}
+
+impl Default for SupervisionConfig {
+    fn default() -> Self {
+        SupervisionConfig {
+            restart: RestartPolicy::Never,
+            max_restarts: 5,
+            window_s: 60.0,
+            backoff_ms: 100.0,
+        }
+    }
 }
 
 /// Per-process real-time controls for `bess-hil run`. Each process applies what it
@@ -358,10 +428,24 @@ pub struct Event {
     pub link: Option<[u32; 2]>,
 }
 
-/// Reads the CSV series named by `csv` load terms, relative to `base`.
+/// The CSV files a scenario's `csv` load terms name, as written, in order, once each.
+pub fn csv_files(scenario: &Scenario) -> Vec<String> {
+    let mut files: Vec<String> = Vec::new();
+    for term in scenario.batteries.iter().flat_map(|b| &b.load) {
+        if let LoadTerm::Csv { file, .. } = term {
+            if !files.contains(file) {
+                files.push(file.clone());
+            }
+        }
+    }
+    files
+}
+
+/// Fills the CSV series named by `csv` load terms with the text `read` gives for
+/// each file name (from disk, or from a log's attachments).
 pub(crate) fn resolve_csv(
     scenario: &mut Scenario,
-    base: &Path,
+    read: &dyn Fn(&str) -> Result<String, String>,
     file: &str,
 ) -> Result<(), ConfigError> {
     for (bi, battery) in scenario.batteries.iter_mut().enumerate() {
@@ -373,23 +457,16 @@ pub(crate) fn resolve_csv(
             } = term
             {
                 let field = format!("battery[{bi}].load[{ti}].file");
-                let path = base.join(&*csv);
-                let text = std::fs::read_to_string(&path).map_err(|e| ConfigError::Invalid {
+                let problem = |reason: String| ConfigError::Invalid {
                     file: file.to_string(),
                     problems: vec![crate::Problem {
                         field: field.clone(),
                         value: format!("{csv:?}"),
-                        reason: format!("cannot read {}: {e}", path.display()),
-                    }],
-                })?;
-                *points = parse_csv(&text, column).map_err(|reason| ConfigError::Invalid {
-                    file: file.to_string(),
-                    problems: vec![crate::Problem {
-                        field,
-                        value: format!("{csv:?}"),
                         reason,
                     }],
-                })?;
+                };
+                let text = read(csv).map_err(&problem)?;
+                *points = parse_csv(&text, column).map_err(&problem)?;
             }
         }
     }

@@ -544,6 +544,19 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
             "SCHED_FIFO priority must lie in 2..=99 (agents run one below)",
         );
     }
+    let sup = &s.supervision;
+    p.check(
+        sup.window_s.is_finite() && sup.window_s > 0.0,
+        "supervision.window_s",
+        sup.window_s,
+        "the restart window must be a positive number of seconds",
+    );
+    p.check(
+        sup.backoff_ms.is_finite() && (0.0..=60_000.0).contains(&sup.backoff_ms),
+        "supervision.backoff_ms",
+        sup.backoff_ms,
+        "the restart backoff lies in 0..=60 000 ms",
+    );
     for (k, spike) in s.realtime.plant_spikes.iter().enumerate() {
         let f = |x: &str| format!("realtime.plant_spike[{k}].{x}");
         p.check(

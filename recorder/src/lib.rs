@@ -8,15 +8,18 @@
 //! channels, messages, metadata and attachments into a zstd-chunked MCAP file and
 //! flushes it at least every 100 ms so a SIGKILL loses only the chunk in progress;
 //! [`SegmentedWriter`] rotates files for long runs. [`Log`] reads a file back
-//! (a killed one too), rewrites it with a full index, and merges segments. The
+//! (a killed one too) with every CRC checked, tells a truncated file from a
+//! corrupt one (`scan`), rewrites it with a full index, and merges segments. The
 //! `bess-recorder` process (in the root crate) wires this to iceoryx2.
 
 mod reader;
+mod scan;
 mod schema;
 mod segments;
 mod writer;
 
 pub use reader::{ChannelInfo, Log, LoggedMessage, RUN_INFO};
+pub use scan::{CorruptChunk, ReadOptions};
 pub use schema::{decode_with_schema, encode, Field, FieldType, Ros2Message, Value};
 pub use segments::{segment_path, SegmentPolicy, SegmentedWriter};
 pub use writer::{LogWriter, WriterOptions};
@@ -37,4 +40,13 @@ pub enum RecorderError {
     },
     #[error("schema: {0}")]
     Schema(String),
+    #[error("not an MCAP file ({0})")]
+    NotMcap(String),
+    #[error("corrupt {0}")]
+    Corrupt(CorruptChunk),
+    #[error("{path}: {error}")]
+    InFile {
+        path: String,
+        error: Box<RecorderError>,
+    },
 }

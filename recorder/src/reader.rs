@@ -1,12 +1,9 @@
 //! Reading a log back, including one whose writer was killed (no summary, no end
 //! magic): messages up to the last complete chunk, channels, attachments and
-//! metadata. A killed log can be rewritten with a full index ([`Log::write_to`]),
+//! metadata, every CRC checked (`crate::scan`). A killed log can be rewritten with a full index ([`Log::write_to`]),
 //! and a run's segments read as one log ([`Log::merge`]).
 
-use crate::{LogWriter, RecorderError, Ros2Message, WriterOptions};
-use enumset::EnumSet;
-use mcap::read::{LinearReader, Options};
-use mcap::records::Record;
+use crate::{CorruptChunk, LogWriter, ReadOptions, RecorderError, Ros2Message, WriterOptions};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -55,65 +52,49 @@ pub struct Log {
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
     /// False if the file ends without its end magic / summary (a killed writer).
     pub complete: bool,
+    /// Where a file that ends early stops being readable (byte offset).
+    pub truncated_at: Option<u64>,
+    /// Chunks dropped because they failed their integrity check (only when read
+    /// with `skip_corrupt`).
+    pub corrupt: Vec<CorruptChunk>,
+    /// Size of the file(s) read and the chunks that passed their checks.
+    pub bytes: u64,
+    pub chunks: u64,
 }
 
 /// The metadata record written before the first message of every segment.
 pub const RUN_INFO: &str = "run_info";
 
 impl Log {
+    /// Reads a file, failing on a corrupt chunk (see [`Log::read_with`]).
     pub fn read(bytes: &[u8]) -> Result<Log, RecorderError> {
-        let lenient: EnumSet<Options> = Options::IgnoreEndMagic.into();
-        let mut log = Log {
-            complete: mcap::Summary::read(bytes).ok().flatten().is_some(),
-            ..Log::default()
-        };
-        for record in LinearReader::new_with_options(bytes, lenient)? {
-            match record {
-                Ok(Record::Attachment { header, data, .. }) => {
-                    log.attachments
-                        .insert(header.name.clone(), data.into_owned());
-                }
-                Ok(Record::Metadata(m)) => {
-                    log.metadata.insert(m.name.clone(), m.metadata.clone());
-                }
-                Ok(_) => {}
-                Err(_) => break, // the chunk in progress when the writer died
-            }
-        }
-        for m in mcap::MessageStream::new_with_options(bytes, lenient)? {
-            let Ok(m) = m else { break };
-            if !log.channels.contains_key(&m.channel.topic) {
-                let schema = m.channel.schema.as_deref();
-                log.channels.insert(
-                    m.channel.topic.clone(),
-                    ChannelInfo {
-                        topic: m.channel.topic.clone(),
-                        schema_name: schema.map_or(String::new(), |s| s.name.clone()),
-                        schema_encoding: schema.map_or(String::new(), |s| s.encoding.clone()),
-                        schema_data: schema.map_or(Vec::new(), |s| s.data.to_vec()),
-                        message_encoding: m.channel.message_encoding.clone(),
-                        metadata: m.channel.metadata.clone(),
-                    },
-                );
-            }
-            log.messages.push(LoggedMessage {
-                topic: m.channel.topic.clone(),
-                sequence: m.sequence,
-                log_time: m.log_time,
-                publish_time: m.publish_time,
-                data: m.data.into_owned(),
-            });
-        }
-        Ok(log)
+        Log::read_with(bytes, ReadOptions::default())
     }
 
-    /// Reads a file (see [`Log::read`]).
-    pub fn read_file(path: &Path) -> Result<Log, RecorderError> {
+    /// Reads a file with every CRC checked: a file that ends early is read up to
+    /// its last complete record (`complete == false`, `truncated_at` set); a
+    /// corrupt chunk is an error, or with `skip_corrupt` is dropped whole and
+    /// listed in `corrupt`.
+    pub fn read_with(bytes: &[u8], options: ReadOptions) -> Result<Log, RecorderError> {
+        crate::scan::scan(bytes, options)
+    }
+
+    /// Reads a file (see [`Log::read_with`]); errors name the file.
+    pub fn read_file_with(path: &Path, options: ReadOptions) -> Result<Log, RecorderError> {
+        let in_file = |error: RecorderError| RecorderError::InFile {
+            path: path.display().to_string(),
+            error: Box::new(error),
+        };
         let bytes = std::fs::read(path).map_err(|source| RecorderError::Io {
             path: path.display().to_string(),
             source,
         })?;
-        Log::read(&bytes)
+        Log::read_with(&bytes, options).map_err(in_file)
+    }
+
+    /// Reads a file, failing on a corrupt chunk.
+    pub fn read_file(path: &Path) -> Result<Log, RecorderError> {
+        Log::read_file_with(path, ReadOptions::default())
     }
 
     /// A value of the `run_info` record.
@@ -203,6 +184,10 @@ impl Log {
                 )));
             }
             out.complete &= l.complete;
+            out.truncated_at = out.truncated_at.or(l.truncated_at);
+            out.corrupt.extend(l.corrupt);
+            out.bytes += l.bytes;
+            out.chunks += l.chunks;
             out.messages.extend(l.messages);
             out.channels.extend(l.channels);
             out.attachments.extend(l.attachments);

@@ -17,6 +17,18 @@ pub struct WriterOptions {
     pub flush_every_ns: u64,
 }
 
+impl WriterOptions {
+    /// Chunks end only at the caller's [`LogWriter::flush`] (no size limit, no
+    /// flush inside a write): the recorder flushes between drain passes, so a file
+    /// cut at any chunk boundary is a prefix of whole passes.
+    pub fn per_pass() -> WriterOptions {
+        WriterOptions {
+            chunk_size: u64::MAX,
+            flush_every_ns: u64::MAX,
+        }
+    }
+}
+
 impl Default for WriterOptions {
     fn default() -> Self {
         WriterOptions {

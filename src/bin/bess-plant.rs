@@ -37,6 +37,10 @@ struct Args {
     agent_program: Option<PathBuf>,
     #[command(flatten)]
     controls: runtime::controls::ControlArgs,
+    /// A bess-recorder logs this run: in lockstep, never run more than 256 ticks
+    /// ahead of it (bess-hil run passes it).
+    #[arg(long)]
+    recorded: bool,
 }
 
 fn main() -> std::process::ExitCode {
@@ -51,6 +55,7 @@ fn main() -> std::process::ExitCode {
                 mode: args.mode,
                 policy: args.policy,
                 out: args.out.clone(),
+                recorded: args.recorded,
                 startup_timeout: Duration::from_secs_f64(args.startup_timeout_s.max(0.1)),
                 agent_deadline: Duration::from_secs_f64(args.agent_deadline_s.max(0.01)),
                 controls: args

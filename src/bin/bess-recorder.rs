@@ -37,6 +37,7 @@ fn main() -> std::process::ExitCode {
         .and_then(|text| Ok((bess_config::load(&args.scenario)?, text)))
         .and_then(|(v, text)| {
             runtime::recorder::run(RecorderOptions {
+                load_files: runtime::recorder::load_files(&v, &args.scenario)?,
                 scenario: &v,
                 scenario_text: text,
                 run_id: &args.run_id,

@@ -12,6 +12,10 @@
 //! | `bess/edge/{id}` | [`EdgeMsg`] | agent `id` → its neighbours (+ observers) |
 //! | `bess/agent_event` | [`AgentEventMsg`] | every agent → plant (+ observers) |
 //! | `bess/telemetry` | [`TelemetryMsg`] | every agent → observers (recorder) |
+//! | `bess/plant_tick` | [`PlantTickMsg`] | plant → observers (recorder) |
+//! | `bess/recorder_status` | [`RecorderStatusMsg`] | recorder → observers, every 100 ms |
+//! | `bess/recorder_progress` | [`RecorderProgressMsg`] | recorder → plant: last plant tick logged (lockstep back-pressure) |
+//! | `bess/supervision` | [`SupervisionMsg`] | launcher → plant: crashes, respawns; plant → observers: departures, rejoins |
 //! | `bess/wake/{id}` | event | plant → agent `id`: a measurement is waiting |
 //! | `bess/wake/plant` | event | agents → plant: a setpoint is waiting |
 
@@ -129,8 +133,10 @@ impl Namespace {
             .map_err(|e| anyhow!("creating iceoryx2 node {name}: {e:?}"))
     }
 
+    /// Plant, recorder, launcher, every agent, observers, and one agent being
+    /// replaced while its predecessor's node is not yet cleaned up.
     fn max_nodes(&self) -> usize {
-        self.batteries + 2 + OBSERVERS
+        self.batteries + 4 + OBSERVERS
     }
 
     fn pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
@@ -224,6 +230,38 @@ impl Namespace {
     }
     fn recorder_status(&self) -> Service {
         Service::new("bess/recorder_status".into(), 1, 0, 1)
+    }
+    /// At most one a drain pass, which takes at least one plant tick.
+    fn recorder_progress(&self) -> Service {
+        Service::new("bess/recorder_progress".into(), 1, 1, 1)
+    }
+    pub fn recorder_progress_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Publisher<ipc::Service, RecorderProgressMsg, ()>> {
+        self.publisher(node, self.recorder_progress())
+    }
+    pub fn recorder_progress_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Subscriber<ipc::Service, RecorderProgressMsg, ()>> {
+        self.subscriber(node, self.recorder_progress())
+    }
+    /// The launcher and the plant publish; the plant (and observers) read. Rare.
+    fn supervision(&self) -> Service {
+        Service::new("bess/supervision".into(), 2, 1, 4)
+    }
+    pub fn supervision_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Publisher<ipc::Service, SupervisionMsg, ()>> {
+        self.publisher(node, self.supervision())
+    }
+    pub fn supervision_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Subscriber<ipc::Service, SupervisionMsg, ()>> {
+        self.subscriber(node, self.supervision())
     }
 
     pub fn measurement_publisher(

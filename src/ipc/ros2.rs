@@ -153,6 +153,20 @@ impl Ros2Message for RecorderStatusMsg {
     }
 }
 
+impl Ros2Message for SupervisionMsg {
+    const TYPE_NAME: &'static str = "bess_hil/msg/Supervision";
+    fn fields() -> Vec<Field> {
+        vec![
+            f("header", HEADER),
+            f("battery", U32),
+            f("pid", U32),
+            f("kind", U8),
+            f("exit_code", U32),
+            f("signal", U32),
+        ]
+    }
+}
+
 /// The field list of a recorded message type, by its ros2 type name (a log's
 /// schema name), for schema-driven tools such as the CSV export.
 pub fn fields_of(type_name: &str) -> Option<Vec<Field>> {
@@ -164,6 +178,7 @@ pub fn fields_of(type_name: &str) -> Option<Vec<Field>> {
         TelemetryMsg::TYPE_NAME => TelemetryMsg::fields(),
         PlantTickMsg::TYPE_NAME => PlantTickMsg::fields(),
         RecorderStatusMsg::TYPE_NAME => RecorderStatusMsg::fields(),
+        SupervisionMsg::TYPE_NAME => SupervisionMsg::fields(),
         _ => return None,
     })
 }
@@ -314,6 +329,22 @@ mod tests {
             p.set_age(i, i as u8 + 100);
         }
         check(&p);
+        check(&SupervisionMsg {
+            header: header(),
+            battery: 41,
+            pid: 42,
+            kind: SupervisionKind::Departed as u8,
+            exit_code: 43,
+            signal: 44,
+            ..Default::default()
+        });
+        for code in 0..=255u8 {
+            if let Ok(k) = SupervisionKind::try_from(code) {
+                assert_eq!(k as u8, code);
+            } else {
+                assert!(code > SupervisionKind::Rejoined as u8, "{code}");
+            }
+        }
         check(&RecorderStatusMsg {
             header: header(),
             lag_max_ns: 31,

@@ -6,7 +6,7 @@
 
 use crate::ipc::ros2::fields_of;
 use anyhow::{anyhow, Context, Result};
-use bess_recorder::{decode_with_schema, Log, Value};
+use bess_recorder::{decode_with_schema, Field, FieldType, Log, Value};
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -39,11 +39,50 @@ pub fn flatten(v: &Value, prefix: &str, out: &mut Vec<(String, String)>) {
     }
 }
 
-/// Writes one CSV per channel into `dir`; returns the files with their row counts.
+type CsvFile = (PathBuf, std::io::BufWriter<std::fs::File>, u64);
+
+/// Creates a channel's CSV file with its header row.
+fn open_csv(dir: &Path, topic: &str, fields: &[Field]) -> Result<CsvFile> {
+    let path = dir.join(csv_name(topic));
+    let file =
+        std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+    let mut w = std::io::BufWriter::new(file);
+    let mut header: Vec<String> = ["log_time_ns", "publish_time_ns", "sequence"]
+        .map(String::from)
+        .to_vec();
+    columns(fields, "", &mut header);
+    writeln!(w, "{}", header.join(","))?;
+    Ok((path, w, 0))
+}
+
+/// The flattened column names of a schema, as [`flatten`] names a decoded value.
+pub fn columns(fields: &[Field], prefix: &str, out: &mut Vec<String>) {
+    fn one(ty: &FieldType, name: String, out: &mut Vec<String>) {
+        match ty {
+            FieldType::Nested(_, sub) => columns(&sub(), &name, out),
+            FieldType::Array(item, n) => {
+                for i in 0..*n {
+                    one(item, format!("{name}[{i}]"), out);
+                }
+            }
+            _ => out.push(name),
+        }
+    }
+    for f in fields {
+        let name = if prefix.is_empty() {
+            f.name.to_string()
+        } else {
+            format!("{prefix}.{}", f.name)
+        };
+        one(&f.ty, name, out);
+    }
+}
+
+/// Writes one CSV per channel into `dir` (a channel without messages gets its
+/// header row); returns the files with their row counts.
 pub fn export(log: &Log, dir: &Path) -> Result<Vec<(PathBuf, u64)>> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let mut writers: BTreeMap<&str, (PathBuf, std::io::BufWriter<std::fs::File>, u64)> =
-        BTreeMap::new();
+    let mut writers: BTreeMap<&str, CsvFile> = BTreeMap::new();
     let mut fields = BTreeMap::new();
     for (topic, c) in &log.channels {
         let f = fields_of(&c.schema_name)
@@ -60,16 +99,7 @@ pub fn export(log: &Log, dir: &Path) -> Result<Vec<(PathBuf, u64)>> {
         row.clear();
         flatten(&value, "", &mut row);
         if !writers.contains_key(m.topic.as_str()) {
-            let path = dir.join(csv_name(&m.topic));
-            let file = std::fs::File::create(&path)
-                .with_context(|| format!("creating {}", path.display()))?;
-            let mut w = std::io::BufWriter::new(file);
-            let header: Vec<&str> = ["log_time_ns", "publish_time_ns", "sequence"]
-                .into_iter()
-                .chain(row.iter().map(|(c, _)| c.as_str()))
-                .collect();
-            writeln!(w, "{}", header.join(","))?;
-            writers.insert(&m.topic, (path, w, 0));
+            writers.insert(&m.topic, open_csv(dir, &m.topic, f)?);
         }
         let (path, w, rows) = writers
             .get_mut(m.topic.as_str())
@@ -80,6 +110,11 @@ pub fn export(log: &Log, dir: &Path) -> Result<Vec<(PathBuf, u64)>> {
         }
         writeln!(w).with_context(|| format!("writing {}", path.display()))?;
         *rows += 1;
+    }
+    for (topic, f) in &fields {
+        if !writers.contains_key(topic) {
+            writers.insert(topic, open_csv(dir, topic, f)?);
+        }
     }
     let mut out = Vec::new();
     for (_, (path, mut w, rows)) in writers {

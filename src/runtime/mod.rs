@@ -10,6 +10,7 @@ pub mod controls;
 pub mod launcher;
 pub mod plant;
 pub mod recorder;
+pub mod supervisor;
 
 /// How the plant paces ticks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
@@ -23,9 +24,12 @@ pub enum Mode {
     Lockstep,
 }
 
-/// Exit codes shared by the shells and read by the launcher.
+/// Exit codes of every bess-hil binary (the README's table is this list).
 pub mod exit {
     pub const OK: u8 = 0;
+    /// A check failed: a claim of the paper is violated in the run or the log
+    /// (funnel left, non-finite values), or `replay verify` found a divergence.
+    pub const CHECK_FAILED: u8 = 1;
     /// Bad input or an iceoryx2 failure.
     pub const ERROR: u8 = 2;
     /// Agent: the plant stopped sending measurements within the deadline.
@@ -36,6 +40,13 @@ pub mod exit {
     pub const TERMINATED: u8 = 5;
     /// The run completed but missed a timing gate (`--max-miss-rate`, `--max-p99-lateness-us`).
     pub const TIMING: u8 = 6;
+    /// The claims hold on what was measured, but that is only part of the scenario:
+    /// a log that ends early, has gaps or dropped corrupt chunks, or a run stopped
+    /// before its last tick.
+    pub const PARTIAL: u8 = 7;
+    /// The run completed, but a process of it crashed or failed on the way (the
+    /// report lists each crash); also: the recorder failed and the run went on.
+    pub const PROCESS_FAILED: u8 = 8;
 }
 
 /// An error that ends a process with a specific [`exit`] code.

@@ -2,13 +2,16 @@
 //! service (one channel each), stamps log_time = receive time, publish_time = the
 //! sender's stamp, sequence = the sender's per-service sequence, counts gaps in
 //! those sequences as losses, and flushes at least every 100 ms; SIGINT/SIGTERM
-//! finish the file (summary, indexes). MCAP writing allocates and jitters, which is
+//! finish the file (summary, indexes). Chunks end only between drain passes, and a
+//! pass drains setpoints before edges and events: a log cut anywhere holds, for
+//! every setpoint it holds, everything its agent sent before it (the replay's
+//! coverage rule rests on this). MCAP writing allocates and jitters, which is
 //! why it lives in its own process, never in the plant or an agent.
 
 use super::exit;
 use crate::ipc::{
     self, AgentEventMsg, EdgeMsg, Header, Ipc, MeasurementMsg, Namespace, PlantTickMsg,
-    RecorderStatusMsg, SetpointMsg, TelemetryMsg,
+    RecorderProgressMsg, RecorderStatusMsg, SetpointMsg, SupervisionMsg, TelemetryMsg,
 };
 use crate::report::{ChannelCount, RecordingReport};
 use anyhow::{Context, Result};
@@ -54,6 +57,9 @@ pub struct RecorderOptions<'a> {
     pub scenario: &'a ValidScenario,
     /// The scenario file's text, attached so a replay needs nothing but the log.
     pub scenario_text: String,
+    /// Every CSV load file the scenario reads (name as written, bytes), attached as
+    /// `load/NAME`.
+    pub load_files: Vec<(String, Vec<u8>)>,
     pub run_id: &'a str,
     pub mode: String,
     /// The log file (`run.mcap`), or the base name of its segments (`run-0000.mcap`, …).
@@ -121,6 +127,8 @@ struct Channel<T: Recordable> {
     topic: String,
     sub: Subscriber<Ipc, T, ()>,
     stats: ChannelStats,
+    /// Tick of the last sample written.
+    last_tick: Option<u64>,
 }
 
 fn header_of<T: HasHeader>(m: &T) -> ipc::Header {
@@ -141,7 +149,8 @@ has_header!(
     AgentEventMsg,
     TelemetryMsg,
     PlantTickMsg,
-    RecorderStatusMsg
+    RecorderStatusMsg,
+    SupervisionMsg
 );
 
 impl<T: Recordable> Channel<T> {
@@ -155,6 +164,7 @@ impl<T: Recordable> Channel<T> {
                 last_seq: vec![None; bess_config::MAX_BATTERIES + 1],
                 ..ChannelStats::default()
             },
+            last_tick: None,
         })
     }
 
@@ -179,6 +189,7 @@ impl<T: Recordable> Channel<T> {
             let received = ipc::monotonic_ns();
             lag.note(received.saturating_sub(h.send_stamp_ns));
             w.write(self.id, h.seq as u32, received, h.send_stamp_ns, &msg)?;
+            self.last_tick = Some(h.tick);
             n += 1;
         }
         Ok(n)
@@ -211,14 +222,22 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
         ("run_id".to_string(), o.run_id.to_string()),
         ("batteries".to_string(), v.len().to_string()),
     ]);
-    let mut w = SegmentedWriter::create(&o.out, o.segments, WriterOptions::default(), run_info)
+    let mut w = SegmentedWriter::create(&o.out, o.segments, WriterOptions::per_pass(), run_info)
         .with_context(|| format!("creating {}", o.out.display()))?;
     w.attach(
-        "scenario.toml",
+        SCENARIO_ATTACHMENT,
         "application/toml",
         o.scenario_text.as_bytes(),
         ipc::monotonic_ns(),
     )?;
+    for (name, bytes) in &o.load_files {
+        w.attach(
+            &format!("{LOAD_FILE_PREFIX}{name}"),
+            "text/csv",
+            bytes,
+            ipc::monotonic_ns(),
+        )?;
+    }
 
     let mut measurements = v
         .ids
@@ -247,8 +266,15 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
     let mut events = Channel::open(&mut w, "bess/agent_event", ns.event_subscriber(&node)?)?;
     let mut telemetry = Channel::open(&mut w, "bess/telemetry", ns.telemetry_subscriber(&node)?)?;
     let mut ticks = Channel::open(&mut w, "bess/plant_tick", ns.plant_tick_subscriber(&node)?)?;
+    let mut supervision = Channel::open(
+        &mut w,
+        "bess/supervision",
+        ns.supervision_subscriber(&node)?,
+    )?;
     let status_channel = w.channel::<RecorderStatusMsg>("bess/recorder_status")?;
     let status = ns.recorder_status_publisher(&node)?;
+    let progress = ns.recorder_progress_publisher(&node)?;
+    let mut progressed: Option<u64> = None;
     // Woken with the plant (agents notify it after every setpoint).
     let wake = ns.wake_listener(&node, None)?;
     println!("bess-recorder: recording to {}", o.out.display());
@@ -274,7 +300,20 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
         n += events.drain(&mut w, &mut lag)?;
         n += telemetry.drain(&mut w, &mut lag)?;
         n += ticks.drain(&mut w, &mut lag)?;
+        n += supervision.drain(&mut w, &mut lag)?;
         lag.backlog(n as u64);
+        if ticks.last_tick > progressed {
+            progressed = ticks.last_tick;
+            let msg = RecorderProgressMsg {
+                header: Header {
+                    sender: RECORDER_ID,
+                    tick: progressed.unwrap_or(0),
+                    send_stamp_ns: ipc::monotonic_ns(),
+                    ..Default::default()
+                },
+            };
+            ipc::send(&progress, msg)?;
+        }
         written += n as u64;
         let now = ipc::monotonic_ns();
         if now - last_status >= 100_000_000 || stop {
@@ -290,6 +329,7 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
                         &events.stats,
                         &telemetry.stats,
                         &ticks.stats,
+                        &supervision.stats,
                     ]
                     .map(|s| s.lost),
                 )
@@ -342,6 +382,7 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
     note(&events.topic, &events.stats);
     note(&telemetry.topic, &telemetry.stats);
     note(&ticks.topic, &ticks.stats);
+    note(&supervision.topic, &supervision.stats);
     let cpu_s = super::clock::cpu_seconds(std::process::id()).unwrap_or(0.0) - cpu_start;
     let wall_s = (ipc::monotonic_ns() - wall_start) as f64 / 1e9;
     let cpu_utilisation = cpu_s / wall_s.max(1e-9);
@@ -377,10 +418,35 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
     };
     if let Some(dir) = &o.report_dir {
         let path = dir.join("recording.json");
-        std::fs::write(&path, serde_json::to_string_pretty(&recording)?)
-            .with_context(|| format!("writing {}", path.display()))?;
+        crate::files::write_json(&path, &recording)?;
     }
     Ok(exit::OK)
+}
+
+/// Log bytes per agent and tick, compressed, as measured on Case 1 at 1 kHz (72 MB
+/// for 90 000 ticks of 4 agents: 200 B) plus 10 % margin; sizes the free-space
+/// check before a recorded run.
+pub const LOG_BYTES_PER_AGENT_TICK: u64 = 220;
+
+/// The attachment holding the scenario file, and the prefix of the CSV load files'.
+pub const SCENARIO_ATTACHMENT: &str = "scenario.toml";
+pub const LOAD_FILE_PREFIX: &str = "load/";
+
+/// Reads every CSV load file of `v` (relative to the scenario file's directory).
+pub fn load_files(
+    v: &ValidScenario,
+    scenario_path: &std::path::Path,
+) -> Result<Vec<(String, Vec<u8>)>> {
+    let base = scenario_path.parent().unwrap_or(std::path::Path::new("."));
+    bess_config::csv_files(&v.scenario)
+        .into_iter()
+        .map(|name| {
+            let path = base.join(&name);
+            let bytes =
+                std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+            Ok((name, bytes))
+        })
+        .collect()
 }
 
 /// Sender id of the recorder's own status samples.

@@ -4,7 +4,7 @@
 
 use bess_config::{Scenario, ValidScenario};
 use bess_hil::Report;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 /// A fresh scratch directory for one test.
@@ -71,4 +71,47 @@ pub fn run(v: &ValidScenario) -> Report {
     let mut r = bess_hil::simulate(v, |_, _| {});
     r.scenario = v.scenario.name.clone();
     r
+}
+
+/// Pids of live processes with one of these names whose command line names this run.
+pub fn pids_of(run_id: &str, names: &[&str]) -> Vec<u32> {
+    let mut pids = Vec::new();
+    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let cmd = std::fs::read(e.path().join("cmdline")).unwrap_or_default();
+        let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+        let stat = std::fs::read_to_string(e.path().join("stat")).unwrap_or_default();
+        let zombie = stat.split(") ").nth(1).is_some_and(|s| s.starts_with('Z'));
+        let comm = std::fs::read_to_string(e.path().join("comm")).unwrap_or_default();
+        if names.contains(&comm.trim()) && cmd.contains(&format!("--run-id {run_id} ")) && !zombie {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+/// Pids of this run's live plant and agent processes.
+pub fn processes_of(run_id: &str) -> Vec<u32> {
+    pids_of(run_id, &["bess-plant", "bess-agent"])
+}
+
+/// Files of this run's iceoryx2 namespace still on disk: shared memory in /dev/shm
+/// and the service and node records under /tmp/iceoryx2.
+pub fn shm_files_of(run_id: &str) -> Vec<String> {
+    let prefix = format!("bess_{run_id}_");
+    let mut found = Vec::new();
+    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
+    while let Some(dir) = dirs.pop() {
+        for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with(&prefix) {
+                found.push(e.path().display().to_string());
+            } else if e.path().is_dir() && dir != Path::new("/dev/shm") {
+                dirs.push(e.path());
+            }
+        }
+    }
+    found
 }

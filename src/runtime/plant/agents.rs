@@ -92,6 +92,15 @@ impl Agents {
         }
     }
 
+    /// The agent's process is gone (it crashed): forget it without signalling its
+    /// pid, which the kernel may already have given to another process.
+    pub fn forget(&mut self, i: usize) {
+        self.pid[i] = None;
+        self.ready[i] = false;
+        self.latest[i] = None;
+        self.last_heard[i] = None;
+    }
+
     pub fn kill(&mut self, i: usize) {
         // pid 0 or 1 would signal a process group or init: never.
         if let Some(pid) = self.pid[i].take().filter(|&p| p > 1) {
@@ -111,8 +120,6 @@ impl Agents {
                 std::thread::sleep(Duration::from_millis(1));
             }
         }
-        self.ready[i] = false;
-        self.latest[i] = None;
-        self.last_heard[i] = None;
+        self.forget(i);
     }
 }

@@ -13,6 +13,7 @@
 
 mod agents;
 mod ports;
+pub mod supervised;
 
 use super::{clock, exit, fail, Mode};
 use crate::ipc::{self, Header, MeasurementMsg, Namespace, PlantTickMsg, NO_SETPOINT, PLANT_ID};
@@ -60,6 +61,55 @@ pub struct PlantOptions<'a> {
     /// Needed for `restart` events.
     pub agent_command: Option<AgentCommand>,
     pub controls: super::controls::Controls,
+    /// A recorder logs the run: in lockstep, stay within [`RecorderPace::MAX_LAG`]
+    /// ticks of it.
+    pub recorded: bool,
+}
+
+/// Lockstep runs as fast as the agents answer, far above the rate the queues are
+/// sized for; a recorder the host stalls would then lose samples. So a recorded
+/// lockstep plant keeps at most `MAX_LAG` ticks ahead of the last tick the recorder
+/// logged: a stall slows the run instead of thinning its record. Realtime never
+/// waits (the recorder's queues hold a 250 ms stall at the real rate).
+struct RecorderPace {
+    recorded: Option<u64>,
+    gave_up: bool,
+}
+
+impl RecorderPace {
+    /// Well inside every queue at the scenario rate (≥ 1024 samples per pair).
+    const MAX_LAG: u64 = 256;
+    /// A recorder silent this long is dead or hung: stop waiting (the launcher
+    /// decides what its death means).
+    const PATIENCE: Duration = Duration::from_secs(2);
+
+    fn wait(&mut self, ports: &Ports, k: u64) -> Result<()> {
+        if self.gave_up || k < Self::MAX_LAG {
+            return Ok(());
+        }
+        let since = Instant::now();
+        loop {
+            while let Some(s) = ports
+                .recorder_progress
+                .receive()
+                .map_err(|e| anyhow!("receive: {e:?}"))?
+            {
+                self.recorded = Some(s.payload().header.tick);
+            }
+            if self.recorded.is_some_and(|r| r + Self::MAX_LAG >= k) || ports.terminated() {
+                return Ok(());
+            }
+            if since.elapsed() > Self::PATIENCE {
+                eprintln!(
+                    "bess-plant: the recorder logged nothing for {:?} at tick {k}; no longer waiting for it",
+                    Self::PATIENCE
+                );
+                self.gave_up = true;
+                return Ok(());
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    }
 }
 
 /// Each agent's neighbours with the graph edge that links them.
@@ -113,6 +163,13 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
         ..Default::default()
     };
     agents.await_ready(&ports, v, &(0..n).collect::<Vec<_>>(), o.startup_timeout)?;
+    let mut supervised = supervised::Supervised::new(n, "");
+    // Set when the run must end before its last tick (a signal).
+    let mut stopped: Option<String> = None;
+    let mut pace = RecorderPace {
+        recorded: None,
+        gave_up: !(o.recorded && o.mode == Mode::Lockstep),
+    };
 
     let mut plant = Plant::new(v);
     let mut metrics = Metrics::new(v);
@@ -145,11 +202,49 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
         .collect();
     let mut chain: Vec<u64> = Vec::new(); // lockstep only: no real-time deadline to keep
 
-    for k in 0..time.ticks() {
+    'ticks: for k in 0..time.ticks() {
         let t = time.time_of(k);
         changes.clear();
         restarted.clear();
         plant.events_at(k, &mut changes, &mut restarted);
+        // Unplanned exits the launcher saw, and the new processes it started
+        // (before the kill check below, which would take a newcomer for a zombie).
+        supervised.take_notices(&ports, v, &mut agents, &mut plant, (k, t), &mut changes)?;
+        if o.mode == Mode::Lockstep {
+            // Wait for the newcomers (reading notices: one may crash before it is up).
+            let since = Instant::now();
+            loop {
+                agents.collect(&ports, v)?;
+                supervised.take_notices(
+                    &ports,
+                    v,
+                    &mut agents,
+                    &mut plant,
+                    (k, t),
+                    &mut changes,
+                )?;
+                let waiting: Vec<u32> = supervised
+                    .coming()
+                    .into_iter()
+                    .filter(|&i| !agents.ready[i])
+                    .map(|i| v.ids[i])
+                    .collect();
+                if waiting.is_empty() || ports.terminated() {
+                    break;
+                }
+                if since.elapsed() > o.startup_timeout {
+                    return Err(fail(
+                        exit::AGENT_LOST,
+                        format!(
+                            "respawned agents {waiting:?} did not come up within {:?}",
+                            o.startup_timeout
+                        ),
+                    ));
+                }
+                let _ = ports.listener.timed_wait(|_| {}, Duration::from_millis(10));
+            }
+        }
+        supervised.rejoin_ready(&ports, v, &agents, &mut plant, (k, t), &mut changes)?;
         for i in 0..n {
             if !plant.topology.is_alive(i) && agents.ready[i] {
                 agents.kill(i);
@@ -177,6 +272,7 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
             }
         }
 
+        pace.wait(&ports, k)?;
         // Measurements for tick k.
         let average_load = plant.average_load(t);
         for i in (0..n).filter(|&i| plant.topology.is_alive(i)) {
@@ -221,6 +317,15 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
                 let since = Instant::now();
                 loop {
                     agents.collect(&ports, v)?;
+                    // A crash notice ends the wait for that agent at once.
+                    supervised.take_notices(
+                        &ports,
+                        v,
+                        &mut agents,
+                        &mut plant,
+                        (k, t),
+                        &mut changes,
+                    )?;
                     let waiting: Vec<usize> = (0..n)
                         .filter(|&i| plant.topology.is_alive(i) && !agents.has(i, k))
                         .collect();
@@ -228,7 +333,8 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
                         break;
                     }
                     if ports.terminated() {
-                        return Err(fail(exit::TERMINATED, format!("terminated at tick {k}")));
+                        stopped = Some(format!("terminated by a signal at tick {k}"));
+                        break 'ticks;
                     }
                     if since.elapsed() > o.agent_deadline {
                         lost = waiting;
@@ -264,7 +370,8 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
                     }
                 }
                 if ports.terminated() {
-                    return Err(fail(exit::TERMINATED, format!("terminated at tick {k}")));
+                    stopped = Some(format!("terminated by a signal at tick {k}"));
+                    break 'ticks;
                 }
                 agents.collect(&ports, v)?;
                 for i in (0..n).filter(|&i| plant.topology.is_alive(i)) {
@@ -358,6 +465,7 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
                 }
             }
         }
+        supervised.count_out();
         let changed = !changes.is_empty() || k == 0;
         advance_and_observe(
             &mut plant,
@@ -410,9 +518,20 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
         ipc::send(&ports.measurements[i], stop)?;
         let _ = ports.wakes[i].notify();
     }
+    // The agents this plant started itself (`restart` events). Stopped by a signal,
+    // the launcher kills everything a second after its decision: tell them now.
+    let grace = if stopped.is_some() {
+        for c in &agents.children {
+            // SAFETY: kill() on a child of ours that has not been reaped.
+            unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGTERM) };
+        }
+        Duration::from_millis(300)
+    } else {
+        Duration::from_secs(5)
+    };
+    let t0 = Instant::now();
     for mut c in agents.children.drain(..) {
-        let t0 = Instant::now();
-        while c.try_wait().ok().flatten().is_none() && t0.elapsed() < Duration::from_secs(5) {
+        while c.try_wait().ok().flatten().is_none() && t0.elapsed() < grace {
             std::thread::sleep(Duration::from_millis(10));
         }
         let _ = c.kill();
@@ -421,6 +540,15 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
 
     let mut report = metrics.report(&plant);
     report.scenario = v.scenario.name.clone();
+    report.coverage.ticks_planned = time.ticks();
+    if let Some(why) = &stopped {
+        report.coverage.complete = false;
+        report.coverage.reason = Some(why.clone());
+    }
+    let s = supervised.report;
+    if !(s.crashes.is_empty() && s.restarts.is_empty() && s.given_up.is_empty()) {
+        report.supervision = Some(s);
+    }
     let mut timing = crate::timing::summarize(
         &tick_log,
         crate::timing::TimingContext {
@@ -444,13 +572,18 @@ pub fn run(o: PlantOptions) -> Result<(Report, u8)> {
     report.timing = Some(timing);
     if let Some(dir) = &o.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        std::fs::write(
-            dir.join("report.json"),
-            serde_json::to_string_pretty(&report)?,
-        )
-        .with_context(|| format!("writing {}", dir.join("report.json").display()))?;
-        std::fs::write(dir.join("setpoints.csv"), log)
-            .with_context(|| format!("writing {}", dir.display()))?;
+        // A full disk must not turn a finished run into a failed one: the launcher
+        // falls back to the log for the report.
+        let written = crate::files::write_json(&dir.join("report.json"), &report)
+            .and_then(|()| crate::files::write_atomic(&dir.join("setpoints.csv"), log));
+        if let Err(e) = written {
+            eprintln!("bess-plant: warning: {e:#}");
+        }
     }
-    Ok((report, exit::OK))
+    let code = if stopped.is_some() {
+        exit::TERMINATED
+    } else {
+        exit::OK
+    };
+    Ok((report, code))
 }

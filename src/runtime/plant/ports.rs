@@ -3,7 +3,8 @@
 //! and the per-tick timing publisher.
 
 use crate::ipc::{
-    AgentEventMsg, EdgeMsg, Ipc, MeasurementMsg, Namespace, PlantTickMsg, SetpointMsg,
+    AgentEventMsg, EdgeMsg, Ipc, MeasurementMsg, Namespace, PlantTickMsg, RecorderProgressMsg,
+    SetpointMsg, SupervisionMsg,
 };
 use anyhow::Result;
 use bess_config::ValidScenario;
@@ -24,6 +25,11 @@ pub(super) struct Ports {
     pub edge_taps: Vec<Subscriber<Ipc, EdgeMsg, ()>>,
     pub listener: Listener<Ipc>,
     pub ticks: Publisher<Ipc, PlantTickMsg, ()>,
+    /// The launcher's crash and respawn notices in; departures and rejoins out.
+    pub supervision_in: Subscriber<Ipc, SupervisionMsg, ()>,
+    pub supervision_out: Publisher<Ipc, SupervisionMsg, ()>,
+    /// The recorder's last logged tick (lockstep back-pressure).
+    pub recorder_progress: Subscriber<Ipc, RecorderProgressMsg, ()>,
 }
 
 impl Ports {
@@ -50,6 +56,9 @@ impl Ports {
                 .collect::<Result<_>>()?,
             listener: ns.wake_listener(&node, None)?,
             ticks: ns.plant_tick_publisher(&node)?,
+            supervision_in: ns.supervision_subscriber(&node)?,
+            supervision_out: ns.supervision_publisher(&node)?,
+            recorder_progress: ns.recorder_progress_subscriber(&node)?,
             node,
         })
     }

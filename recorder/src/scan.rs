@@ -1,0 +1,643 @@
+//! The integrity-checking scan under [`crate::Log::read`]: walks an MCAP file record
+//! by record from its magic, decompresses each chunk and checks the CRCs the writer
+//! stored (chunk CRC over the uncompressed records, data-section CRC in DataEnd,
+//! attachment CRCs), and says precisely where a file stops being trustworthy.
+//!
+//! Three ways a file can be less than whole, told apart:
+//! - **not MCAP** (empty, wrong magic, cut inside its header record): an error;
+//! - **truncated** (a killed writer or a half-copied file): the records before the
+//!   cut are read, the file is marked incomplete, the offset is kept;
+//! - **corrupt** (bytes changed): an error naming the chunk's offset and time range,
+//!   unless the caller asked to skip corrupt chunks; then the chunk's messages are
+//!   dropped whole (never half a chunk) and the chunk is listed in
+//!   [`crate::Log::corrupt`]. A record whose length field is damaged is skipped by
+//!   searching for the next chunk that decodes with a matching CRC.
+
+use crate::reader::{ChannelInfo, Log, LoggedMessage};
+use crate::RecorderError;
+use mcap::records::{op, ChunkHeader, Record};
+use std::collections::HashMap;
+
+/// How [`crate::Log::read_with`] treats a corrupt chunk.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ReadOptions {
+    /// Drop corrupt chunks (listed in [`crate::Log::corrupt`]) instead of failing.
+    pub skip_corrupt: bool,
+}
+
+/// A part of the file that failed its integrity check.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CorruptChunk {
+    /// Byte offset of the record in the file.
+    pub offset: u64,
+    /// Log-time range the chunk's header claims (0..0 when it is not a chunk or
+    /// its header is unreadable).
+    pub start_time: u64,
+    pub end_time: u64,
+    pub reason: String,
+}
+
+impl CorruptChunk {
+    /// A damaged record that is not a chunk (no time range).
+    fn record(offset: usize, reason: String) -> CorruptChunk {
+        CorruptChunk {
+            offset: offset as u64,
+            start_time: 0,
+            end_time: 0,
+            reason,
+        }
+    }
+}
+
+impl std::fmt::Display for CorruptChunk {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let what = if self.end_time > 0 { "chunk" } else { "record" };
+        write!(f, "{what} at byte {}", self.offset)?;
+        if self.end_time > 0 {
+            write!(f, " (log time {}–{} ns)", self.start_time, self.end_time)?;
+        }
+        write!(f, ": {}", self.reason)
+    }
+}
+
+/// A chunk claiming more than this uncompressed is corrupt (ours hold 100 ms of a
+/// run: ≈ 1 MiB at 4 agents, ≈ 20 MiB at 64).
+const MAX_CHUNK_BYTES: u64 = 256 << 20;
+/// Opcode + record length.
+const RECORD_HEAD: usize = 9;
+
+#[derive(Default)]
+struct Schemas {
+    schemas: HashMap<u16, (String, String, Vec<u8>)>,
+    channels: HashMap<u16, ChannelInfo>,
+}
+
+impl Schemas {
+    fn take(&mut self, record: Record<'_>, out: &mut Vec<(u16, LoggedMessage)>) {
+        match record {
+            Record::Schema { header, data } => {
+                self.schemas
+                    .insert(header.id, (header.name, header.encoding, data.into_owned()));
+            }
+            Record::Channel(c) => {
+                let (name, encoding, data) =
+                    self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                self.channels.insert(
+                    c.id,
+                    ChannelInfo {
+                        topic: c.topic,
+                        schema_name: name,
+                        schema_encoding: encoding,
+                        schema_data: data,
+                        message_encoding: c.message_encoding,
+                        metadata: c.metadata,
+                    },
+                );
+            }
+            Record::Message { header, data } => out.push((
+                header.channel_id,
+                LoggedMessage {
+                    topic: String::new(),
+                    sequence: header.sequence,
+                    log_time: header.log_time,
+                    publish_time: header.publish_time,
+                    data: data.into_owned(),
+                },
+            )),
+            _ => {}
+        }
+    }
+}
+
+/// Every record of one chunk, or why the chunk cannot be trusted. The chunk is
+/// decompressed into a buffer of the size its header states (capped) and its CRC
+/// checked before any record in it is parsed, so no length read from unverified
+/// bytes ever sizes an allocation. Its schemas and channels are kept only when the
+/// whole chunk is good.
+fn read_chunk(
+    header: &ChunkHeader,
+    data: &[u8],
+    known: &Schemas,
+) -> Result<(Schemas, Vec<(u16, LoggedMessage)>), String> {
+    if header.uncompressed_size > MAX_CHUNK_BYTES {
+        return Err(format!(
+            "claims {} bytes uncompressed",
+            header.uncompressed_size
+        ));
+    }
+    if header.uncompressed_crc == 0 {
+        return Err("no chunk CRC stored (every bess-recorder chunk has one)".into());
+    }
+    let size = header.uncompressed_size as usize;
+    let plain = match header.compression.as_str() {
+        "zstd" => zstd::bulk::decompress(data, size).map_err(|e| format!("zstd: {e}"))?,
+        "" => data.to_vec(),
+        other => {
+            return Err(format!(
+                "compression {other:?} is not one bess-recorder writes"
+            ))
+        }
+    };
+    if plain.len() != size {
+        return Err(format!(
+            "{} bytes uncompressed, its header says {size}",
+            plain.len()
+        ));
+    }
+    let calculated = crc32fast::hash(&plain);
+    if calculated != header.uncompressed_crc {
+        return Err(format!(
+            "chunk CRC {calculated:08x}, stored {:08x}",
+            header.uncompressed_crc
+        ));
+    }
+    let mut local = Schemas {
+        schemas: known.schemas.clone(),
+        channels: HashMap::new(),
+    };
+    let mut messages = Vec::new();
+    for record in mcap::read::LinearReader::sans_magic(&plain) {
+        local.take(record.map_err(|e| e.to_string())?, &mut messages);
+    }
+    Ok((local, messages))
+}
+
+fn u64_at(bytes: &[u8], at: usize) -> Option<u64> {
+    Some(u64::from_le_bytes(bytes.get(at..at + 8)?.try_into().ok()?))
+}
+
+fn u32_at(bytes: &[u8], at: usize) -> Option<u32> {
+    Some(u32::from_le_bytes(bytes.get(at..at + 4)?.try_into().ok()?))
+}
+
+/// The end of the MCAP string (u32 length + bytes) at `at`, if it fits in `body`.
+fn string_end(body: &[u8], at: usize) -> Option<usize> {
+    let end = at.checked_add(4)?.checked_add(u32_at(body, at)? as usize)?;
+    (end <= body.len()).then_some(end)
+}
+
+/// A chunk record's header and compressed bytes, read by hand with every length
+/// checked against the record (no length from the file sizes an allocation), and
+/// the compressed data filling the record exactly.
+fn chunk_of(body: &[u8]) -> Option<(ChunkHeader, &[u8])> {
+    let compression_end = string_end(body, 28)?;
+    let compression = std::str::from_utf8(&body[32..compression_end]).ok()?;
+    let compressed_size = u64_at(body, compression_end)?;
+    let data = body.get(compression_end + 8..)?;
+    (data.len() as u64 == compressed_size).then(|| {
+        (
+            ChunkHeader {
+                message_start_time: u64_at(body, 0).unwrap_or(0),
+                message_end_time: u64_at(body, 8).unwrap_or(0),
+                uncompressed_size: u64_at(body, 16).unwrap_or(0),
+                uncompressed_crc: u32_at(body, 24).unwrap_or(0),
+                compression: compression.to_string(),
+                compressed_size,
+            },
+            data,
+        )
+    })
+}
+
+/// Whether `body` can be handed to `mcap::parse_record` as `opcode` without it
+/// slicing past the record: its string lengths fit (an attachment also needs
+/// room for its data and CRC).
+fn fits(opcode: u8, body: &[u8]) -> bool {
+    match opcode {
+        op::ATTACHMENT => (|| {
+            let name_end = string_end(body, 16)?;
+            let media_end = string_end(body, name_end)?;
+            let len = u64_at(body, media_end)?;
+            let end = (media_end as u64)
+                .checked_add(8)?
+                .checked_add(len)?
+                .checked_add(4)?;
+            (end <= body.len() as u64).then_some(())
+        })()
+        .is_some(),
+        op::METADATA => string_end(body, 0).is_some(),
+        op::SCHEMA => string_end(body, 2)
+            .and_then(|e| string_end(body, e))
+            .is_some(),
+        op::CHANNEL => string_end(body, 4)
+            .and_then(|e| string_end(body, e))
+            .is_some(),
+        _ => true,
+    }
+}
+
+/// Records this reader takes; anything else in a bess-recorder file is damage.
+const KNOWN: [u8; 15] = [
+    op::HEADER,
+    op::FOOTER,
+    op::SCHEMA,
+    op::CHANNEL,
+    op::MESSAGE,
+    op::CHUNK,
+    op::MESSAGE_INDEX,
+    op::CHUNK_INDEX,
+    op::ATTACHMENT,
+    op::ATTACHMENT_INDEX,
+    op::STATISTICS,
+    op::METADATA,
+    op::METADATA_INDEX,
+    op::SUMMARY_OFFSET,
+    op::DATA_END,
+];
+
+/// `mcap::parse_record` on a checked record; a panic inside it (an mcap bug on
+/// bytes we did not foresee) counts as a record that does not parse.
+fn parse(opcode: u8, body: &[u8]) -> Result<Record<'_>, String> {
+    if !KNOWN.contains(&opcode) {
+        return Err(format!("unknown record opcode {opcode:#04x}"));
+    }
+    if !fits(opcode, body) {
+        return Err("a length inside the record runs past its end".into());
+    }
+    std::panic::catch_unwind(|| mcap::parse_record(opcode, body))
+        .map_err(|_| "the record does not parse".to_string())?
+        .map_err(|e| e.to_string())
+}
+
+/// The next offset after `from` where a chunk record starts that decodes whole
+/// with a matching CRC (resynchronisation after a damaged record length).
+fn next_good_chunk(bytes: &[u8], from: usize, known: &Schemas) -> Option<usize> {
+    (from..bytes.len().saturating_sub(RECORD_HEAD)).find(|&p| {
+        if bytes[p] != op::CHUNK {
+            return false;
+        }
+        let Some(len) = u64_at(bytes, p + 1) else {
+            return false;
+        };
+        let Some(body) = usize::try_from(len)
+            .ok()
+            .and_then(|len| bytes.get(p + RECORD_HEAD..(p + RECORD_HEAD).checked_add(len)?))
+        else {
+            return false;
+        };
+        chunk_of(body).is_some_and(|(header, data)| read_chunk(&header, data, known).is_ok())
+    })
+}
+
+/// Reads `bytes` as an MCAP file (see the module doc).
+pub fn scan(bytes: &[u8], options: ReadOptions) -> Result<Log, RecorderError> {
+    let not_mcap = |why: &str| Err(RecorderError::NotMcap(why.into()));
+    if bytes.is_empty() {
+        return not_mcap("the file is empty");
+    }
+    if !bytes.starts_with(mcap::MAGIC) {
+        return not_mcap(
+            if bytes.len() < mcap::MAGIC.len() && mcap::MAGIC.starts_with(bytes) {
+                "it ends inside the MCAP magic"
+            } else {
+                "it does not start with the MCAP magic bytes"
+            },
+        );
+    }
+    let mut log = Log {
+        bytes: bytes.len() as u64,
+        ..Log::default()
+    };
+    let mut known = Schemas::default();
+    let mut messages: Vec<(u16, LoggedMessage)> = Vec::new();
+    let mut pos = mcap::MAGIC.len();
+    let mut first = true;
+    let corrupt = |log: &mut Log, c: CorruptChunk| -> Result<(), RecorderError> {
+        if options.skip_corrupt {
+            log.corrupt.push(c);
+            Ok(())
+        } else {
+            Err(RecorderError::Corrupt(c))
+        }
+    };
+    loop {
+        if pos >= bytes.len() {
+            log.truncated_at = Some(pos as u64);
+            break;
+        }
+        let body = u64_at(bytes, pos + 1)
+            .and_then(|l| usize::try_from(l).ok())
+            .and_then(|l| bytes.get(pos + RECORD_HEAD..(pos + RECORD_HEAD).checked_add(l)?));
+        let Some(body) = body else {
+            if first {
+                return not_mcap("it ends inside its header record");
+            }
+            // Cut here, or a damaged length: only a later good chunk tells.
+            match next_good_chunk(bytes, pos + 1, &known) {
+                Some(next) => {
+                    corrupt(
+                        &mut log,
+                        CorruptChunk::record(pos, format!(
+                                "a record (opcode {:#04x}) with an impossible length; {} bytes skipped to the next good chunk",
+                                bytes[pos],
+                                next - pos
+                            )),
+                    )?;
+                    pos = next;
+                    continue;
+                }
+                None => {
+                    log.truncated_at = Some(pos as u64);
+                    break;
+                }
+            }
+        };
+        let opcode = bytes[pos];
+        if first {
+            if opcode != op::HEADER || !matches!(parse(opcode, body), Ok(Record::Header(_))) {
+                return not_mcap("its first record is not an MCAP header");
+            }
+            first = false;
+            pos += RECORD_HEAD + body.len();
+            continue;
+        }
+        if opcode == op::CHUNK {
+            let Some((header, data)) = chunk_of(body) else {
+                corrupt(
+                    &mut log,
+                    CorruptChunk::record(
+                        pos,
+                        "a chunk whose header does not fit its record".into(),
+                    ),
+                )?;
+                pos += RECORD_HEAD + body.len();
+                continue;
+            };
+            match read_chunk(&header, data, &known) {
+                Ok((chunk, mut found)) => {
+                    known.schemas = chunk.schemas;
+                    known.channels.extend(chunk.channels);
+                    messages.append(&mut found);
+                    log.chunks += 1;
+                }
+                Err(reason) => corrupt(
+                    &mut log,
+                    CorruptChunk {
+                        offset: pos as u64,
+                        start_time: header.message_start_time,
+                        end_time: header.message_end_time,
+                        reason: format!("chunk fails its integrity check: {reason}"),
+                    },
+                )?,
+            }
+            pos += RECORD_HEAD + body.len();
+            continue;
+        }
+        match parse(opcode, body) {
+            Ok(Record::Attachment { header, data, .. }) => {
+                log.attachments.insert(header.name, data.into_owned());
+            }
+            Ok(Record::Metadata(m)) => {
+                log.metadata.insert(m.name, m.metadata);
+            }
+            Ok(Record::DataEnd(end)) => {
+                let calculated = crc32fast::hash(&bytes[..pos]);
+                if end.data_section_crc != 0 && end.data_section_crc != calculated {
+                    // A bad chunk already explains it; otherwise a record outside the
+                    // chunks (metadata, schema, index) changed.
+                    if log.corrupt.is_empty() {
+                        corrupt(
+                            &mut log,
+                            CorruptChunk::record(pos, "the data-section CRC does not match: a record outside the chunks is corrupt".into()),
+                        )?;
+                    }
+                }
+                log.complete = bytes.len() >= pos + RECORD_HEAD + body.len() + mcap::MAGIC.len()
+                    && bytes.ends_with(mcap::MAGIC);
+                break;
+            }
+            Ok(other @ (Record::Schema { .. } | Record::Channel(_) | Record::Message { .. })) => {
+                known.take(other, &mut messages);
+            }
+            Ok(_) => {}
+            Err(e) => corrupt(
+                &mut log,
+                CorruptChunk::record(
+                    pos,
+                    format!("record (opcode {opcode:#04x}) does not parse: {e}"),
+                ),
+            )?,
+        }
+        pos += RECORD_HEAD + body.len();
+    }
+    // Every declared channel, also one whose messages were all lost.
+    for c in known.channels.values() {
+        log.channels
+            .entry(c.topic.clone())
+            .or_insert_with(|| c.clone());
+    }
+    let mut undeclared: Vec<u16> = Vec::new();
+    for (id, mut m) in messages {
+        let Some(c) = known.channels.get(&id) else {
+            if !undeclared.contains(&id) {
+                undeclared.push(id);
+                corrupt(
+                    &mut log,
+                    CorruptChunk {
+                        offset: 0,
+                        start_time: m.log_time,
+                        end_time: m.log_time,
+                        reason: format!(
+                            "messages on channel {id}, which is never declared (its chunk was lost)"
+                        ),
+                    },
+                )?;
+            }
+            continue;
+        };
+        if !log.channels.contains_key(&c.topic) {
+            log.channels.insert(c.topic.clone(), c.clone());
+        }
+        m.topic.clone_from(&c.topic);
+        log.messages.push(m);
+    }
+    Ok(log)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Field, FieldType, LogWriter, Ros2Message, WriterOptions};
+    use proptest::prelude::*;
+    use serde::Serialize;
+    use std::collections::BTreeMap;
+
+    #[derive(Serialize)]
+    struct Sample {
+        tick: u64,
+        noise: u64,
+    }
+    impl Ros2Message for Sample {
+        const TYPE_NAME: &'static str = "test/msg/Sample";
+        fn fields() -> Vec<Field> {
+            vec![
+                Field {
+                    name: "tick",
+                    ty: FieldType::U64,
+                },
+                Field {
+                    name: "noise",
+                    ty: FieldType::U64,
+                },
+            ]
+        }
+    }
+
+    /// A small log of several chunks (pseudo-random payloads, so chunks are not
+    /// all alike), written once per test process.
+    fn sample_log() -> Vec<u8> {
+        static BYTES: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+        BYTES.get_or_init(write_sample_log).clone()
+    }
+
+    fn write_sample_log() -> Vec<u8> {
+        let path = std::env::temp_dir().join(format!("bess-scan-{}.mcap", std::process::id()));
+        let options = WriterOptions {
+            chunk_size: 2048,
+            flush_every_ns: u64::MAX,
+        };
+        let mut w = LogWriter::create(&path, options).expect("create");
+        w.metadata("run_info", BTreeMap::from([("k".into(), "v".into())]))
+            .expect("meta");
+        w.attach("scenario.toml", "application/toml", b"name = \"x\"", 0)
+            .expect("attach");
+        let ch = w.channel::<Sample>("t", &BTreeMap::new()).expect("channel");
+        let mut x = 7u64;
+        for k in 0..2000u64 {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            w.write(ch, k as u32, k, k, &Sample { tick: k, noise: x })
+                .expect("write");
+        }
+        w.finish().expect("finish");
+        let bytes = std::fs::read(&path).expect("read");
+        std::fs::remove_file(&path).ok();
+        bytes
+    }
+
+    /// Offsets of the file's chunk records.
+    fn chunk_offsets(bytes: &[u8]) -> Vec<usize> {
+        let mut pos = mcap::MAGIC.len();
+        let mut found = Vec::new();
+        while let Some(len) = u64_at(bytes, pos + 1) {
+            if bytes[pos] == op::CHUNK {
+                found.push(pos);
+            }
+            pos += RECORD_HEAD + len as usize;
+        }
+        found
+    }
+
+    /// Every message read is one the writer wrote, in order (a subsequence).
+    fn only_original(log: &Log, original: &Log) {
+        let mut it = original.messages.iter();
+        for m in &log.messages {
+            assert!(
+                it.any(|o| o.sequence == m.sequence && o.data == m.data && o.topic == m.topic),
+                "message {} was not written, or out of order",
+                m.sequence
+            );
+        }
+    }
+
+    #[test]
+    fn a_whole_file_reads_complete_with_every_message() {
+        let bytes = sample_log();
+        let log = scan(&bytes, ReadOptions::default()).expect("read");
+        assert!(log.complete && log.truncated_at.is_none() && log.corrupt.is_empty());
+        assert_eq!(log.messages.len(), 2000);
+        assert!(log.chunks > 5, "{} chunks", log.chunks);
+        assert_eq!(log.metadata["run_info"]["k"], "v");
+        assert!(log.attachments.contains_key("scenario.toml"));
+    }
+
+    #[test]
+    fn what_is_not_mcap_is_told_apart_from_a_cut_file() {
+        let bytes = sample_log();
+        let not = |b: &[u8]| match scan(b, ReadOptions::default()) {
+            Err(RecorderError::NotMcap(why)) => why,
+            other => panic!("{:?}", other.map(|l| l.messages.len())),
+        };
+        assert!(not(b"").contains("empty"));
+        assert!(not(&bytes[..4]).contains("inside the MCAP magic"));
+        assert!(not(b"PK\x03\x04 a zip file, not a log").contains("magic"));
+        assert!(not(&bytes[..12]).contains("header"));
+        // Cut after the header: a (short) log, marked incomplete.
+        let cut = &bytes[..bytes.len() / 2];
+        let log = scan(cut, ReadOptions::default()).expect("a cut file is readable");
+        assert!(!log.complete);
+        assert!(log.truncated_at.is_some());
+        assert!(!log.messages.is_empty() && log.messages.len() < 2000);
+        only_original(&log, &scan(&bytes, ReadOptions::default()).expect("read"));
+    }
+
+    #[test]
+    fn a_corrupt_chunk_is_refused_with_its_offset_or_dropped_whole() {
+        let bytes = sample_log();
+        let original = scan(&bytes, ReadOptions::default()).expect("read");
+        let chunks = chunk_offsets(&bytes);
+        let victim = chunks[2];
+        let mut bad = bytes.clone();
+        bad[victim + 200] ^= 0x55;
+        match scan(&bad, ReadOptions::default()) {
+            Err(RecorderError::Corrupt(c)) => {
+                assert_eq!(c.offset, victim as u64);
+                assert!(c.end_time >= c.start_time && c.end_time > 0, "{c}");
+            }
+            other => panic!("not refused: {:?}", other.map(|l| l.messages.len())),
+        }
+        let log = scan(&bad, ReadOptions { skip_corrupt: true }).expect("skipped");
+        assert_eq!(log.corrupt.len(), 1);
+        assert!(log.messages.len() < 2000);
+        only_original(&log, &original);
+        // A damaged record length: the scan finds the next good chunk.
+        let mut bad_len = bytes.clone();
+        bad_len[chunks[3] + 1..chunks[3] + 9].copy_from_slice(&u64::MAX.to_le_bytes());
+        let log = scan(&bad_len, ReadOptions { skip_corrupt: true }).expect("resynced");
+        assert_eq!(log.corrupt.len(), 1, "{:?}", log.corrupt);
+        assert!(log.messages.len() > original.messages.len() / 2);
+        only_original(&log, &original);
+        assert!(scan(&bad_len, ReadOptions::default()).is_err());
+    }
+
+    proptest! {
+        // CI runs 512 cases (the default here); `PROPTEST_CASES=20000 cargo test -p
+        // bess-recorder scan` runs the long fuzz.
+        #![proptest_config(ProptestConfig::with_cases(
+            std::env::var("PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(512)
+        ))]
+
+        #[test]
+        fn cut_flipped_or_random_bytes_never_panic_nor_yield_an_unwritten_message(
+            cut in 0.0f64..=1.0,
+            flips in proptest::collection::vec((0.0f64..1.0, 1u8..=255), 0..8),
+            random in proptest::collection::vec(any::<u8>(), 0..256),
+            skip in any::<bool>(),
+            use_random in any::<bool>(),
+        ) {
+            let bytes = sample_log();
+            let original = scan(&bytes, ReadOptions::default()).expect("read");
+            let mut b = if use_random {
+                let mut r = mcap::MAGIC.to_vec();
+                r.extend(&random);
+                r
+            } else {
+                bytes[..(bytes.len() as f64 * cut) as usize].to_vec()
+            };
+            for (at, x) in &flips {
+                if !b.is_empty() {
+                    let i = (*at * b.len() as f64) as usize;
+                    b[i] ^= x;
+                }
+            }
+            match scan(&b, ReadOptions { skip_corrupt: skip }) {
+                Ok(log) => {
+                    only_original(&log, &original);
+                    prop_assert!(skip || log.corrupt.is_empty());
+                }
+                Err(e) => prop_assert!(!e.to_string().is_empty()),
+            }
+        }
+    }
+}
