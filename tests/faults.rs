@@ -139,3 +139,29 @@ fn under_ten_percent_drops_the_ends_of_an_edge_disagree_only_briefly() {
         );
     }
 }
+
+#[test]
+fn the_timeline_state_of_a_battery_follows_its_applied_kill_and_restart() {
+    // What a supervised rejoin consults: a scenario kill while the battery was out
+    // after a crash must stand.
+    let v = common::load("fault-kill-restart");
+    let mut plant = bess_plant::Plant::new(&v);
+    let i = v.index_of(2).expect("battery 2");
+    let (mut changes, mut restarted) = (Vec::new(), Vec::new());
+    let tick_at = |h: f64| (h / v.scenario.time.step).round() as u64;
+    plant.events_at(tick_at(0.5) - 1, &mut changes, &mut restarted);
+    assert_eq!(plant.timeline_state(i), (false, false));
+    plant.events_at(tick_at(0.5), &mut changes, &mut restarted);
+    assert_eq!(plant.timeline_state(i), (true, false), "killed at 0.5 h");
+    assert_eq!(
+        plant.timeline_state(0),
+        (false, false),
+        "battery 1 untouched"
+    );
+    plant.events_at(tick_at(1.0), &mut changes, &mut restarted);
+    assert_eq!(
+        plant.timeline_state(i),
+        (false, false),
+        "restarted at 1.0 h"
+    );
+}

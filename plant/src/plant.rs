@@ -83,6 +83,24 @@ impl Plant {
         }
     }
 
+    /// Whether the timeline events applied so far leave battery `i` killed, and
+    /// isolated (a supervised rejoin restores only what the timeline did not take).
+    pub fn timeline_state(&self, i: usize) -> (bool, bool) {
+        let mut state = (false, false);
+        for &(_, action, battery, _) in &self.timeline[..self.next_event] {
+            if battery == Some(i) {
+                match action {
+                    EventAction::Kill => state.0 = true,
+                    EventAction::Restart => state.0 = false,
+                    EventAction::Isolate => state.1 = true,
+                    EventAction::Restore => state.1 = false,
+                    _ => {}
+                }
+            }
+        }
+        state
+    }
+
     /// D_i(t).
     pub fn load(&self, i: usize, t: f64) -> f64 {
         self.batteries[i].load.value(t)

@@ -23,12 +23,18 @@ pub fn apply(
     kind: SupervisionKind,
     changes: &mut Vec<TopologyChange>,
 ) {
+    // A rejoin gives back only what the timeline has not taken itself meanwhile
+    // (a scenario `kill` or `isolate` of the battery while it was out stands).
+    let (killed, isolated) = plant.timeline_state(i);
     let actions = match kind {
-        SupervisionKind::Departed => [EventAction::Kill, EventAction::Isolate],
-        SupervisionKind::Rejoined => [EventAction::Restart, EventAction::Restore],
+        SupervisionKind::Departed => [Some(EventAction::Kill), Some(EventAction::Isolate)],
+        SupervisionKind::Rejoined => [
+            (!killed).then_some(EventAction::Restart),
+            (!isolated).then_some(EventAction::Restore),
+        ],
         _ => return,
     };
-    for a in actions {
+    for a in actions.into_iter().flatten() {
         plant.topology.apply(a, Some(i), None, changes);
     }
 }
@@ -148,8 +154,12 @@ impl Supervised {
             if !self.out[i] {
                 continue;
             }
-            let fresh =
-                agents.ready[i] && agents.pid[i].is_some() && agents.pid[i] != self.crashed_pid[i];
+            // The timeline killed the battery while it was out: it stays out (the
+            // plant's kill check stops the newcomer).
+            let fresh = agents.ready[i]
+                && agents.pid[i].is_some()
+                && agents.pid[i] != self.crashed_pid[i]
+                && !plant.timeline_state(i).0;
             if fresh {
                 apply(plant, i, SupervisionKind::Rejoined, changes);
                 self.out[i] = false;
