@@ -144,6 +144,7 @@ pub fn recording_of(log: &Log, files: &[PathBuf]) -> RecordingReport {
                 Some(s.get("cpu_s")?.parse::<f64>().ok()? / s.get("wall_s")?.parse::<f64>().ok()?)
             })
             .unwrap_or(0.0),
+        unfinished: !log.complete,
     }
 }
 

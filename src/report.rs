@@ -702,6 +702,9 @@ pub struct RecordingReport {
     /// The recorder's own CPU time per wall second.
     #[serde(default)]
     pub cpu_utilisation: f64,
+    /// The log ends early: its writer did not finish it (killed, disk full).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub unfinished: bool,
 }
 
 /// The report of one run (`bess-hil sim --json` writes this).
@@ -960,6 +963,9 @@ impl std::fmt::Display for Report {
                 r.lag_max_us,
                 r.backlog_max
             )?;
+            if r.unfinished {
+                write!(f, "; the log ends early (its writer did not finish it)")?;
+            }
             for c in r.channels.iter().filter(|c| c.lost > 0) {
                 write!(
                     f,

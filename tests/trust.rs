@@ -339,8 +339,9 @@ fn a_full_disk_stops_the_run_and_keeps_a_readable_partial_log() {
         "{stdout}"
     );
     assert!(!stdout.contains("FUNNEL LEFT"), "{stdout}");
+    // ... saying when recording stopped.
     assert!(
-        stdout.contains("recording incomplete") || stdout.contains("bess-recorder died"),
+        stdout.contains("(recording stopped after tick "),
         "{stdout}"
     );
     // The partial log is readable over what it holds, and `recover` completes it.

@@ -785,11 +785,11 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         .map_or("before its first tick".to_string(), |k| {
             format!("after tick {k}")
         });
-        let note = format!("recording stopped {at}: {text}");
-        match &mut report.coverage.reason {
-            Some(r) => *r = format!("{note}; {r}"),
-            None => report.coverage.reason = Some(note),
-        }
+        // The reason already says why when the death stopped the run.
+        report.coverage.reason = Some(match report.coverage.reason.take() {
+            Some(r) => format!("recording stopped {at}; {r}"),
+            None => format!("recording stopped {at}: {text}"),
+        });
     }
     if let Err(e) = crate::files::write_json(&o.out.join("report.json"), &report) {
         eprintln!("bess-hil: warning: {e:#} (the report is printed below)");
@@ -868,11 +868,7 @@ fn report_of_run(
             .ok()
             .and_then(|t| serde_json::from_str(&t).ok())
             .unwrap_or_else(|| crate::replay::recording_of(l, files));
-        if !l.complete {
-            recording
-                .files
-                .push("(the log ends early: its writer did not finish it)".into());
-        }
+        recording.unfinished = !l.complete;
         report.recording = Some(recording);
         match crate::schedulability::from_log(l) {
             Ok(s) => report.schedulability = Some(s),

@@ -415,6 +415,7 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
         backlog_max: lag.run_backlog_max,
         channels,
         cpu_utilisation,
+        unfinished: false,
     };
     if let Some(dir) = &o.report_dir {
         let path = dir.join("recording.json");
