@@ -226,17 +226,21 @@ fn stop_recorder(p: &mut Proc) {
 /// `bess-hil run` supervision flags: each overrides the scenario's `[supervision]`.
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct SupervisionArgs {
-    /// After an agent process exits unplanned: never (its battery departs, the run
-    /// completes without it), on-failure (respawn after a signal or non-zero exit),
-    /// always (respawn after any exit). Default: the scenario's, else never.
+    /// After an agent process exits unplanned (not a scenario `kill`): never (its
+    /// battery departs, the run completes without it), on-failure (respawn after a
+    /// signal or an exit code other than 5 = stopped on request), always (respawn
+    /// after any exit). Default: the scenario's `[supervision] restart`, else never.
     #[arg(long, value_name = "POLICY", value_parser = parse_restart)]
     pub restart: Option<bess_config::RestartPolicy>,
-    /// At most N restarts of one battery's agent within --restart-window-s.
+    /// At most N restarts of one battery's agent within --restart-window-s; past
+    /// that the battery stays without an agent (default: the scenario's, else 5).
     #[arg(long, value_name = "N")]
     pub max_restarts: Option<u32>,
+    /// The sliding window of --max-restarts (default: the scenario's, else 60 s).
     #[arg(long, value_name = "SECONDS")]
     pub restart_window_s: Option<f64>,
-    /// Wait this long after an exit before starting the new process.
+    /// Wait this long after an exit before starting the new process (default: the
+    /// scenario's, else 100 ms).
     #[arg(long, value_name = "MS")]
     pub restart_backoff_ms: Option<f64>,
     /// If bess-recorder dies: stop the run (default), or continue without a record
