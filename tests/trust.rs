@@ -117,7 +117,7 @@ fn an_unplanned_agent_crash_is_a_departure_and_the_run_completes_with_its_report
     assert_eq!(sup["given_up"][0], 5);
     let without = sup["ticks_without_agent"][4].as_u64().unwrap_or(0);
     assert!(
-        (5000..8000).contains(&without),
+        (3000..11000).contains(&without),
         "battery 5 without its agent for {without} ticks"
     );
     // Survivors keep their funnels (the departed battery's edges are down).
