@@ -129,6 +129,13 @@ fn an_unplanned_agent_crash_is_a_departure_and_the_run_completes_with_its_report
         );
     }
     assert!(r["failures"][0].as_str().unwrap_or("").contains("signal 9"));
+    // As for `isolate`: the departed bus leaves the network with its load, so the
+    // survivors still meet the demand on the bus (a killed-only battery would leave
+    // its load unserved: several % of demand).
+    let imbalance = r["supply_demand"]["relative_imbalance_before_knee"]
+        .as_f64()
+        .unwrap_or(1.0);
+    assert!(imbalance < 0.01, "∫|ΣP−ΣD| = {imbalance} of demand");
     // The log holds the crash and the departure; its replay applies the same.
     let replay = bess_hil(&[
         "replay",
