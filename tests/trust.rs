@@ -495,6 +495,27 @@ fn damaged_logs_are_replayed_over_what_they_hold_or_refused_clearly() {
         (5000..9000).contains(&covered),
         "{covered} ticks covered of a 37 % cut"
     );
+    // One edge message taken out of the middle (a sample the recorder lost): only
+    // its sender's sequence gap shows it, and the claims stop before it.
+    let mut log = bess_recorder::Log::read(&good).expect("good log");
+    let at = log
+        .messages
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| m.topic == "bess/edge/2")
+        .nth(100)
+        .map(|(i, _)| i)
+        .expect("edge messages");
+    log.messages.remove(at);
+    let gapped = dir.join("gapped.mcap");
+    log.write_to(&gapped).expect("write");
+    let g = bess_hil(&["replay", "report", gapped.to_str().unwrap_or("")]);
+    let said = text(&g.stdout);
+    assert_eq!(g.status.code(), Some(7), "{said}");
+    assert!(
+        said.contains("gap on bess/edge/2 (sender 2): 1 samples missing after tick"),
+        "{said}"
+    );
     // The flipped log: refused, or with --skip-corrupt replayed as partial, and
     // `recover` salvages every intact chunk.
     let flipped = dir.join("200_bytes_flipped.mcap");
