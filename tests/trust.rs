@@ -7,8 +7,8 @@
 mod common;
 
 use common::{out_dir, pids_of, processes_of, shm_files_of, text};
-use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 fn bess_hil(args: &[&str]) -> Output {
@@ -20,15 +20,50 @@ fn report(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&s).expect("valid JSON")
 }
 
+/// A test's scratch directory, removed when the test ends, also when it fails.
+struct Scratch(PathBuf);
+impl Scratch {
+    fn new(tag: &str) -> Scratch {
+        Scratch(out_dir(tag))
+    }
+}
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A `bess-hil run` in the background. If the test ends before it does (a failed
+/// assertion), it gets SIGTERM, which stops its whole run within a second.
+struct Launcher(Option<Child>);
+impl Launcher {
+    fn finish(mut self) -> Output {
+        self.0
+            .take()
+            .expect("running")
+            .wait_with_output()
+            .expect("wait")
+    }
+}
+impl Drop for Launcher {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.0.take() {
+            // SAFETY: SIGTERM to the launcher this test started.
+            unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGTERM) };
+            let _ = c.wait();
+        }
+    }
+}
+
 /// Starts `bess-hil run SCENARIO ARGS` in the background and waits for `agents`
 /// agent processes.
-fn start(
-    run_id: &str,
-    dir: &Path,
-    scenario: &str,
-    args: &[&str],
-    agents: usize,
-) -> std::process::Child {
+fn start(run_id: &str, dir: &Path, scenario: &str, args: &[&str], agents: usize) -> Launcher {
     let child = Command::new(env!("CARGO_BIN_EXE_bess-hil"))
         .args(["run", scenario, "--run-id", run_id, "--out"])
         .arg(dir)
@@ -42,7 +77,7 @@ fn start(
     {
         std::thread::sleep(Duration::from_millis(50));
     }
-    child
+    Launcher(Some(child))
 }
 
 /// The live agent process of battery `id` in run `run_id`.
@@ -94,12 +129,12 @@ fn edge_ratios(r: &serde_json::Value) -> Vec<([u64; 2], f64, f64)> {
 
 #[test]
 fn an_unplanned_agent_crash_is_a_departure_and_the_run_completes_with_its_report() {
-    let (id, dir) = ("crash1", out_dir("crash1"));
+    let (id, dir) = ("crash1", Scratch::new("crash1"));
     let launcher = start(id, &dir, "case4-12-bess", &["--ticks", "12000"], 12);
     std::thread::sleep(Duration::from_secs(5));
     let pid = agent_pid(id, 5).expect("agent 5 runs");
     sigkill(pid);
-    let out = launcher.wait_with_output().expect("wait");
+    let out = launcher.finish();
     let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
     // The run went on to its end; the exit code still says a process failed.
     assert_eq!(out.status.code(), Some(8), "{stderr}");
@@ -149,7 +184,6 @@ fn an_unplanned_agent_crash_is_a_departure_and_the_run_completes_with_its_report
         text(&replay.stdout)
     );
     assert_nothing_left(id);
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 /// A small deterministic generator for the chaos schedule (seeded, reproducible).
@@ -169,7 +203,7 @@ fn chaos_twenty_sigkills_under_on_failure_lose_nothing_and_keep_untouched_funnel
     // Case 4 (12 agents, 1 kHz) for 65 s; 20+ SIGKILLs from outside the plant at
     // seeded random times, of agents drawn from a subset, so the ring keeps edges
     // whose two ends are never killed.
-    let (id, dir) = ("chaos", out_dir("chaos"));
+    let (id, dir) = ("chaos", Scratch::new("chaos"));
     let victims = [4u32, 5, 6, 10, 11];
     let launcher = start(
         id,
@@ -202,7 +236,7 @@ fn chaos_twenty_sigkills_under_on_failure_lose_nothing_and_keep_untouched_funnel
             last_kill[battery as usize] = Instant::now();
         }
     }
-    let out = launcher.wait_with_output().expect("wait");
+    let out = launcher.finish();
     let stderr = text(&out.stderr);
     assert!(kills.len() >= 20, "only {} kills delivered", kills.len());
     assert_eq!(out.status.code(), Some(8), "{stderr}");
@@ -268,7 +302,6 @@ fn chaos_twenty_sigkills_under_on_failure_lose_nothing_and_keep_untouched_funnel
         sup["ticks_without_agent"],
     );
     assert_nothing_left(id);
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 /// A tmpfs of `size` mounted on a directory this test made; unmounted and removed
@@ -283,11 +316,13 @@ impl SmallDisk {
             .arg(&dir)
             .status()
             .is_ok_and(|s| s.success());
-        assert!(
-            ok,
-            "mount -t tmpfs on {} failed (the test runs as root)",
-            dir.display()
-        );
+        if !ok {
+            let _ = std::fs::remove_dir(&dir);
+            panic!(
+                "mount -t tmpfs on {} failed (the test runs as root)",
+                dir.display()
+            );
+        }
         SmallDisk(dir)
     }
 }
@@ -360,7 +395,9 @@ fn a_full_disk_stops_the_run_and_keeps_a_readable_partial_log() {
         "{}",
         text(&replay.stdout)
     );
-    let fixed = out_dir("enospc-fixed").with_extension("mcap");
+    let scratch = Scratch::new("enospc-fixed");
+    std::fs::create_dir_all(&*scratch).expect("scratch");
+    let fixed = scratch.join("fixed.mcap");
     let rec = bess_hil(&[
         "recover",
         log.to_str().unwrap_or(""),
@@ -370,7 +407,6 @@ fn a_full_disk_stops_the_run_and_keeps_a_readable_partial_log() {
     let again = bess_recorder::Log::read_file(&fixed).expect("recovered");
     assert!(again.complete && !again.messages.is_empty());
     assert_nothing_left(id);
-    std::fs::remove_file(&fixed).ok();
 }
 
 /// How a copy of a good log is damaged, and what every offline command must say.
@@ -424,7 +460,7 @@ const DAMAGES: [Damage; 4] = [
 
 #[test]
 fn damaged_logs_are_replayed_over_what_they_hold_or_refused_clearly() {
-    let dir = out_dir("damage");
+    let dir = Scratch::new("damage");
     let run = bess_hil(&[
         "run",
         "default",
@@ -538,13 +574,12 @@ fn damaged_logs_are_replayed_over_what_they_hold_or_refused_clearly() {
         "the salvaged log has gaps: {}",
         text(&again.stdout)
     );
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn a_log_of_a_scenario_with_csv_loads_replays_without_the_csv_file() {
-    let dir = out_dir("csvlog");
-    std::fs::create_dir_all(&dir).expect("dir");
+    let dir = Scratch::new("csvlog");
+    std::fs::create_dir_all(&*dir).expect("dir");
     let base = std::fs::read_to_string(common::scenario_path("default")).expect("default");
     // Battery 1's constant term becomes a CSV series next to the scenario file.
     let changed = base.replacen(
@@ -592,12 +627,11 @@ fn a_log_of_a_scenario_with_csv_loads_replays_without_the_csv_file() {
     let (live, replayed) = (read("live.json"), read("replayed.json"));
     assert_eq!(live["estimators"], replayed["estimators"]);
     assert_eq!(live["supply_demand"], replayed["supply_demand"]);
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn with_on_recorder_failure_continue_the_run_completes_and_says_the_record_stopped() {
-    let (id, dir) = ("recgo", out_dir("recgo"));
+    let (id, dir) = ("recgo", Scratch::new("recgo"));
     let launcher = start(
         id,
         &dir,
@@ -610,7 +644,7 @@ fn with_on_recorder_failure_continue_the_run_completes_and_says_the_record_stopp
         .first()
         .expect("the recorder runs");
     sigkill(pid);
-    let out = launcher.wait_with_output().expect("wait");
+    let out = launcher.finish();
     let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
     assert_eq!(out.status.code(), Some(8), "{stderr}");
     assert!(stderr.contains("bess-recorder died (signal 9)"), "{stderr}");
@@ -633,14 +667,13 @@ fn with_on_recorder_failure_continue_the_run_completes_and_says_the_record_stopp
     );
     assert!(stdout.contains("FAILED: bess-recorder died"), "{stdout}");
     assert_nothing_left(id);
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn a_stalled_recorder_slows_a_lockstep_run_but_loses_nothing() {
     // Lockstep runs at ≈ 10 k ticks/s here; a 1 s stop of the recorder is ten times
     // what its queues hold at that speed. The plant waits for it instead.
-    let (id, dir) = ("stall", out_dir("stall"));
+    let (id, dir) = ("stall", Scratch::new("stall"));
     let launcher = start(id, &dir, "case1-event", &["--mode", "lockstep"], 4);
     std::thread::sleep(Duration::from_secs(2));
     let rec = *pids_of(id, &["bess-recorder"])
@@ -650,7 +683,7 @@ fn a_stalled_recorder_slows_a_lockstep_run_but_loses_nothing() {
     unsafe { libc::kill(rec as libc::pid_t, libc::SIGSTOP) };
     std::thread::sleep(Duration::from_secs(1));
     unsafe { libc::kill(rec as libc::pid_t, libc::SIGCONT) };
-    let out = launcher.wait_with_output().expect("wait");
+    let out = launcher.finish();
     assert!(out.status.success(), "{}", text(&out.stderr));
     let r = report(&dir);
     let rec = &r["recording"];
@@ -667,5 +700,4 @@ fn a_stalled_recorder_slows_a_lockstep_run_but_loses_nothing() {
     ]);
     assert_eq!(replay.status.code(), Some(0), "{}", text(&replay.stdout));
     assert_nothing_left(id);
-    std::fs::remove_dir_all(&dir).ok();
 }
