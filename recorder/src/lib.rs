@@ -50,3 +50,31 @@ pub enum RecorderError {
         error: Box<RecorderError>,
     },
 }
+
+/// A two-field message type for this crate's tests.
+#[cfg(test)]
+mod testing {
+    use crate::{Field, FieldType, Ros2Message};
+
+    #[derive(serde::Serialize)]
+    pub struct Sample {
+        pub tick: u64,
+        pub value: f64,
+    }
+
+    impl Ros2Message for Sample {
+        const TYPE_NAME: &'static str = "test/msg/Sample";
+        fn fields() -> Vec<Field> {
+            vec![
+                Field {
+                    name: "tick",
+                    ty: FieldType::U64,
+                },
+                Field {
+                    name: "value",
+                    ty: FieldType::F64,
+                },
+            ]
+        }
+    }
+}

@@ -457,31 +457,10 @@ pub fn scan(bytes: &[u8], options: ReadOptions) -> Result<Log, RecorderError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Field, FieldType, LogWriter, Ros2Message, WriterOptions};
+    use crate::testing::Sample;
+    use crate::{LogWriter, WriterOptions};
     use proptest::prelude::*;
-    use serde::Serialize;
     use std::collections::BTreeMap;
-
-    #[derive(Serialize)]
-    struct Sample {
-        tick: u64,
-        noise: u64,
-    }
-    impl Ros2Message for Sample {
-        const TYPE_NAME: &'static str = "test/msg/Sample";
-        fn fields() -> Vec<Field> {
-            vec![
-                Field {
-                    name: "tick",
-                    ty: FieldType::U64,
-                },
-                Field {
-                    name: "noise",
-                    ty: FieldType::U64,
-                },
-            ]
-        }
-    }
 
     /// A small log of several chunks (pseudo-random payloads, so chunks are not
     /// all alike), written once per test process.
@@ -507,8 +486,17 @@ mod tests {
             x = x
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
-            w.write(ch, k as u32, k, k, &Sample { tick: k, noise: x })
-                .expect("write");
+            w.write(
+                ch,
+                k as u32,
+                k,
+                k,
+                &Sample {
+                    tick: k,
+                    value: f64::from_bits(x),
+                },
+            )
+            .expect("write");
         }
         w.finish().expect("finish");
         let bytes = std::fs::read(&path).expect("read");

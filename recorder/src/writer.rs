@@ -172,29 +172,8 @@ impl LogWriter {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{decode_with_schema, Field, FieldType, Value};
-    use serde::Serialize;
-
-    #[derive(Serialize)]
-    struct Sample {
-        tick: u64,
-        value: f64,
-    }
-    impl Ros2Message for Sample {
-        const TYPE_NAME: &'static str = "test/msg/Sample";
-        fn fields() -> Vec<Field> {
-            vec![
-                Field {
-                    name: "tick",
-                    ty: FieldType::U64,
-                },
-                Field {
-                    name: "value",
-                    ty: FieldType::F64,
-                },
-            ]
-        }
-    }
+    use crate::testing::Sample;
+    use crate::{decode_with_schema, Value};
 
     #[test]
     fn written_file_reads_back_with_schema_metadata_and_attachment() {
