@@ -424,9 +424,9 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
     Ok(exit::OK)
 }
 
-/// Log bytes per agent and tick, compressed, as measured on Case 1 at 1 kHz (72 MB
-/// for 90 000 ticks of 4 agents: 200 B) plus 10 % margin; sizes the free-space
-/// check before a recorded run.
+/// Log bytes per agent and tick, compressed: lockstep Case 1 wrote 74.9 MB for
+/// 90 000 ticks of 4 agents (208 B) when this was set, rounded up; sizes the
+/// free-space check before a recorded run.
 pub const LOG_BYTES_PER_AGENT_TICK: u64 = 220;
 
 /// The attachment holding the scenario file, and the prefix of the CSV load files'.
