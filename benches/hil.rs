@@ -21,7 +21,10 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 const HIL: &str = env!("CARGO_BIN_EXE_bess-hil");
-const RECORDER: &str = env!("CARGO_BIN_EXE_bess-recorder");
+/// The recorder binary, built next to bess-hil (`cargo build --release` builds both).
+fn recorder_bin() -> PathBuf {
+    Path::new(HIL).with_file_name("bess-recorder")
+}
 
 struct Opts {
     quick: bool,
@@ -263,7 +266,7 @@ fn plant_loop(o: &Opts) -> Value {
 /// The raw mcap writer: `n` messages of the recorder's load mix (a measurement, a
 /// setpoint and a telemetry sample per battery and tick), CDR + zstd, 1 MiB chunks.
 fn raw_mcap(n: u64, dir: &Path) -> f64 {
-    use bess_hil::ipc::{MeasurementMsg, SetpointMsg, TelemetryMsg};
+    use bess_bus::{MeasurementMsg, SetpointMsg, TelemetryMsg};
     use bess_recorder::Ros2Message;
     let path = dir.join("raw.mcap");
     let file = std::io::BufWriter::new(std::fs::File::create(&path).expect("raw.mcap"));
@@ -338,7 +341,7 @@ fn recorder(o: &Opts) -> Value {
     for rate in [1000.0, 2000.0, 3000.0, 4000.0, 5000.0, 6000.0, 8000.0] {
         let run_id = format!("rec{}", rate as u64);
         let out = dir.join(format!("{run_id}.mcap"));
-        let mut rec = Command::new(RECORDER)
+        let mut rec = Command::new(recorder_bin())
             .args([
                 "--scenario",
                 &scenario("scale-64"),
@@ -368,8 +371,8 @@ fn recorder(o: &Opts) -> Value {
         ]);
         let wall = t0.elapsed().as_secs_f64() - 0.3; // the flood's 0.3 s lead-in
         std::thread::sleep(Duration::from_millis(500));
-        // SAFETY: SIGTERM to our own child.
-        unsafe { libc::kill(rec.id() as libc::pid_t, libc::SIGTERM) };
+        // SIGTERM to our own child.
+        bess_bus::process::sys::signal(rec.id(), bess_bus::process::sys::SIGTERM);
         let _ = rec.wait();
         let r = read(&dir.join("recording.json"));
         let lost = r["lost"].as_u64().unwrap_or(u64::MAX);
@@ -384,7 +387,7 @@ fn recorder(o: &Opts) -> Value {
             100.0 * f(&r["cpu_utilisation"])
         );
         rows.push(json!({"rate_hz": rate, "messages_per_s": rate_msgs, "lost": lost, "lag_max_us": r["lag_max_us"], "bytes": r["bytes"]}));
-        bess_hil::ipc::remove_namespace_files(&run_id);
+        bess_bus::remove_namespace_files(&run_id);
         if lost > 0 {
             break;
         }

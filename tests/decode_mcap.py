@@ -23,7 +23,8 @@ with open(f"{out}/run.mcap", "rb") as f:
     assert summary is not None and summary.statistics.message_count > 0, "no summary / messages"
     meta = {m.name: m.metadata for m in reader.iter_metadata()}
     assert meta["run_info"]["scenario"] == report["scenario"], meta["run_info"]
-    assert json.loads(meta["run_result"]["report_json"])["ticks"] == ticks
+    # The plant's own timing, as the recorder stored it.
+    assert json.loads(meta["plant_timing"]["plant_timing_json"])["ticks"] == ticks
     lost = {k: v for k, v in meta["recorder_stats"].items() if k.endswith(".lost") and v != "0"}
     assert not lost, f"lost samples: {lost}"
     assert [a.name for a in reader.iter_attachments()] == ["scenario.toml"]

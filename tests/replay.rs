@@ -5,7 +5,7 @@
 
 mod common;
 
-use bess_hil::ipc::{Namespace, SetpointMsg};
+use bess_bus::{Namespace, SetpointMsg};
 use bess_recorder::{decode_with_schema, Value};
 use common::{bess_hil, out_dir, text};
 use std::path::{Path, PathBuf};
@@ -104,7 +104,7 @@ fn a_segmented_realtime_run_replays_verifies_exports_and_plays() {
     );
 
     // verify: every agent step re-executed, bit for bit.
-    let v = bess_hil::offline::verify::verify(&log).expect("verify");
+    let v = bess_hil::replay::verify::verify(&log).expect("verify");
     println!(
         "verify: {} identical, {} unverifiable",
         v.identical, v.unverifiable
@@ -153,13 +153,13 @@ fn a_segmented_realtime_run_replays_verifies_exports_and_plays() {
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     for (topic, channel) in &log.channels {
-        let name = bess_hil::offline::export::csv_name(topic);
+        let name = bess_hil::replay::export::csv_name(topic);
         let body = std::fs::read_to_string(csv.join(&name)).expect(&name);
         let mut rows = body.lines();
         let header: Vec<&str> = rows.next().expect("header").split(',').collect();
         assert_eq!(&header[..3], ["log_time_ns", "publish_time_ns", "sequence"]);
         let fields =
-            bess_hil::ipc::ros2::fields_of(&channel.schema_name).expect("a known message type");
+            bess_bus::schema::fields_of(&channel.schema_name).expect("a known message type");
         let recorded: Vec<_> = log.messages.iter().filter(|m| &m.topic == topic).collect();
         let mut n = 0;
         for (row, m) in rows.zip(&recorded) {
@@ -241,7 +241,7 @@ fn a_segmented_realtime_run_replays_verifies_exports_and_plays() {
     println!("play at 10×: {got} measurements over {span:.2} s (recorded over ~20 s)");
     assert!((1.0..6.0).contains(&span), "{span} s at 10× of a 20 s run");
     drop((sub, setpoints, node));
-    bess_hil::ipc::remove_namespace_files("playt");
+    bess_bus::remove_namespace_files("playt");
 
     // The figures, drawn from the same log.
     let figs = dir.join("figures");
@@ -253,7 +253,7 @@ fn a_segmented_realtime_run_replays_verifies_exports_and_plays() {
         figs.to_str().unwrap_or(""),
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    for name in bess_hil::offline::plot::FIGURES {
+    for name in bess_hil::replay::plot::FIGURES {
         for ext in ["png", "svg"] {
             let f = figs.join(format!("{name}.{ext}"));
             let len = std::fs::metadata(&f).map_or(0, |m| m.len());

@@ -84,7 +84,23 @@ fn lockstep_case1_is_bit_identical_to_sim() {
     for (k, i, p) in sim.setpoint_log.take().unwrap_or_default() {
         expected.push_str(&format!("{k},{},{p:?}\n", v.ids[i]));
     }
-    let got = std::fs::read_to_string(dir.join("setpoints.csv")).expect("setpoints.csv");
+    // The run's setpoints as the recorder logged them, in (tick, battery) order.
+    let (log, files) = bess_hil::replay::load(&[dir.join("run.mcap")]).expect("a readable log");
+    let mut logged: Vec<(u64, usize, f64)> =
+        bess_bus::schema::messages::<bess_bus::SetpointMsg>(&log, bess_bus::Channel::Setpoint)
+            .expect("setpoints decode")
+            .into_iter()
+            .filter(|s| s.ready == 0)
+            .map(|s| {
+                let i = v.index_of(s.header.sender).expect("a battery of the run");
+                (s.header.tick, i, s.power)
+            })
+            .collect();
+    logged.sort_by_key(|&(k, i, _)| (k, i));
+    let mut got = String::from("tick,battery,power\n");
+    for (k, i, p) in logged {
+        got.push_str(&format!("{k},{},{p:?}\n", v.ids[i]));
+    }
     assert_eq!(got.lines().count(), 4 * 90_000 + 1);
     if got != expected {
         let (line, (a, b)) = got
@@ -95,12 +111,11 @@ fn lockstep_case1_is_bit_identical_to_sim() {
             .unwrap_or((0, ("", "")));
         panic!("first divergence at line {line}: run {a:?} vs sim {b:?}");
     }
-    // And the report computed by the plant from the processes' traffic equals sim's.
+    // And the run's report (the launcher's, from the log) equals sim's.
     let mut sim_r = serde_json::to_value(sim.report()).expect("json");
     sim_r["scenario"] = serde_json::json!("case1-event");
     assert_eq!(without_timing(report(&dir)), sim_r);
     // So does the report recomputed from the recorded MCAP log alone.
-    let (log, files) = bess_hil::replay::load(&[dir.join("run.mcap")]).expect("a readable log");
     assert!(log.complete, "finished with summary and end magic");
     let replayed = bess_hil::replay::report(&log, &files).expect("replay");
     assert_eq!(
@@ -114,7 +129,27 @@ fn lockstep_case1_is_bit_identical_to_sim() {
         .channels
         .iter()
         .any(|c| c.topic == "bess/plant_tick" && c.messages == 90_000));
-    assert!(log.metadata.contains_key("run_info") && log.metadata.contains_key("run_result"));
+    // Every channel the recorder wrote is one of the bus's, and a logged one.
+    for topic in log.channels.keys() {
+        let c = bess_bus::Channel::parse(topic);
+        assert!(
+            c.is_some_and(|c| c.is_logged()),
+            "{topic} is not a logged channel"
+        );
+    }
+    let expected: Vec<String> = bess_bus::Channel::logged(&v)
+        .iter()
+        .map(|c| c.topic())
+        .collect();
+    let mut written: Vec<&String> = log.channels.keys().collect();
+    written.sort();
+    let mut expected_sorted: Vec<&String> = expected.iter().collect();
+    expected_sorted.sort();
+    assert_eq!(
+        written, expected_sorted,
+        "the recorder logs exactly Channel::logged"
+    );
+    assert!(log.metadata.contains_key("run_info") && log.metadata.contains_key("plant_timing"));
     let lost: u64 = log.metadata["recorder_stats"]
         .iter()
         .filter(|(k, _)| k.ends_with(".lost"))
@@ -255,11 +290,11 @@ fn a_sigkilled_run_never_blocks_the_next_one_with_the_same_id() {
     std::thread::sleep(Duration::from_millis(500));
     // SIGKILL everything: the launcher gets no chance to clean up.
     for pid in processes_of("stale") {
-        // SAFETY: SIGKILL to processes of our own test run.
-        unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
+        // SIGKILL to processes of our own test run.
+        bess_bus::process::sys::signal(pid, bess_bus::process::sys::SIGKILL);
     }
-    // SAFETY: as above.
-    unsafe { libc::kill(launcher.id() as libc::pid_t, libc::SIGKILL) };
+    // as above.
+    bess_bus::process::sys::signal(launcher.id(), bess_bus::process::sys::SIGKILL);
     let _ = launcher.wait();
     let t0 = Instant::now();
     while !processes_of("stale").is_empty() && t0.elapsed() < Duration::from_secs(5) {
@@ -346,8 +381,8 @@ fn a_sigkilled_recorder_leaves_a_log_readable_up_to_its_last_flush() {
     let pid = *pids_of("reckill", &["bess-recorder"])
         .first()
         .expect("the recorder runs");
-    // SAFETY: SIGKILL to the recorder of our own run.
-    unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
+    // SIGKILL to the recorder of our own run.
+    bess_bus::process::sys::signal(pid, bess_bus::process::sys::SIGKILL);
     let _ = launcher.wait_with_output();
     let bytes = std::fs::read(dir.join("run.mcap")).expect("run.mcap");
     let log = bess_recorder::Log::read(&bytes).expect("readable despite the missing end");
@@ -439,8 +474,8 @@ fn sigterm_stops_every_process_and_leaves_no_shared_memory() {
     let mut launcher = start_run("sigterm", &dir, Stdio::piped());
     assert_eq!(processes_of("sigterm").len(), 5, "plant + 4 agents running");
     std::thread::sleep(Duration::from_secs(1));
-    // SAFETY: signalling our own child.
-    unsafe { libc::kill(launcher.id() as libc::pid_t, libc::SIGTERM) };
+    // signalling our own child.
+    bess_bus::process::sys::signal(launcher.id(), bess_bus::process::sys::SIGTERM);
     let status = launcher.wait().expect("wait");
     let mut err = String::new();
     if let Some(mut e) = launcher.stderr.take() {
@@ -478,8 +513,8 @@ fn plant_death_stops_every_agent_within_a_second_and_still_reports() {
     let plant = *pids_of("plantdeath", &["bess-plant"])
         .first()
         .expect("the plant runs");
-    // SAFETY: SIGKILL to the plant process of our own run.
-    unsafe { libc::kill(plant as libc::pid_t, libc::SIGKILL) };
+    // SIGKILL to the plant process of our own run.
+    bess_bus::process::sys::signal(plant, bess_bus::process::sys::SIGKILL);
     let killed = Instant::now();
     let out = launcher.wait_with_output().expect("wait");
     let err = text(&out.stderr);
@@ -503,9 +538,14 @@ fn plant_death_stops_every_agent_within_a_second_and_still_reports() {
         stdout.contains("PARTIAL: claims cover ticks 0–"),
         "{stdout}"
     );
-    assert!(stdout.contains("recomputed from the log"), "{stdout}");
     let r = report(&dir);
     assert_eq!(r["coverage"]["complete"], false);
+    assert!(
+        r["coverage"]["reason"]
+            .as_str()
+            .is_some_and(|s| !s.is_empty()),
+        "{r}"
+    );
     assert!(
         processes_of("plantdeath").is_empty(),
         "orphans: {:?}",
@@ -542,4 +582,53 @@ fn bad_input_starts_no_process() {
     assert!(!dir.join("report.json").exists());
     assert!(processes_of("badinput").is_empty());
     std::fs::remove_file(&file).ok();
+}
+
+/// The launcher is the only builder of an agent's command line: an agent that a
+/// scenario `restart` brings back gets the same real-time flags as the first one.
+/// (Before, the plant built the restart's command line and dropped
+/// `--agent-cpus/--fifo/--mlockall`: the new agent announced no controls.)
+#[test]
+fn a_restarted_agent_keeps_the_launchers_real_time_flags() {
+    let dir = out_dir("restartflags");
+    let out = run(&[
+        "run",
+        "fault-kill-restart",
+        "--mode",
+        "lockstep",
+        "--run-id",
+        "rflags",
+        "--agent-cpus",
+        "1",
+        "--out",
+        dir.to_str().unwrap_or(""),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}{}",
+        text(&out.stdout),
+        text(&out.stderr)
+    );
+    let (log, _) = bess_hil::replay::load(&[dir.join("run.mcap")]).expect("the log");
+    let announced: Vec<bess_bus::SetpointMsg> =
+        bess_bus::schema::messages::<bess_bus::SetpointMsg>(&log, bess_bus::Channel::Setpoint)
+            .expect("setpoints")
+            .into_iter()
+            .filter(|s| s.ready != 0 && s.header.sender == 2)
+            .collect();
+    let mut pids: Vec<u32> = announced.iter().map(|s| s.pid).collect();
+    pids.dedup();
+    assert!(pids.len() >= 2, "agent 2 was restarted: {pids:?}");
+    let affinity = bess_bus::process::controls::AFFINITY;
+    for s in &announced {
+        assert_ne!(
+            s.controls_requested & affinity,
+            0,
+            "agent 2 (pid {}) started without --cpu",
+            s.pid
+        );
+    }
+    assert!(processes_of("rflags").is_empty());
+    assert!(shm_files_of("rflags").is_empty());
+    std::fs::remove_dir_all(&dir).ok();
 }

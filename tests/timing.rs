@@ -111,7 +111,7 @@ fn realtime_12_agents_and_recorder_at_1khz_against_a_bare_loop() {
 /// The plant's per-tick deadlines and lateness, from its recorded ticks.
 fn plant_ticks(dir: &Path) -> Vec<(u64, f64, u64, u64, u64)> {
     let (log, _) = bess_hil::replay::load(&[dir.join("run.mcap")]).expect("log");
-    bess_hil::replay::messages::<bess_hil::ipc::PlantTickMsg>(&log, "bess/plant_tick")
+    bess_bus::schema::messages::<bess_bus::PlantTickMsg>(&log, bess_bus::Channel::PlantTick)
         .expect("ticks")
         .iter()
         .map(|t| {

@@ -54,8 +54,8 @@ impl Launcher {
 impl Drop for Launcher {
     fn drop(&mut self) {
         if let Some(mut c) = self.0.take() {
-            // SAFETY: SIGTERM to the launcher this test started.
-            unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGTERM) };
+            // SIGTERM to the launcher this test started.
+            bess_bus::process::sys::signal(c.id(), bess_bus::process::sys::SIGTERM);
             let _ = c.wait();
         }
     }
@@ -91,8 +91,8 @@ fn agent_pid(run_id: &str, id: u32) -> Option<u32> {
 }
 
 fn sigkill(pid: u32) {
-    // SAFETY: SIGKILL to an agent process of a run this test started.
-    unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
+    // SIGKILL to an agent process of a run this test started.
+    bess_bus::process::sys::signal(pid, bess_bus::process::sys::SIGKILL);
 }
 
 fn assert_nothing_left(run_id: &str) {
@@ -335,8 +335,8 @@ impl Drop for SmallDisk {
 
 #[test]
 fn a_full_disk_stops_the_run_and_keeps_a_readable_partial_log() {
-    // SAFETY: geteuid has no preconditions.
-    if unsafe { libc::geteuid() } != 0 {
+    // geteuid has no preconditions.
+    if !bess_bus::process::sys::is_root() {
         eprintln!("skipped: mounting a small tmpfs needs root (CI runs as root)");
         return;
     }
@@ -649,9 +649,14 @@ fn with_on_recorder_failure_continue_the_run_completes_and_says_the_record_stopp
     assert_eq!(out.status.code(), Some(8), "{stderr}");
     assert!(stderr.contains("bess-recorder died (signal 9)"), "{stderr}");
     let r = report(&dir);
-    // The plant played every tick: its claims are whole; the record is not.
-    assert_eq!(r["coverage"]["complete"], true, "{}", r["coverage"]);
-    assert_eq!(r["ticks"], 6000);
+    // The plant played every tick, but the claims are measured on the log, which
+    // stops where the recorder died: the report covers that much and says so.
+    assert_eq!(r["coverage"]["complete"], false, "{}", r["coverage"]);
+    assert_eq!(r["coverage"]["ticks_planned"], 6000);
+    let covered = r["coverage"]["ticks_covered"].as_u64().unwrap_or(u64::MAX);
+    assert!(covered > 0 && covered < 6000, "{}", r["coverage"]);
+    // The plant's own timing still covers every tick.
+    assert_eq!(r["timing"]["ticks"], 6000, "{}", r["timing"]);
     let reason = r["coverage"]["reason"].as_str().unwrap_or("");
     assert!(
         reason.starts_with("recording stopped after tick"),
@@ -679,10 +684,10 @@ fn a_stalled_recorder_slows_a_lockstep_run_but_loses_nothing() {
     let rec = *pids_of(id, &["bess-recorder"])
         .first()
         .expect("the recorder runs");
-    // SAFETY: SIGSTOP/SIGCONT to the recorder of a run this test started.
-    unsafe { libc::kill(rec as libc::pid_t, libc::SIGSTOP) };
+    // SIGSTOP/SIGCONT to the recorder of a run this test started.
+    bess_bus::process::sys::signal(rec, bess_bus::process::sys::SIGSTOP);
     std::thread::sleep(Duration::from_secs(1));
-    unsafe { libc::kill(rec as libc::pid_t, libc::SIGCONT) };
+    bess_bus::process::sys::signal(rec, bess_bus::process::sys::SIGCONT);
     let out = launcher.finish();
     assert!(out.status.success(), "{}", text(&out.stderr));
     let r = report(&dir);

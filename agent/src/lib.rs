@@ -15,11 +15,16 @@
 //!
 //! Modules, bottom-up: [`funnel`] (ρ, T, J_T, h — eq. 5–7), [`trigger`] (eq. 10,
 //! 19), [`edge`] (the exchange protocol per neighbour), [`estimator`] (eq. 9 and the
-//! guard), [`allocation`] (Pcal), [`agent`] (the step).
+//! guard), [`allocation`] (Pcal), [`agent`] (the step), [`driver`] (what every
+//! runner does around the step: link changes from the plant's mask, lossy-link
+//! delays). The `bess-agent` process is the package in `process/`.
+
+#![forbid(unsafe_code)]
 
 pub mod agent;
 pub mod allocation;
 pub mod config;
+pub mod driver;
 pub mod edge;
 pub mod estimator;
 pub mod funnel;
@@ -29,5 +34,6 @@ pub mod trigger;
 
 pub use agent::{Agent, Measurement, Setpoint, StepInput, StepOutput};
 pub use config::{AgentConfig, AgentConfigError};
+pub use driver::StepDriver;
 pub use message::{AgentEvent, EdgeMessage, Estimator, GuardAction, LinkChange, Payload};
 pub use transport::{Transport, Verdict};

@@ -11,6 +11,8 @@
 //! Laplacian spectrum, hop distances) and the integration-step stability limit.
 //! Everything except [`load`] is free of I/O.
 
+#![forbid(unsafe_code)]
+
 mod error;
 mod graph;
 mod load;

@@ -101,6 +101,29 @@ impl Plant {
         state
     }
 
+    /// A supervised departure: battery `i`'s agent process crashed, so from this
+    /// tick its bus and links are down (as `kill` + `isolate`). The one definition,
+    /// shared by the plant process and the replay.
+    pub fn supervised_departure(&mut self, i: usize, changes: &mut Vec<TopologyChange>) {
+        for a in [EventAction::Kill, EventAction::Isolate] {
+            self.topology.apply(a, Some(i), None, changes);
+        }
+    }
+
+    /// A supervised rejoin of battery `i` with its new agent: gives back only what
+    /// the timeline has not taken itself meanwhile (a scenario `kill` or `isolate`
+    /// of the battery while it was out stands).
+    pub fn supervised_rejoin(&mut self, i: usize, changes: &mut Vec<TopologyChange>) {
+        let (killed, isolated) = self.timeline_state(i);
+        let actions = [
+            (!killed).then_some(EventAction::Restart),
+            (!isolated).then_some(EventAction::Restore),
+        ];
+        for a in actions.into_iter().flatten() {
+            self.topology.apply(a, Some(i), None, changes);
+        }
+    }
+
     /// D_i(t).
     pub fn load(&self, i: usize, t: f64) -> f64 {
         self.batteries[i].load.value(t)

@@ -10,7 +10,9 @@
 //! [`SegmentedWriter`] rotates files for long runs. [`Log`] reads a file back
 //! (a killed one too) with every CRC checked, tells a truncated file from a
 //! corrupt one (`scan`), rewrites it with a full index, and merges segments. The
-//! `bess-recorder` process (in the root crate) wires this to iceoryx2.
+//! `bess-recorder` process (`recorder/process`) wires this to iceoryx2.
+
+#![forbid(unsafe_code)]
 
 mod reader;
 mod scan;

@@ -1,0 +1,63 @@
+//! `bess-agent`: one battery agent process (see [`bess_agent_process::run`]).
+
+use bess_agent_process::AgentOptions;
+use bess_bus::process::controls::{ControlArgs, Controls};
+use bess_bus::{code_of, die_with_parent, exit, Mode};
+use clap::Parser;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// One battery agent of a bess-hil run, talking to the plant and its neighbours
+/// over iceoryx2 shared memory. Normally started by `bess-hil run`; to run by hand,
+/// start `bess-plant` and one `bess-agent` per battery with the same --run-id.
+#[derive(Parser)]
+#[command(name = "bess-agent", version)]
+struct Args {
+    /// Scenario file (the same one the plant uses).
+    #[arg(long)]
+    scenario: PathBuf,
+    /// This agent's battery id.
+    #[arg(long)]
+    id: u32,
+    /// Run id: the iceoryx2 namespace shared by the plant and every agent of the run.
+    #[arg(long, default_value = "manual")]
+    run_id: String,
+    /// realtime: act on the newest measurement only; lockstep: on every one, in order.
+    #[arg(long, value_enum, default_value = "realtime")]
+    mode: Mode,
+    /// Stop (exit code 3) when the plant sends nothing for this many seconds.
+    #[arg(long, default_value_t = 5.0)]
+    plant_deadline_s: f64,
+    #[command(flatten)]
+    controls: ControlArgs,
+}
+
+fn main() -> std::process::ExitCode {
+    let args = Args::parse();
+    if !die_with_parent() {
+        eprintln!("bess-agent {}: parent already gone", args.id);
+        return std::process::ExitCode::from(exit::ERROR);
+    }
+    let result = bess_config::load(&args.scenario)
+        .map_err(anyhow::Error::from)
+        .and_then(|v| {
+            bess_agent_process::run(AgentOptions {
+                scenario: &v,
+                id: args.id,
+                run_id: &args.run_id,
+                mode: args.mode,
+                plant_deadline: Duration::from_secs_f64(args.plant_deadline_s.max(0.01)),
+                controls: args.controls.over(Controls::agent(
+                    &v.scenario.realtime,
+                    v.index_of(args.id).unwrap_or(0),
+                )),
+            })
+        });
+    match result {
+        Ok(code) => std::process::ExitCode::from(code),
+        Err(e) => {
+            eprintln!("bess-agent {}: error: {e:#}", args.id);
+            std::process::ExitCode::from(code_of(&e))
+        }
+    }
+}

@@ -1,0 +1,70 @@
+//! bess-bus: what every process of a run links — the channels, their message
+//! layouts, the iceoryx2 namespace they live in, and the process facts (exit
+//! codes, modes, clocks, real-time controls, every libc call).
+//!
+//! Data flow of one tick over the bus (service names from [`Channel::topic`], all
+//! under the run's iceoryx2 prefix `bess_<run id>_`, so two runs never meet):
+//!
+//! | channel | message | publishers → subscribers | file |
+//! |---|---|---|---|
+//! | `bess/measurement/{id}` | [`MeasurementMsg`] | plant → agent `id` (+ observers) | [`plant_to_agent`] |
+//! | `bess/wake/{id}` | event | plant → agent `id`: a measurement is waiting | [`Wake`] |
+//! | `bess/edge/{id}` | [`EdgeMsg`] | agent `id` → its neighbours (+ observers), on triggers | [`agent_to_agent`] |
+//! | `bess/setpoint` | [`SetpointMsg`] | every agent → plant (+ observers) | [`agent_to_plant`] |
+//! | `bess/wake/plant` | event | agents → plant: a setpoint is waiting | [`Wake`] |
+//! | `bess/agent_event` | [`AgentEventMsg`] | every agent → observers | [`agent_to_observers`] |
+//! | `bess/telemetry` | [`TelemetryMsg`] | every agent → observers | [`agent_to_observers`] |
+//! | `bess/plant_tick` | [`PlantTickMsg`] | plant → observers | [`plant_to_observers`] |
+//! | `bess/supervision` | [`SupervisionMsg`] | launcher → plant: crashes, respawns; plant → observers: departures, rejoins | [`supervision`] |
+//! | `bess/recorder_status` | [`RecorderStatusMsg`] | recorder → observers, every 100 ms | [`recorder_to_observers`] |
+//! | `bess/recorder_progress` | [`RecorderProgressMsg`] | recorder → plant (lockstep back-pressure; not logged) | [`recorder_to_observers`] |
+//!
+//! Every layout is `#[repr(C)]`, fixed-size, starts with a [`Header`] and carries a
+//! stable iceoryx2 type name (`bess_hil::…`: old logs and other-language agents
+//! depend on it). Kind bytes are `#[repr(u8)]` enums whose `TryFrom<u8>` rejects
+//! unknown codes ([`CodeError`]).
+
+pub mod agent_to_agent;
+pub mod agent_to_observers;
+pub mod agent_to_plant;
+pub mod channel;
+pub mod header;
+pub mod namespace;
+pub mod plant_to_agent;
+pub mod plant_to_observers;
+pub mod process;
+pub mod recorder_to_observers;
+pub mod run_dir;
+pub mod schema;
+pub mod supervision;
+pub mod timing;
+
+pub use agent_to_agent::{EdgeKind, EdgeMsg};
+pub use agent_to_observers::{
+    AgentEventKind, AgentEventMsg, AppliedRef, TelemetryMsg, APPLIED_PER_SAMPLE,
+};
+pub use agent_to_plant::{setpoint_columns, SetpointColumns, SetpointMsg};
+pub use channel::{edge_readers, Channel, Wake};
+pub use header::{HasHeader, Header, LAUNCHER_ID, PLANT_ID, RECORDER_ID};
+pub use namespace::{remove_namespace_files, sanitize_run_id, send, stall_buffer, Ipc, Namespace};
+pub use plant_to_agent::MeasurementMsg;
+pub use plant_to_observers::{PlantTickMsg, NO_SETPOINT};
+pub use process::sys::{die_with_parent, monotonic_ns};
+pub use process::{code_of, exit, fail, Exit, Mode, OverrunPolicy};
+pub use recorder_to_observers::{RecorderProgressMsg, RecorderStatusMsg};
+pub use supervision::{SupervisionKind, SupervisionMsg};
+
+/// A kind byte that names no known kind: a corrupt sample, or a peer built from a
+/// different layout. Never mapped to a default.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("unknown {what} code {code}")]
+pub struct CodeError {
+    pub what: &'static str,
+    pub code: u8,
+}
+
+impl CodeError {
+    pub fn new(what: &'static str, code: u8) -> CodeError {
+        CodeError { what, code }
+    }
+}

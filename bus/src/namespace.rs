@@ -1,0 +1,433 @@
+//! The iceoryx2 layer shared by every process of a run: the run's namespace and
+//! its services, opened with one set of QoS (whoever creates a
+//! service fixes its QoS, so every process must open it identically).
+//!
+//! The channels and their QoS are listed in the crate doc.
+
+use crate::channel::{Channel, Wake};
+use crate::*;
+use anyhow::{anyhow, Context, Result};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+/// The iceoryx2 service flavour of every bess-hil port (inter-process).
+pub type Ipc = iceoryx2::service::ipc::Service;
+
+/// Extra subscribers every service allows beyond its own readers (recorder, tools).
+const OBSERVERS: usize = 2;
+/// The longest host stall a reader must ride out without losing a sample (this VM
+/// stalls processes for up to 100–250 ms now and then).
+pub const STALL_S: f64 = 0.25;
+
+/// Subscriber buffer of one publisher → subscriber connection (iceoryx2 keeps one
+/// queue per pair), in samples: what one publisher sends at `per_tick` samples a
+/// tick during [`STALL_S`], twice over, and never under 1024.
+pub fn stall_buffer(tick_rate_hz: f64, per_tick: usize) -> usize {
+    let during_stall = (tick_rate_hz * STALL_S * per_tick as f64).ceil() as usize;
+    (2 * during_stall).max(1024)
+}
+
+/// One publish-subscribe service: its name, the publishers and (own) subscribers it
+/// admits, and how many samples one publisher sends per tick at most.
+struct Service {
+    name: String,
+    publishers: usize,
+    subscribers: usize,
+    per_tick: usize,
+}
+
+impl Service {
+    fn new(channel: Channel, publishers: usize, subscribers: usize, per_tick: usize) -> Service {
+        Service {
+            name: channel.topic(),
+            publishers,
+            subscribers,
+            per_tick,
+        }
+    }
+}
+
+/// A run's iceoryx2 namespace and sizing.
+#[derive(Debug, Clone)]
+pub struct Namespace {
+    pub run_id: String,
+    /// Number of batteries (sizes publishers, subscribers and nodes).
+    pub batteries: usize,
+    /// Plant rate (sizes subscriber buffers).
+    pub tick_rate_hz: f64,
+    config: Config,
+}
+
+/// A run id made of what `[A-Za-z0-9]` allows: iceoryx2 file names are short and plain.
+pub fn sanitize_run_id(s: &str) -> String {
+    s.chars()
+        .filter(|c| c.is_ascii_alphanumeric())
+        .take(24)
+        .collect()
+}
+
+impl Namespace {
+    pub fn new(run_id: &str, batteries: usize, tick_rate_hz: f64) -> Result<Namespace> {
+        let run_id = sanitize_run_id(run_id);
+        if run_id.is_empty() {
+            return Err(anyhow!("the run id must contain letters or digits"));
+        }
+        let mut config = Config::default();
+        let prefix = format!("bess_{run_id}_");
+        config.global.prefix = FileName::new(prefix.as_bytes())
+            .map_err(|e| anyhow!("run id {run_id:?} makes an invalid iceoryx2 prefix: {e:?}"))?;
+        // The default buffer of expired connections costs ≈ 470 kB heap per subscriber.
+        config
+            .defaults
+            .publish_subscribe
+            .subscriber_expired_connection_buffer = 4;
+        Ok(Namespace {
+            run_id,
+            batteries,
+            tick_rate_hz,
+            config,
+        })
+    }
+
+    /// Whether a live node (of any process) is in this namespace.
+    pub fn has_live_nodes(&self) -> bool {
+        let mut alive = false;
+        let _ = Node::<ipc::Service>::list(&self.config, |state| {
+            if matches!(state, NodeState::Alive(_)) {
+                alive = true;
+                CallbackProgression::Stop
+            } else {
+                CallbackProgression::Continue
+            }
+        });
+        alive
+    }
+
+    pub fn node(&self, name: &str) -> Result<Node<ipc::Service>> {
+        let node_name = NodeName::new(name).map_err(|e| anyhow!("node name {name:?}: {e:?}"))?;
+        NodeBuilder::new()
+            .name(&node_name)
+            .config(&self.config)
+            .create::<ipc::Service>()
+            .map_err(|e| anyhow!("creating iceoryx2 node {name}: {e:?}"))
+    }
+
+    /// Plant, recorder, launcher, every agent, observers, and one agent being
+    /// replaced while its predecessor's node is not yet cleaned up.
+    fn max_nodes(&self) -> usize {
+        self.batteries + 4 + OBSERVERS
+    }
+
+    fn pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
+        &self,
+        node: &Node<ipc::Service>,
+        name: &str,
+        publishers: usize,
+        subscribers: usize,
+        per_tick: usize,
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>>
+    {
+        let service: ServiceName = name
+            .try_into()
+            .map_err(|e| anyhow!("service name {name}: {e:?}"))?;
+        node.service_builder(&service)
+            .publish_subscribe::<T>()
+            .max_publishers(publishers)
+            .max_subscribers(subscribers + OBSERVERS)
+            .max_nodes(self.max_nodes())
+            .subscriber_max_buffer_size(stall_buffer(self.tick_rate_hz, per_tick))
+            .history_size(0)
+            // Overwrite the oldest on overflow: a stalled or killed reader never
+            // blocks a writer (RetryUntilDelivered without overflow would).
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| anyhow!("opening service {name}: {e:?}"))
+    }
+
+    fn event(
+        &self,
+        node: &Node<ipc::Service>,
+        name: &str,
+        notifiers: usize,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>> {
+        let service: ServiceName = name
+            .try_into()
+            .map_err(|e| anyhow!("service name {name}: {e:?}"))?;
+        node.service_builder(&service)
+            .event()
+            .max_notifiers(notifiers + OBSERVERS)
+            .max_listeners(1 + OBSERVERS)
+            .max_nodes(self.max_nodes())
+            .open_or_create()
+            .map_err(|e| anyhow!("opening event service {name}: {e:?}"))
+    }
+
+    fn publisher<T: std::fmt::Debug + ZeroCopySend + 'static>(
+        &self,
+        node: &Node<ipc::Service>,
+        s: Service,
+    ) -> Result<Publisher<ipc::Service, T, ()>> {
+        self.pubsub::<T>(node, &s.name, s.publishers, s.subscribers, s.per_tick)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| anyhow!("{}: {e:?}", s.name))
+    }
+
+    fn subscriber<T: std::fmt::Debug + ZeroCopySend + 'static>(
+        &self,
+        node: &Node<ipc::Service>,
+        s: Service,
+    ) -> Result<Subscriber<ipc::Service, T, ()>> {
+        self.pubsub::<T>(node, &s.name, s.publishers, s.subscribers, s.per_tick)?
+            .subscriber_builder()
+            .buffer_size(stall_buffer(self.tick_rate_hz, s.per_tick))
+            .create()
+            .map_err(|e| anyhow!("{}: {e:?}", s.name))
+    }
+
+    /// Plant → agent `id`, one per tick.
+    fn measurement(&self, id: u32) -> Service {
+        Service::new(Channel::Measurement(id), 1, 1, 1)
+    }
+    /// Every agent → plant, one per agent and tick.
+    fn setpoint(&self) -> Service {
+        Service::new(Channel::Setpoint, self.batteries, 1, 1)
+    }
+    /// Agent `id` → its neighbours (`readers`: [`crate::edge_readers`]);
+    /// at most a request and a reply per estimator and edge per tick.
+    fn edge(&self, id: u32, readers: usize) -> Service {
+        Service::new(Channel::Edge(id), 1, readers, 4 * readers.max(1))
+    }
+    fn agent_event(&self) -> Service {
+        Service::new(Channel::AgentEvent, self.batteries, 1, 4)
+    }
+    fn telemetry(&self) -> Service {
+        Service::new(Channel::Telemetry, self.batteries, 0, 4)
+    }
+    fn plant_tick(&self) -> Service {
+        Service::new(Channel::PlantTick, 1, 0, 1)
+    }
+    fn recorder_status(&self) -> Service {
+        Service::new(Channel::RecorderStatus, 1, 0, 1)
+    }
+    /// At most one a drain pass, which takes at least one plant tick.
+    fn recorder_progress(&self) -> Service {
+        Service::new(Channel::RecorderProgress, 1, 1, 1)
+    }
+    pub fn recorder_progress_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Publisher<ipc::Service, RecorderProgressMsg, ()>> {
+        self.publisher(node, self.recorder_progress())
+    }
+    pub fn recorder_progress_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Subscriber<ipc::Service, RecorderProgressMsg, ()>> {
+        self.subscriber(node, self.recorder_progress())
+    }
+    /// The launcher and the plant publish; the plant and the launcher (and
+    /// observers) read. Rare.
+    fn supervision(&self) -> Service {
+        Service::new(Channel::Supervision, 2, 2, 4)
+    }
+    pub fn supervision_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Publisher<ipc::Service, SupervisionMsg, ()>> {
+        self.publisher(node, self.supervision())
+    }
+    pub fn supervision_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Subscriber<ipc::Service, SupervisionMsg, ()>> {
+        self.subscriber(node, self.supervision())
+    }
+
+    pub fn measurement_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+        id: u32,
+    ) -> Result<Publisher<ipc::Service, MeasurementMsg, ()>> {
+        self.publisher(node, self.measurement(id))
+    }
+    pub fn measurement_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+        id: u32,
+    ) -> Result<Subscriber<ipc::Service, MeasurementMsg, ()>> {
+        self.subscriber(node, self.measurement(id))
+    }
+    pub fn setpoint_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Publisher<ipc::Service, SetpointMsg, ()>> {
+        self.publisher(node, self.setpoint())
+    }
+    pub fn setpoint_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Subscriber<ipc::Service, SetpointMsg, ()>> {
+        self.subscriber(node, self.setpoint())
+    }
+    /// `readers`: [`crate::edge_readers`] of the sender.
+    pub fn edge_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+        id: u32,
+        readers: usize,
+    ) -> Result<Publisher<ipc::Service, EdgeMsg, ()>> {
+        self.publisher(node, self.edge(id, readers))
+    }
+    pub fn edge_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+        id: u32,
+        readers: usize,
+    ) -> Result<Subscriber<ipc::Service, EdgeMsg, ()>> {
+        self.subscriber(node, self.edge(id, readers))
+    }
+    pub fn event_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Publisher<ipc::Service, AgentEventMsg, ()>> {
+        self.publisher(node, self.agent_event())
+    }
+    pub fn event_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Subscriber<ipc::Service, AgentEventMsg, ()>> {
+        self.subscriber(node, self.agent_event())
+    }
+    pub fn telemetry_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Publisher<ipc::Service, TelemetryMsg, ()>> {
+        self.publisher(node, self.telemetry())
+    }
+    pub fn telemetry_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Subscriber<ipc::Service, TelemetryMsg, ()>> {
+        self.subscriber(node, self.telemetry())
+    }
+    pub fn plant_tick_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Publisher<ipc::Service, PlantTickMsg, ()>> {
+        self.publisher(node, self.plant_tick())
+    }
+    pub fn plant_tick_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Subscriber<ipc::Service, PlantTickMsg, ()>> {
+        self.subscriber(node, self.plant_tick())
+    }
+    pub fn recorder_status_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Publisher<ipc::Service, RecorderStatusMsg, ()>> {
+        self.publisher(node, self.recorder_status())
+    }
+    pub fn recorder_status_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<Subscriber<ipc::Service, RecorderStatusMsg, ()>> {
+        self.subscriber(node, self.recorder_status())
+    }
+    /// `target`: a battery id, or `None` for the plant's wake-up.
+    pub fn wake_notifier(
+        &self,
+        node: &Node<ipc::Service>,
+        target: Option<u32>,
+    ) -> Result<Notifier<ipc::Service>> {
+        let (name, notifiers) = wake_name(target, self.batteries);
+        self.event(node, &name, notifiers)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| anyhow!("{name}: {e:?}"))
+    }
+    pub fn wake_listener(
+        &self,
+        node: &Node<ipc::Service>,
+        target: Option<u32>,
+    ) -> Result<Listener<ipc::Service>> {
+        let (name, notifiers) = wake_name(target, self.batteries);
+        self.event(node, &name, notifiers)?
+            .listener_builder()
+            .create()
+            .map_err(|e| anyhow!("{name}: {e:?}"))
+    }
+}
+
+fn wake_name(target: Option<u32>, batteries: usize) -> (String, usize) {
+    match target {
+        Some(id) => (Wake::Agent(id).topic(), 1),
+        None => (Wake::Plant.topic(), batteries),
+    }
+}
+
+/// Removes every file iceoryx2 left for run `run_id` (it keeps a small global
+/// management segment per prefix even after a clean stop, and a SIGKILLed process
+/// leaves its segments behind). Call only when no process of the run is alive.
+/// Returns how many files were removed.
+pub fn remove_namespace_files(run_id: &str) -> usize {
+    let prefix = format!("bess_{}_", sanitize_run_id(run_id));
+    let ours = |e: &std::fs::DirEntry| e.file_name().to_string_lossy().starts_with(&prefix);
+    let mut removed = 0;
+    let mut remove = |path: &std::path::Path| {
+        let ok = if path.is_dir() {
+            std::fs::remove_dir_all(path)
+        } else {
+            std::fs::remove_file(path)
+        };
+        removed += ok.is_ok() as usize;
+    };
+    for dir in [
+        "/dev/shm",
+        "/tmp/iceoryx2",
+        "/tmp/iceoryx2/services",
+        "/tmp/iceoryx2/nodes",
+    ] {
+        for e in std::fs::read_dir(dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter(|e| ours(e))
+        {
+            remove(&e.path());
+        }
+    }
+    // Node directories are named by node id and hold prefixed files.
+    for node_dir in std::fs::read_dir("/tmp/iceoryx2/nodes")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| e.path().is_dir())
+    {
+        let entries: Vec<_> = std::fs::read_dir(node_dir.path())
+            .into_iter()
+            .flatten()
+            .flatten()
+            .collect();
+        if !entries.is_empty() && entries.iter().all(&ours) {
+            remove(&node_dir.path());
+        }
+    }
+    removed
+}
+
+/// Send helper: copies a payload into a loaned sample and sends it.
+pub fn send<T: std::fmt::Debug + ZeroCopySend + Copy>(
+    publisher: &Publisher<ipc::Service, T, ()>,
+    value: T,
+) -> Result<()> {
+    publisher
+        .send_copy(value)
+        .map(|_| ())
+        .map_err(|e| anyhow!("send: {e:?}"))
+        .context("publishing a sample")
+}

@@ -1,0 +1,33 @@
+//! Time of a process: CLOCK_MONOTONIC, absolute-deadline sleeps, CPU used.
+
+pub use super::sys::{monotonic_ns, sleep_until};
+
+/// CPU time (user + system) a process has used so far, s; `None` if it is gone.
+pub fn cpu_seconds(pid: u32) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // Fields after the command name (which may hold spaces) in parentheses.
+    let rest = stat.rsplit_once(") ")?.1;
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    // utime and stime are fields 14 and 15 of stat(5), i.e. 11 and 12 after the name.
+    let ticks: u64 = fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?;
+    let hz = super::sys::clock_ticks_per_s();
+    Some(ticks as f64 / hz)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn cpu_seconds_of_this_process_grow_with_work() {
+        let me = std::process::id();
+        let before = super::cpu_seconds(me).expect("own stat");
+        let t0 = std::time::Instant::now();
+        let mut x = 0u64;
+        while t0.elapsed() < std::time::Duration::from_millis(300) {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+        }
+        std::hint::black_box(x);
+        let after = super::cpu_seconds(me).expect("own stat");
+        assert!(after - before >= 0.1, "{before} → {after}");
+        assert_eq!(super::cpu_seconds(u32::MAX), None);
+    }
+}

@@ -1,0 +1,81 @@
+//! Launcher ⇄ plant: crashes, respawns and give-ups of agent processes (launcher
+//! → plant), and the ticks at which the plant took a battery out or back in
+//! (plant → observers).
+
+use crate::header::{has_header, HasHeader, Header};
+use iceoryx2::prelude::*;
+
+/// What a [`SupervisionMsg`] says happened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum SupervisionKind {
+    /// Launcher: the agent process exited without being told to.
+    Crashed = 0,
+    /// Launcher: it started a new agent process for the battery.
+    Respawned = 1,
+    /// Launcher: the battery stays without an agent (policy or restart limit).
+    GivenUp = 2,
+    /// Plant: from this tick the battery is out (bus and links down, as `isolate`).
+    Departed = 3,
+    /// Plant: from this tick the battery's new agent is in (funnel-restart rejoin).
+    Rejoined = 4,
+    /// Plant → launcher: a scenario `restart` of the battery at this tick; the
+    /// launcher, the one builder of agent command lines, starts the process.
+    RestartRequested = 5,
+}
+
+impl TryFrom<u8> for SupervisionKind {
+    type Error = u8;
+    fn try_from(code: u8) -> Result<Self, u8> {
+        use SupervisionKind::*;
+        [
+            Crashed,
+            Respawned,
+            GivenUp,
+            Departed,
+            Rejoined,
+            RestartRequested,
+        ]
+        .into_iter()
+        .find(|k| *k as u8 == code)
+        .ok_or(code)
+    }
+}
+
+/// Launcher → plant (+ observers): an agent process crashed, was respawned, or is
+/// given up; plant → observers: the tick at which it took the battery out or back
+/// in (a replay applies exactly these). Header sender: [`LAUNCHER_ID`] or
+/// [`PLANT_ID`]; the header's tick is the plant's tick (0 from the launcher).
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
+)]
+#[repr(C)]
+#[type_name("bess_hil::Supervision")]
+pub struct SupervisionMsg {
+    pub header: Header,
+    pub battery: u32,
+    /// The agent process it is about.
+    pub pid: u32,
+    /// A [`SupervisionKind`].
+    pub kind: u8,
+    #[serde(skip)]
+    pub _reserved: [u8; 3],
+    /// How the process ended: its exit code (`signal == 0`) or the signal.
+    pub exit_code: u32,
+    pub signal: u32,
+    #[serde(skip)]
+    pub _reserved2: u32,
+}
+
+impl SupervisionMsg {
+    /// "signal 9" or "exit code 3".
+    pub fn how(&self) -> String {
+        if self.signal != 0 {
+            format!("signal {}", self.signal)
+        } else {
+            format!("exit code {}", self.exit_code)
+        }
+    }
+}
+
+has_header!(SupervisionMsg);

@@ -1,0 +1,119 @@
+//! The plant's bookkeeping of the agent processes: latest setpoints, pids (for
+//! `kill` events), readiness, liveness, late setpoints.
+
+use super::ports::Ports;
+use anyhow::{anyhow, Result};
+use bess_bus::process::{controls::InForce, sys};
+use bess_bus::{exit, fail, SetpointMsg};
+use bess_config::ValidScenario;
+use std::time::{Duration, Instant};
+
+/// Per-agent bookkeeping of the plant.
+#[derive(Default)]
+pub(super) struct Agents {
+    pub latest: Vec<Option<SetpointMsg>>,
+    /// When the plant received `latest` (CLOCK_MONOTONIC ns).
+    pub received_ns: Vec<u64>,
+    pub pid: Vec<Option<u32>>,
+    pub controls: Vec<InForce>,
+    pub ready: Vec<bool>,
+    pub last_heard: Vec<Option<Instant>>,
+    pub late: Vec<u64>,
+    pub deaths: Vec<String>,
+}
+
+impl Agents {
+    /// Drains the setpoint service: ready announcements and setpoints.
+    pub fn collect(&mut self, ports: &Ports, v: &ValidScenario) -> Result<()> {
+        while let Some(s) = ports
+            .setpoints
+            .receive()
+            .map_err(|e| anyhow!("receive: {e:?}"))?
+        {
+            let p = *s.payload();
+            let Some(i) = v.index_of(p.header.sender) else {
+                continue;
+            };
+            self.last_heard[i] = Some(Instant::now());
+            if p.ready != 0 {
+                self.ready[i] = true;
+                self.pid[i] = Some(p.pid).filter(|&p| p > 1);
+                self.controls[i] = InForce {
+                    requested: p.controls_requested,
+                    granted: p.controls_granted,
+                };
+            } else {
+                self.latest[i] = Some(p);
+                self.received_ns[i] = bess_bus::monotonic_ns();
+            }
+        }
+        Ok(())
+    }
+
+    pub fn has(&self, i: usize, k: u64) -> bool {
+        self.latest[i].is_some_and(|s| s.header.tick == k)
+    }
+
+    /// Waits until every agent in `which` announced itself.
+    pub fn await_ready(
+        &mut self,
+        ports: &Ports,
+        v: &ValidScenario,
+        which: &[usize],
+        timeout: Duration,
+    ) -> Result<()> {
+        let started = Instant::now();
+        loop {
+            self.collect(ports, v)?;
+            let missing: Vec<u32> = which
+                .iter()
+                .filter(|&&i| !self.ready[i])
+                .map(|&i| v.ids[i])
+                .collect();
+            if missing.is_empty() {
+                return Ok(());
+            }
+            if ports.terminated() {
+                return Err(fail(
+                    exit::TERMINATED,
+                    "terminated while waiting for agents".into(),
+                ));
+            }
+            if started.elapsed() > timeout {
+                return Err(fail(
+                    exit::AGENT_LOST,
+                    format!("agents {missing:?} did not come up within {timeout:?}"),
+                ));
+            }
+            let _ = ports.listener.timed_wait(|_| {}, Duration::from_millis(20));
+        }
+    }
+
+    /// The agent's process is gone (it crashed): forget it without signalling its
+    /// pid, which the kernel may already have given to another process.
+    pub fn forget(&mut self, i: usize) {
+        self.pid[i] = None;
+        self.ready[i] = false;
+        self.latest[i] = None;
+        self.last_heard[i] = None;
+    }
+
+    pub fn kill(&mut self, i: usize) {
+        // pid 0 or 1 would signal a process group or init: never.
+        if let Some(pid) = self.pid[i].take().filter(|&p| p > 1) {
+            // The pid the agent announced for this run.
+            sys::signal(pid, sys::SIGKILL);
+            // Wait until it is gone, so it sends nothing for this tick.
+            let t0 = Instant::now();
+            while sys::process_exists(pid) && t0.elapsed() < Duration::from_secs(2) {
+                if let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+                    if stat.split(") ").nth(1).is_some_and(|s| s.starts_with('Z')) {
+                        break; // a zombie sends nothing
+                    }
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        }
+        self.forget(i);
+    }
+}

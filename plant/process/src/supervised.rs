@@ -1,0 +1,163 @@
+//! The plant's side of supervision. The launcher is the parent of every agent
+//! process, so it alone sees how one ended (signal or exit code); it tells the
+//! plant on `bess/supervision`. The plant decides the tick: a crashed agent's
+//! battery departs (its bus and links drop, as for `isolate`) at the next tick it
+//! starts, and a respawned agent's battery rejoins at the first tick after the new
+//! process announced itself, through the same funnel-restart handshake as a
+//! scenario `restart`. Each departure and rejoin is published with its tick, so a
+//! replay applies exactly what the plant applied.
+
+use super::agents::Agents;
+use super::ports::Ports;
+use anyhow::{anyhow, Result};
+use bess_bus::{self as ipc, Header, SupervisionKind, SupervisionMsg, LAUNCHER_ID, PLANT_ID};
+use bess_config::ValidScenario;
+use bess_plant::{Plant, TopologyChange};
+
+pub(super) struct Supervised {
+    /// Departed after a crash and not yet back.
+    out: Vec<bool>,
+    /// The launcher said a new process is starting for the battery.
+    coming: Vec<bool>,
+    crashed_pid: Vec<Option<u32>>,
+    seq: u64,
+}
+
+impl Supervised {
+    pub fn new(n: usize) -> Supervised {
+        Supervised {
+            out: vec![false; n],
+            coming: vec![false; n],
+            crashed_pid: vec![None; n],
+            seq: 0,
+        }
+    }
+
+    /// A scenario `restart` of `battery`: the launcher starts the new process.
+    pub fn request_restart(&mut self, ports: &Ports, battery: u32, at: (u64, f64)) -> Result<()> {
+        let about = SupervisionMsg {
+            battery,
+            ..Default::default()
+        };
+        self.publish(ports, SupervisionKind::RestartRequested, about, at)
+    }
+
+    /// Departed batteries whose new process the launcher has started.
+    pub fn coming(&self) -> Vec<usize> {
+        (0..self.out.len())
+            .filter(|&i| self.out[i] && self.coming[i])
+            .collect()
+    }
+
+    /// Drains the launcher's notices and applies crashes at tick `k`.
+    pub fn take_notices(
+        &mut self,
+        ports: &Ports,
+        v: &ValidScenario,
+        agents: &mut Agents,
+        plant: &mut Plant,
+        (k, t): (u64, f64),
+        changes: &mut Vec<TopologyChange>,
+    ) -> Result<()> {
+        while let Some(s) = ports
+            .supervision_in
+            .receive()
+            .map_err(|e| anyhow!("receive: {e:?}"))?
+        {
+            let m = *s.payload();
+            let Some(i) = v.index_of(m.battery) else {
+                continue;
+            };
+            if m.header.sender != LAUNCHER_ID {
+                continue; // our own departures and rejoins
+            }
+            match SupervisionKind::try_from(m.kind) {
+                Ok(SupervisionKind::Crashed) if !self.out[i] => {
+                    // The crashed process, not a newcomer that already announced itself.
+                    if agents.pid[i].is_none_or(|p| p == m.pid) {
+                        agents.forget(i);
+                    }
+                    plant.supervised_departure(i, changes);
+                    self.out[i] = true;
+                    self.crashed_pid[i] = Some(m.pid);
+                    eprintln!(
+                        "bess-plant: agent {} crashed ({}); battery departs at tick {k}",
+                        m.battery,
+                        m.how()
+                    );
+                    self.publish(ports, SupervisionKind::Departed, m, (k, t))?;
+                }
+                // A newcomer that died before it announced itself: no longer coming
+                // (until the launcher says it started another).
+                Ok(SupervisionKind::Crashed) => {
+                    self.coming[i] = false;
+                    self.crashed_pid[i] = Some(m.pid);
+                }
+                Ok(SupervisionKind::Respawned) => self.coming[i] = true,
+                Ok(SupervisionKind::GivenUp) => self.coming[i] = false,
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// Brings back every departed battery whose new agent has announced itself.
+    pub fn rejoin_ready(
+        &mut self,
+        ports: &Ports,
+        v: &ValidScenario,
+        agents: &Agents,
+        plant: &mut Plant,
+        (k, t): (u64, f64),
+        changes: &mut Vec<TopologyChange>,
+    ) -> Result<()> {
+        for i in 0..self.out.len() {
+            if !self.out[i] {
+                continue;
+            }
+            // The timeline killed the battery while it was out: it stays out (the
+            // plant's kill check stops the newcomer).
+            let fresh = agents.ready[i]
+                && agents.pid[i].is_some()
+                && agents.pid[i] != self.crashed_pid[i]
+                && !plant.timeline_state(i).0;
+            if fresh {
+                plant.supervised_rejoin(i, changes);
+                self.out[i] = false;
+                self.coming[i] = false;
+                let m = SupervisionMsg {
+                    battery: v.ids[i],
+                    pid: agents.pid[i].unwrap_or(0),
+                    ..Default::default()
+                };
+                self.publish(ports, SupervisionKind::Rejoined, m, (k, t))?;
+            }
+        }
+        Ok(())
+    }
+
+    fn publish(
+        &mut self,
+        ports: &Ports,
+        kind: SupervisionKind,
+        about: SupervisionMsg,
+        (k, t): (u64, f64),
+    ) -> Result<()> {
+        self.seq += 1;
+        ipc::send(
+            &ports.supervision_out,
+            SupervisionMsg {
+                header: Header {
+                    sender: PLANT_ID,
+                    seq: self.seq,
+                    tick: k,
+                    sim_time: t,
+                    send_stamp_ns: ipc::monotonic_ns(),
+                    ..Default::default()
+                },
+                kind: kind as u8,
+                ..about
+            },
+        )
+    }
+}

@@ -1,0 +1,433 @@
+//! `bess-recorder`: every sample of a run into one MCAP file. It subscribes to every
+//! service (one channel each), stamps log_time = receive time, publish_time = the
+//! sender's stamp, sequence = the sender's per-service sequence, counts gaps in
+//! those sequences as losses, and flushes at least every 100 ms; SIGINT/SIGTERM
+//! finish the file (summary, indexes). Chunks end only between drain passes, and a
+//! pass drains setpoints before edges and events: a log cut anywhere holds, for
+//! every setpoint it holds, everything its agent sent before it (the replay's
+//! coverage rule rests on this). MCAP writing allocates and jitters, which is
+//! why it lives in its own process, never in the plant or an agent.
+//!
+//! `main.rs` parses the flags and calls [`run`]. The MCAP format itself (writer,
+//! reader, segments) is the `bess-recorder` library, which knows no iceoryx2.
+
+use anyhow::{Context, Result};
+use bess_bus::process::clock;
+use bess_bus::run_dir::{self, log_keys, ChannelCount, RecordingReport};
+use bess_bus::{
+    self as ipc, edge_readers, exit, Channel, HasHeader, Header, Ipc, Mode, Namespace,
+    RecorderProgressMsg, RecorderStatusMsg, RECORDER_ID,
+};
+use bess_config::ValidScenario;
+use bess_recorder::{Ros2Message, SegmentPolicy, SegmentedWriter, WriterOptions};
+use iceoryx2::port::subscriber::Subscriber;
+use std::collections::{BTreeMap, HashMap};
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// When the recorder starts a new file (`bess-hil run` and `bess-recorder` flags).
+#[derive(Debug, Clone, Copy, Default, clap::Args)]
+pub struct SegmentArgs {
+    /// Start a new segment file after this many seconds of recording.
+    #[arg(long, value_name = "SECONDS")]
+    pub segment_s: Option<f64>,
+    /// Start a new segment file once the current one reaches this many MB.
+    #[arg(long, value_name = "MB")]
+    pub segment_mb: Option<f64>,
+}
+
+impl SegmentArgs {
+    pub fn policy(&self) -> SegmentPolicy {
+        SegmentPolicy {
+            max_duration_ns: self.segment_s.map(|s| (s.max(0.1) * 1e9) as u64),
+            max_bytes: self.segment_mb.map(|mb| (mb.max(0.01) * 1e6) as u64),
+        }
+    }
+    /// The same, as command-line flags for a child process.
+    pub fn flags(&self) -> Vec<String> {
+        let mut f = Vec::new();
+        if let Some(s) = self.segment_s {
+            f.extend(["--segment-s".to_string(), s.to_string()]);
+        }
+        if let Some(mb) = self.segment_mb {
+            f.extend(["--segment-mb".to_string(), mb.to_string()]);
+        }
+        f
+    }
+}
+
+pub struct RecorderOptions<'a> {
+    pub scenario: &'a ValidScenario,
+    /// The scenario file's text, attached so a replay needs nothing but the log.
+    pub scenario_text: String,
+    /// Every CSV load file the scenario reads (name as written, bytes), attached as
+    /// `load/NAME`.
+    pub load_files: Vec<(String, Vec<u8>)>,
+    pub run_id: &'a str,
+    pub mode: Mode,
+    /// The log file (`run.mcap`), or the base name of its segments (`run-0000.mcap`, …).
+    pub out: PathBuf,
+    pub segments: SegmentPolicy,
+    /// The run directory: the plant's timing is read from it at the end (stored in
+    /// the log), and the recorder writes its `recording.json` there.
+    pub report_dir: Option<PathBuf>,
+}
+
+/// Per channel: messages written and sequence gaps (lost samples).
+#[derive(Default)]
+struct ChannelStats {
+    messages: u64,
+    lost: u64,
+    /// Last sequence per sender (battery ids index it; the plant is 0).
+    last_seq: Vec<Option<u64>>,
+    /// Other senders (the recorder's own id).
+    other_seq: HashMap<u32, u64>,
+}
+
+/// The recorder's own lag (receive − send stamp) and backlog, per status interval.
+#[derive(Default)]
+struct Lag {
+    max_ns: u64,
+    sum_ns: u64,
+    count: u64,
+    backlog_max: u64,
+    /// Over the whole run.
+    run_max_ns: u64,
+    run_backlog_max: u64,
+}
+
+impl Lag {
+    fn note(&mut self, lag_ns: u64) {
+        self.max_ns = self.max_ns.max(lag_ns);
+        self.run_max_ns = self.run_max_ns.max(lag_ns);
+        self.sum_ns += lag_ns;
+        self.count += 1;
+    }
+    fn backlog(&mut self, n: u64) {
+        self.backlog_max = self.backlog_max.max(n);
+        self.run_backlog_max = self.run_backlog_max.max(n);
+    }
+}
+
+/// What a recorded payload must be.
+pub trait Recordable:
+    Ros2Message + HasHeader + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy + 'static
+{
+}
+impl<
+        T: Ros2Message
+            + HasHeader
+            + std::fmt::Debug
+            + iceoryx2::prelude::ZeroCopySend
+            + Copy
+            + 'static,
+    > Recordable for T
+{
+}
+
+/// One logged channel: its MCAP channel id, its subscriber and its counters.
+struct Recorded<T: Recordable> {
+    id: u16,
+    topic: String,
+    sub: Subscriber<Ipc, T, ()>,
+    stats: ChannelStats,
+    /// Tick of the last sample written.
+    last_tick: Option<u64>,
+}
+
+impl<T: Recordable> Recorded<T> {
+    fn open(
+        w: &mut SegmentedWriter,
+        channel: Channel,
+        sub: Subscriber<Ipc, T, ()>,
+    ) -> Result<Self> {
+        let topic = channel.topic();
+        let id = w.channel::<T>(&topic)?;
+        Ok(Recorded {
+            id,
+            topic,
+            sub,
+            stats: ChannelStats {
+                last_seq: vec![None; bess_config::MAX_BATTERIES + 1],
+                ..ChannelStats::default()
+            },
+            last_tick: None,
+        })
+    }
+
+    /// Writes everything waiting; returns how many samples it took.
+    fn drain(&mut self, w: &mut SegmentedWriter, lag: &mut Lag) -> Result<usize> {
+        let mut n = 0;
+        while let Some(s) = self
+            .sub
+            .receive()
+            .map_err(|e| anyhow::anyhow!("{}: {e:?}", self.topic))?
+        {
+            let msg = *s.payload();
+            let h = msg.header();
+            let last = match self.stats.last_seq.get_mut(h.sender as usize) {
+                Some(slot) => slot.replace(h.seq),
+                None => self.stats.other_seq.insert(h.sender, h.seq),
+            };
+            if let Some(last) = last {
+                self.stats.lost += h.seq.saturating_sub(last + 1);
+            }
+            self.stats.messages += 1;
+            let received = ipc::monotonic_ns();
+            lag.note(received.saturating_sub(h.send_stamp_ns));
+            w.write(self.id, h.seq as u32, received, h.send_stamp_ns, &msg)?;
+            self.last_tick = Some(h.tick);
+            n += 1;
+        }
+        Ok(n)
+    }
+}
+
+/// Records until SIGINT/SIGTERM; returns the exit code.
+pub fn run(o: RecorderOptions) -> Result<u8> {
+    let v = o.scenario;
+    let ns = Namespace::new(o.run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+    let node = ns.node("bess_recorder")?;
+    let s = &v.scenario;
+    let run_info = BTreeMap::from([
+        ("scenario".to_string(), s.name.clone()),
+        ("seed".to_string(), s.seed.to_string()),
+        (
+            "crate_version".to_string(),
+            env!("CARGO_PKG_VERSION").to_string(),
+        ),
+        (
+            "git_commit".to_string(),
+            option_env!("BESS_GIT_COMMIT")
+                .unwrap_or("unknown")
+                .to_string(),
+        ),
+        ("tick_rate_hz".to_string(), s.time.tick_rate_hz.to_string()),
+        ("step".to_string(), s.time.step.to_string()),
+        ("time_unit".to_string(), "hours".to_string()),
+        ("mode".to_string(), o.mode.as_str().to_string()),
+        ("run_id".to_string(), o.run_id.to_string()),
+        ("batteries".to_string(), v.len().to_string()),
+    ]);
+    let mut w = SegmentedWriter::create(&o.out, o.segments, WriterOptions::per_pass(), run_info)
+        .with_context(|| format!("creating {}", o.out.display()))?;
+    w.attach(
+        log_keys::SCENARIO_ATTACHMENT,
+        "application/toml",
+        o.scenario_text.as_bytes(),
+        ipc::monotonic_ns(),
+    )?;
+    for (name, bytes) in &o.load_files {
+        w.attach(
+            &format!("{}{name}", log_keys::LOAD_FILE_PREFIX),
+            "text/csv",
+            bytes,
+            ipc::monotonic_ns(),
+        )?;
+    }
+
+    let mut measurements = v
+        .ids
+        .iter()
+        .map(|&id| {
+            Recorded::open(
+                &mut w,
+                Channel::Measurement(id),
+                ns.measurement_subscriber(&node, id)?,
+            )
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut setpoints = Recorded::open(&mut w, Channel::Setpoint, ns.setpoint_subscriber(&node)?)?;
+    let mut edges = v
+        .ids
+        .iter()
+        .map(|&id| {
+            Recorded::open(
+                &mut w,
+                Channel::Edge(id),
+                ns.edge_subscriber(&node, id, edge_readers(v, id))?,
+            )
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut events = Recorded::open(&mut w, Channel::AgentEvent, ns.event_subscriber(&node)?)?;
+    let mut telemetry =
+        Recorded::open(&mut w, Channel::Telemetry, ns.telemetry_subscriber(&node)?)?;
+    let mut ticks = Recorded::open(&mut w, Channel::PlantTick, ns.plant_tick_subscriber(&node)?)?;
+    let mut supervision = Recorded::open(
+        &mut w,
+        Channel::Supervision,
+        ns.supervision_subscriber(&node)?,
+    )?;
+    let status_channel = w.channel::<RecorderStatusMsg>(&Channel::RecorderStatus.topic())?;
+    let status = ns.recorder_status_publisher(&node)?;
+    let progress = ns.recorder_progress_publisher(&node)?;
+    let mut progressed: Option<u64> = None;
+    // Woken with the plant (agents notify it after every setpoint).
+    let wake = ns.wake_listener(&node, None)?;
+    println!("bess-recorder: recording to {}", o.out.display());
+
+    let mut lag = Lag::default();
+    let (cpu_start, wall_start) = (
+        clock::cpu_seconds(std::process::id()).unwrap_or(0.0),
+        ipc::monotonic_ns(),
+    );
+    let (mut status_seq, mut written, mut lost) = (0u64, 0u64, 0u64);
+    let mut last_status = ipc::monotonic_ns();
+    loop {
+        let stop = node.wait(Duration::ZERO).is_err();
+        let _ = wake.timed_wait(|_| {}, Duration::from_millis(10));
+        let mut n = 0;
+        for c in measurements.iter_mut() {
+            n += c.drain(&mut w, &mut lag)?;
+        }
+        n += setpoints.drain(&mut w, &mut lag)?;
+        for c in edges.iter_mut() {
+            n += c.drain(&mut w, &mut lag)?;
+        }
+        n += events.drain(&mut w, &mut lag)?;
+        n += telemetry.drain(&mut w, &mut lag)?;
+        n += ticks.drain(&mut w, &mut lag)?;
+        n += supervision.drain(&mut w, &mut lag)?;
+        lag.backlog(n as u64);
+        if ticks.last_tick > progressed {
+            progressed = ticks.last_tick;
+            let msg = RecorderProgressMsg {
+                header: Header {
+                    sender: RECORDER_ID,
+                    tick: progressed.unwrap_or(0),
+                    send_stamp_ns: ipc::monotonic_ns(),
+                    ..Default::default()
+                },
+            };
+            ipc::send(&progress, msg)?;
+        }
+        written += n as u64;
+        let now = ipc::monotonic_ns();
+        if now - last_status >= 100_000_000 || stop {
+            // Flush (and maybe start the next segment), then say how far behind we are.
+            w.flush(now)?;
+            lost = measurements
+                .iter()
+                .map(|c| c.stats.lost)
+                .chain(edges.iter().map(|c| c.stats.lost))
+                .chain(
+                    [
+                        &setpoints.stats,
+                        &events.stats,
+                        &telemetry.stats,
+                        &ticks.stats,
+                        &supervision.stats,
+                    ]
+                    .map(|s| s.lost),
+                )
+                .sum();
+            status_seq += 1;
+            let msg = RecorderStatusMsg {
+                header: Header {
+                    sender: RECORDER_ID,
+                    seq: status_seq,
+                    send_stamp_ns: now,
+                    ..Default::default()
+                },
+                lag_max_ns: lag.max_ns,
+                lag_mean_ns: lag.sum_ns.checked_div(lag.count).unwrap_or(0),
+                backlog_max: lag.backlog_max,
+                written,
+                lost,
+                file_bytes: w.current_bytes(),
+                segment: w.segment(),
+                ..Default::default()
+            };
+            ipc::send(&status, msg)?;
+            w.write(status_channel, status_seq as u32, now, now, &msg)?;
+            (lag.max_ns, lag.sum_ns, lag.count, lag.backlog_max) = (0, 0, 0, 0);
+            last_status = now;
+        }
+        if stop {
+            break;
+        }
+    }
+
+    let mut stats = BTreeMap::new();
+    let mut channels = Vec::new();
+    let mut note = |topic: &str, s: &ChannelStats| {
+        stats.insert(format!("{topic}.messages"), s.messages.to_string());
+        stats.insert(format!("{topic}.lost"), s.lost.to_string());
+        channels.push(ChannelCount {
+            topic: topic.into(),
+            messages: s.messages,
+            lost: s.lost,
+        });
+    };
+    for c in &measurements {
+        note(&c.topic, &c.stats);
+    }
+    note(&setpoints.topic, &setpoints.stats);
+    for c in &edges {
+        note(&c.topic, &c.stats);
+    }
+    note(&events.topic, &events.stats);
+    note(&telemetry.topic, &telemetry.stats);
+    note(&ticks.topic, &ticks.stats);
+    note(&supervision.topic, &supervision.stats);
+    let cpu_s = clock::cpu_seconds(std::process::id()).unwrap_or(0.0) - cpu_start;
+    let wall_s = (ipc::monotonic_ns() - wall_start) as f64 / 1e9;
+    let cpu_utilisation = cpu_s / wall_s.max(1e-9);
+    stats.insert("cpu_s".into(), format!("{cpu_s:.3}"));
+    stats.insert("wall_s".into(), format!("{wall_s:.3}"));
+    stats.insert("lag_max_ns".into(), lag.run_max_ns.to_string());
+    stats.insert("backlog_max".into(), lag.run_backlog_max.to_string());
+    w.metadata(log_keys::RECORDER_STATS, stats)?;
+    if let Some(timing) = o
+        .report_dir
+        .as_ref()
+        .and_then(|d| std::fs::read_to_string(d.join(run_dir::PLANT_TIMING)).ok())
+    {
+        w.metadata(
+            log_keys::PLANT_TIMING,
+            BTreeMap::from([(log_keys::PLANT_TIMING_JSON.to_string(), timing)]),
+        )?;
+    }
+    let files = w.finish()?;
+    let recording = RecordingReport {
+        bytes: files
+            .iter()
+            .filter_map(|f| std::fs::metadata(f).ok())
+            .map(|m| m.len())
+            .sum(),
+        files: files.iter().map(|f| f.display().to_string()).collect(),
+        messages: channels.iter().map(|c| c.messages).sum(),
+        lost,
+        lag_max_us: lag.run_max_ns as f64 / 1e3,
+        backlog_max: lag.run_backlog_max,
+        channels,
+        cpu_utilisation,
+        unfinished: false,
+    };
+    if let Some(dir) = &o.report_dir {
+        run_dir::write_json(&dir.join(run_dir::RECORDING), &recording)?;
+    }
+    Ok(exit::OK)
+}
+
+/// Log bytes per agent and tick, compressed: lockstep Case 1 wrote 74.9 MB for
+/// 90 000 ticks of 4 agents (208 B) when this was set, rounded up; sizes the
+/// free-space check before a recorded run.
+pub const LOG_BYTES_PER_AGENT_TICK: u64 = 220;
+
+/// Reads every CSV load file of `v` (relative to the scenario file's directory).
+pub fn load_files(
+    v: &ValidScenario,
+    scenario_path: &std::path::Path,
+) -> Result<Vec<(String, Vec<u8>)>> {
+    let base = scenario_path.parent().unwrap_or(std::path::Path::new("."));
+    bess_config::csv_files(&v.scenario)
+        .into_iter()
+        .map(|name| {
+            let path = base.join(&name);
+            let bytes =
+                std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+            Ok((name, bytes))
+        })
+        .collect()
+}

@@ -1,0 +1,104 @@
+//! Timing gates of `bess-hil run` and `bess-hil timing`: thresholds a run (or a
+//! recorded log) must meet, so CI can gate on them; a miss is exit code 6.
+
+use bess_bus::timing::TimingReport;
+
+/// Timing thresholds a run (or a recorded log) must meet, so CI can gate on them.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Gates {
+    /// Largest allowed fraction of ticks whose wake-up was more than a period late.
+    pub max_miss_rate: Option<f64>,
+    /// Largest allowed p99 wake-up lateness, µs.
+    pub max_p99_lateness_us: Option<f64>,
+}
+
+impl Gates {
+    /// Refuses thresholds that cannot mean anything.
+    pub fn check_values(&self) -> anyhow::Result<()> {
+        if let Some(r) = self.max_miss_rate {
+            if !(0.0..=1.0).contains(&r) {
+                anyhow::bail!("--max-miss-rate {r}: a fraction of ticks, in [0, 1]");
+            }
+        }
+        if let Some(us) = self.max_p99_lateness_us {
+            if !(us.is_finite() && us >= 0.0) {
+                anyhow::bail!("--max-p99-lateness-us {us}: must be a non-negative number of µs");
+            }
+        }
+        Ok(())
+    }
+
+    /// Every threshold the run's figures miss, as one error with exit code 6.
+    pub fn check(&self, t: &TimingReport) -> anyhow::Result<()> {
+        self.check_figures(t.deadline_misses, t.ticks, t.lateness_p99_us)
+    }
+
+    /// The same on a recorded run's schedulability report.
+    pub fn check_schedulability(
+        &self,
+        s: &bess_hil::report::schedulability::Schedulability,
+    ) -> anyhow::Result<()> {
+        self.check_figures(s.overruns, s.ticks, s.lateness_us.p99)
+    }
+
+    fn check_figures(&self, misses: u64, ticks: u64, p99_us: f64) -> anyhow::Result<()> {
+        let mut missed = Vec::new();
+        let rate = misses as f64 / ticks.max(1) as f64;
+        if let Some(max) = self.max_miss_rate.filter(|&m| rate > m) {
+            missed.push(format!(
+                "deadline-miss rate {rate:.5} ({misses} of {ticks} ticks) > --max-miss-rate {max}"
+            ));
+        }
+        if let Some(max) = self.max_p99_lateness_us.filter(|&m| p99_us > m) {
+            missed.push(format!(
+                "p99 lateness {p99_us:.1} µs > --max-p99-lateness-us {max}"
+            ));
+        }
+        if missed.is_empty() {
+            Ok(())
+        } else {
+            Err(bess_bus::fail(
+                bess_bus::exit::TIMING,
+                format!("timing gates missed: {}", missed.join("; ")),
+            ))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gates_pass_and_fail_on_the_figures_with_exit_code_6() {
+        // One overrun in ten ticks is a 0.1 miss rate.
+        let r = TimingReport {
+            ticks: 10,
+            deadline_misses: 1,
+            lateness_p99_us: 3500.0,
+            ..Default::default()
+        };
+        let pass = Gates {
+            max_miss_rate: Some(0.1),
+            max_p99_lateness_us: Some(4000.0),
+        };
+        assert!(pass.check(&r).is_ok());
+        let fail = Gates {
+            max_miss_rate: Some(0.05),
+            max_p99_lateness_us: Some(100.0),
+        };
+        let e = fail.check(&r).expect_err("both gates missed");
+        assert_eq!(bess_bus::code_of(&e), bess_bus::exit::TIMING);
+        let text = e.to_string();
+        assert!(
+            text.contains("miss rate 0.10000") && text.contains("p99 lateness"),
+            "{text}"
+        );
+        assert!(Gates {
+            max_miss_rate: Some(1.5),
+            max_p99_lateness_us: None
+        }
+        .check_values()
+        .is_err());
+    }
+}

@@ -1,0 +1,166 @@
+//! `bess-hil run`: The main job: play a scenario as separate processes (one bess-plant, one bess-agent per battery) over iceoryx2 shared memory, then print the report. Exits non-zero if a process failed or a claim of the paper was violated.
+
+use super::*;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scenario file or built-in name.
+    pub scenario: String,
+    /// realtime: the plant ticks at the scenario's tick_rate_hz on absolute
+    /// deadlines; lockstep: it waits for every setpoint of a tick, as fast as
+    /// possible, bit-identical to `sim`.
+    #[arg(long, value_enum, default_value = "realtime")]
+    pub mode: bess_bus::Mode,
+    /// After a missed deadline (realtime): skip to the next grid point or catch up.
+    #[arg(long, value_enum, default_value = "skip")]
+    pub policy: bess_bus::OverrunPolicy,
+    /// Directory for the run's files (report.json, run.mcap, recording.json,
+    /// plant-timing.json).
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Also write the report as JSON to this file.
+    #[arg(long, value_name = "SUMMARY")]
+    pub json: Option<PathBuf>,
+    /// Run id (iceoryx2 namespace); default: scenario name + pid.
+    #[arg(long)]
+    pub run_id: Option<String>,
+    #[command(flatten)]
+    pub controls: bess_hil::launch::RunControls,
+    /// Do not record the run to OUT/run.mcap.
+    #[arg(long)]
+    pub no_record: bool,
+    #[command(flatten)]
+    pub segments: bess_recorder_process::SegmentArgs,
+    #[command(flatten)]
+    pub supervision: bess_hil::launch::SupervisionArgs,
+    /// Override the scenario's plant tick rate (realtime).
+    #[arg(long, value_name = "HZ")]
+    pub tick_rate_hz: Option<f64>,
+    /// Override the scenario's length: play this many ticks.
+    #[arg(long, value_name = "N")]
+    pub ticks: Option<u64>,
+    /// Fail (exit 6) if more than this fraction of ticks missed their deadline.
+    #[arg(long, value_name = "FRACTION")]
+    pub max_miss_rate: Option<f64>,
+    /// Fail (exit 6) if the plant's p99 wake-up lateness exceeds this many µs.
+    #[arg(long, value_name = "US")]
+    pub max_p99_lateness_us: Option<f64>,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let Args {
+        scenario,
+        mode,
+        policy,
+        out,
+        json,
+        run_id,
+        controls,
+        no_record,
+        segments,
+        supervision,
+        tick_rate_hz,
+        ticks,
+        max_miss_rate,
+        max_p99_lateness_us,
+    } = a;
+    let (mut v, source) = bess_hil::scenarios::load(&scenario)?;
+    let mut path = bess_hil::scenarios::as_file(&source, &out)?;
+    if tick_rate_hz.is_some() || ticks.is_some() {
+        // The processes read the scenario file: they get the changed one.
+        (v, path) = with_overrides(v, &path, tick_rate_hz, ticks, &out)?;
+    }
+    let gates = gates::Gates {
+        max_miss_rate,
+        max_p99_lateness_us,
+    };
+    gates.check_values()?;
+    let outcome = bess_hil::launch::run(
+        &v,
+        bess_hil::launch::RunOptions {
+            scenario_path: &path,
+            mode,
+            policy,
+            out,
+            run_id,
+            controls,
+            record: !no_record,
+            segments,
+            supervision: supervision.over(v.scenario.supervision)?,
+            on_recorder_failure: supervision.on_recorder_failure,
+            require_space: supervision.require_space,
+        },
+    )?;
+    let report = outcome.report;
+    println!("{report}");
+    if let Some(s) = &report.schedulability {
+        println!("{s}");
+    }
+    if let Some(t) = &report.timing {
+        println!("real-time controls in force: {}", t.controls.join("; "));
+        for d in &t.agent_deaths {
+            println!("unplanned: {d}");
+        }
+    }
+    if let Err(e) = write_json(json, &report) {
+        eprintln!("warning: {e:#}");
+    }
+    if outcome.code != bess_bus::exit::OK {
+        let bad = claims_violated(&report);
+        let also = if bad.is_empty() {
+            String::new()
+        } else {
+            format!("; claims violated on what was measured: {}", bad.join("; "))
+        };
+        return Err(bess_bus::fail(
+            outcome.code,
+            format!("{}{also}", outcome.message.unwrap_or_default()),
+        ));
+    }
+    if no_record {
+        // Nothing of the paper's claims was measured: the run is a timing run.
+        println!("claims: not measured (--no-record)");
+    } else {
+        verdict(&report)?;
+    }
+    if let Some(t) = &report.timing {
+        gates.check(t)?;
+    }
+    Ok(())
+}
+
+/// The scenario with a changed tick rate or length, validated again and written to
+/// OUT/scenario.toml for the processes to read.
+fn with_overrides(
+    v: ValidScenario,
+    path: &Path,
+    tick_rate_hz: Option<f64>,
+    ticks: Option<u64>,
+    out: &Path,
+) -> Result<(ValidScenario, PathBuf)> {
+    let mut s = v.scenario;
+    let uses_csv = s.batteries.iter().any(|b| {
+        b.load
+            .iter()
+            .any(|t| matches!(t, bess_config::LoadTerm::Csv { .. }))
+    });
+    if uses_csv {
+        anyhow::bail!(
+            "{}: --tick-rate-hz/--ticks cannot rewrite a scenario with csv loads; edit a copy instead",
+            path.display()
+        );
+    }
+    if let Some(hz) = tick_rate_hz {
+        s.time.tick_rate_hz = hz;
+    }
+    if let Some(n) = ticks {
+        s.time.horizon = n as f64 * s.time.step;
+    }
+    let changed = format!("{} (with --tick-rate-hz/--ticks)", path.display());
+    let v = bess_config::validate(s, &changed)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let file = out.join("scenario.toml");
+    let text = toml::to_string(&v.scenario).context("writing the changed scenario as TOML")?;
+    bess_bus::run_dir::write_atomic(&file, text)?;
+    Ok((v, file))
+}

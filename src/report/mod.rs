@@ -1,0 +1,902 @@
+//! The run report: the paper's claims measured on what actually happened.
+//!
+//! [`Metrics`] is fed per tick ([`Metrics::observe`]) plus every message and agent
+//! event as they occur, by whichever runner played the scenario (in-process `sim`,
+//! the multi-process runtime, or a replay of a log), and [`Metrics::report`] turns
+//! that into a [`Report`]. Units: time fields end in `_h` (hours, the scenario unit)
+//! or `_s` (seconds of simulated time); power in per-unit SoC per hour.
+
+pub mod schedulability;
+pub mod trace;
+
+pub use bess_bus::run_dir::{ChannelCount, RecordingReport};
+pub use bess_bus::timing::{ProcessCpu, TimingReport};
+
+use bess_agent::funnel::Funnel;
+use bess_agent::{AgentEvent, EdgeMessage, Estimator, GuardAction};
+use bess_config::{Graph, ValidScenario};
+use bess_plant::{Plant, TickBalance};
+use serde::{Deserialize, Serialize};
+
+/// What a runner saw at one tick (values at t_k, before integrating the tick).
+pub struct Observation<'a> {
+    pub tick: u64,
+    pub time: f64,
+    pub soc: &'a [f64],
+    pub load: &'a [f64],
+    /// Setpoint P_i applied (None: no live agent).
+    pub setpoints: &'a [Option<f64>],
+    /// `[P̂_a,i, Ê_a,i]` of live agents.
+    pub estimates: &'a [Option<[f64; 2]>],
+    /// Per agent, `[power, soc]` max |dh̃/dt| seen this tick.
+    pub h_tilde_rates: &'a [[f64; 2]],
+    /// Connected and alive: takes part in the estimation.
+    pub participating: &'a [bool],
+    /// Bus connected to the network.
+    pub connected: &'a [bool],
+    pub links_up: &'a [bool],
+    pub topology_changed: bool,
+    pub balance: TickBalance,
+}
+
+/// A steady window starts once every active funnel is within this factor of ρ∞ ...
+const STEADY_RHO_FACTOR: f64 = 2.0;
+/// ... and this many tracking time constants 1/k_r have passed since the last
+/// topology change.
+const STEADY_TRACKING_CONSTANTS: f64 = 5.0;
+
+#[derive(Debug, Clone, Default)]
+struct DirectedEdge {
+    count: u64,
+    last: Option<f64>,
+    min_gap: Option<f64>,
+}
+
+struct Component {
+    members: Vec<usize>,
+    paper_bound_factor: f64,
+    exact_bound_factor: f64,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct PerEstimator {
+    funnel_ratio_max: f64,
+    funnel_exceeded_ticks: u64,
+    steady_ticks: u64,
+    steady_start: Option<f64>,
+    steady_error: f64,
+    steady_ratio_paper: f64,
+    steady_ratio_exact: f64,
+    tracking_error_max: f64,
+    h_tilde_rate_max: f64,
+    forced_triggers: u64,
+    margin_exchanges: u64,
+    retries: u64,
+    dropped: u64,
+    duplicated: u64,
+    delayed: u64,
+    agent_funnel_violations: u64,
+    funnel_restarts: u64,
+}
+
+/// Accumulates a run's observations.
+pub struct Metrics {
+    ids: Vec<u32>,
+    edges: Vec<(usize, usize)>,
+    graph: Graph,
+    dt: f64,
+    soc_floor: f64,
+    params: [bess_config::EstimatorParams; 2],
+    funnels: Vec<[Option<Funnel>; 2]>,
+    edge_ratio_max: Vec<[f64; 2]>,
+    directed: std::collections::BTreeMap<(u32, u32, Estimator), DirectedEdge>,
+    per: [PerEstimator; 2],
+    components: Vec<Component>,
+    last_change: f64,
+    knee: Option<f64>,
+    imbalance_before: f64,
+    imbalance_after: f64,
+    demand_before: f64,
+    demand_after: f64,
+    non_finite: u64,
+    ticks: u64,
+    last_time: f64,
+    last_soc: Vec<f64>,
+    last_connected: Vec<bool>,
+    /// Sampled time series for figures (off unless asked for).
+    pub trace: Option<crate::report::trace::Trace>,
+}
+
+impl Metrics {
+    pub fn new(v: &ValidScenario) -> Metrics {
+        let s = &v.scenario;
+        Metrics {
+            ids: v.ids.clone(),
+            edges: v.graph.edges().to_vec(),
+            graph: v.graph.clone(),
+            dt: s.time.step,
+            soc_floor: s.soc_floor,
+            params: [s.estimator.power, s.estimator.soc],
+            funnels: v
+                .graph
+                .edges()
+                .iter()
+                .map(|_| {
+                    let f = |p: &bess_config::EstimatorParams| {
+                        Some(Funnel {
+                            rho0: p.rho0,
+                            rho_inf: p.rho_inf,
+                            lambda: p.lambda,
+                            start: 0.0,
+                        })
+                    };
+                    [f(&s.estimator.power), f(&s.estimator.soc)]
+                })
+                .collect(),
+            edge_ratio_max: vec![[0.0; 2]; v.graph.edges().len()],
+            directed: Default::default(),
+            per: Default::default(),
+            components: Vec::new(),
+            last_change: f64::NEG_INFINITY,
+            knee: None,
+            imbalance_before: 0.0,
+            imbalance_after: 0.0,
+            demand_before: 0.0,
+            demand_after: 0.0,
+            non_finite: 0,
+            ticks: 0,
+            last_time: 0.0,
+            last_soc: s.batteries.iter().map(|b| b.soc0).collect(),
+            last_connected: vec![true; v.len()],
+            trace: None,
+        }
+    }
+
+    fn edge_of(&self, a: u32, b: u32) -> Option<usize> {
+        let ia = self.ids.iter().position(|&x| x == a)?;
+        let ib = self.ids.iter().position(|&x| x == b)?;
+        self.edges
+            .iter()
+            .position(|&e| e == (ia.min(ib), ia.max(ib)))
+    }
+
+    /// A message was sent at time `t` (its sent tick's time).
+    pub fn on_message(&mut self, m: &EdgeMessage, t: f64) {
+        let d = self
+            .directed
+            .entry((m.from, m.to, m.estimator))
+            .or_default();
+        d.count += 1;
+        if let Some(last) = d.last {
+            let gap = t - last;
+            d.min_gap = Some(d.min_gap.map_or(gap, |g: f64| g.min(gap)));
+        }
+        d.last = Some(t);
+        if let Some(tr) = &mut self.trace {
+            tr.events.push((t, m.from, m.to, m.estimator.index() as u8));
+        }
+    }
+
+    /// Also sample the run's time series, about `samples` times (see [`crate::trace`]).
+    pub fn with_trace(mut self, ticks: u64, samples: u64) -> Metrics {
+        let edges = self
+            .edges
+            .iter()
+            .map(|&(a, b)| (self.ids[a], self.ids[b]))
+            .collect();
+        self.trace = Some(crate::report::trace::Trace::new(
+            self.ids.clone(),
+            edges,
+            ticks,
+            samples,
+        ));
+        self
+    }
+
+    /// An agent reported an event at time `t`.
+    pub fn on_agent_event(&mut self, from: u32, e: &AgentEvent, _t: f64) {
+        match *e {
+            AgentEvent::FunnelStarted {
+                peer,
+                estimator,
+                rho0,
+                start,
+                restart,
+            } => {
+                if let Some(l) = self.edge_of(from, peer) {
+                    let p = self.params[estimator.index()];
+                    self.funnels[l][estimator.index()] = Some(Funnel {
+                        rho0,
+                        rho_inf: p.rho_inf,
+                        lambda: p.lambda,
+                        start,
+                    });
+                    // Both ends report the same restart; count it once (lower id).
+                    if restart && from < peer {
+                        self.per[estimator.index()].funnel_restarts += 1;
+                    }
+                }
+            }
+            AgentEvent::EdgeDropped { peer, estimator } => {
+                if let Some(l) = self.edge_of(from, peer) {
+                    self.funnels[l][estimator.index()] = None;
+                }
+            }
+            AgentEvent::FunnelViolation {
+                estimator, peer, ..
+            } => {
+                if from < peer {
+                    self.per[estimator.index()].agent_funnel_violations += 1;
+                }
+            }
+            AgentEvent::LinkFault {
+                estimator,
+                copies,
+                delay_ticks,
+                ..
+            } => {
+                let per = &mut self.per[estimator.index()];
+                per.dropped += (copies == 0) as u64;
+                per.duplicated += (copies > 1) as u64;
+                per.delayed += (copies > 0 && delay_ticks > 0) as u64;
+            }
+            AgentEvent::Guard {
+                estimator, action, ..
+            } => match action {
+                GuardAction::ForcedTrigger => self.per[estimator.index()].forced_triggers += 1,
+                GuardAction::MarginExchange => self.per[estimator.index()].margin_exchanges += 1,
+                GuardAction::Retry => self.per[estimator.index()].retries += 1,
+            },
+        }
+    }
+
+    fn recompute_components(&mut self, participating: &[bool], links_up: &[bool]) {
+        let (sub, map) = self.graph.active_subgraph(participating, links_up);
+        self.components = sub
+            .components()
+            .into_iter()
+            .filter(|c| c.len() >= 2)
+            .map(|c| {
+                let keep: Vec<bool> = (0..sub.len()).map(|v| c.contains(&v)).collect();
+                let all_up = vec![true; sub.edges().len()];
+                let (cg, _) = sub.active_subgraph(&keep, &all_up);
+                Component {
+                    members: c.iter().map(|&v| map[v]).collect(),
+                    paper_bound_factor: cg.diameter().unwrap_or(0) as f64 / 2.0,
+                    exact_bound_factor: cg.mean_distance_factor().unwrap_or(0.0),
+                }
+            })
+            .collect();
+    }
+
+    pub fn observe(&mut self, o: &Observation) {
+        self.ticks += 1;
+        self.last_time = o.time + self.dt;
+        if o.topology_changed {
+            self.recompute_components(o.participating, o.links_up);
+            if o.tick > 0 {
+                self.last_change = o.time;
+            }
+        }
+        for (i, e) in o.estimates.iter().enumerate() {
+            if let Some(e) = e {
+                if !e[0].is_finite() || !e[1].is_finite() {
+                    self.non_finite += 1;
+                }
+            }
+            if o.setpoints[i].is_some_and(|p| !p.is_finite()) {
+                self.non_finite += 1;
+            }
+        }
+        // Funnel ratios on active edges, with the true estimates of both ends.
+        for (l, &(a, b)) in self.edges.iter().enumerate() {
+            if !o.links_up[l] {
+                continue;
+            }
+            let (Some(xa), Some(xb)) = (o.estimates[a], o.estimates[b]) else {
+                continue;
+            };
+            for k in 0..2 {
+                if let Some(f) = self.funnels[l][k] {
+                    let r = (xa[k] - xb[k]).abs() / f.rho(o.time);
+                    let r = if r.is_nan() { f64::INFINITY } else { r };
+                    self.edge_ratio_max[l][k] = self.edge_ratio_max[l][k].max(r);
+                    self.per[k].funnel_ratio_max = self.per[k].funnel_ratio_max.max(r);
+                    if r >= 1.0 {
+                        self.per[k].funnel_exceeded_ticks += 1;
+                    }
+                }
+            }
+        }
+        for rates in o.h_tilde_rates {
+            for (per, &rate) in self.per.iter_mut().zip(rates) {
+                per.h_tilde_rate_max = per.h_tilde_rate_max.max(rate);
+            }
+        }
+        // Tracking error against the true average of each component.
+        for k in 0..2 {
+            let p = self.params[k];
+            let steady_rho = self.edges.iter().enumerate().all(|(l, _)| {
+                !o.links_up[l]
+                    || self.funnels[l][k]
+                        .is_some_and(|f| f.rho(o.time) <= STEADY_RHO_FACTOR * p.rho_inf)
+            });
+            let settled = o.time - self.last_change >= STEADY_TRACKING_CONSTANTS / p.k_r;
+            let steady = steady_rho && settled;
+            let mut any = false;
+            for c in &self.components {
+                let truth: f64 = c
+                    .members
+                    .iter()
+                    .map(|&i| if k == 0 { o.load[i] } else { o.soc[i] })
+                    .sum::<f64>()
+                    / c.members.len() as f64;
+                for &i in &c.members {
+                    let Some(e) = o.estimates[i] else { continue };
+                    let err = (e[k] - truth).abs();
+                    let err = if err.is_nan() { f64::INFINITY } else { err };
+                    let per = &mut self.per[k];
+                    per.tracking_error_max = per.tracking_error_max.max(err);
+                    if steady {
+                        any = true;
+                        per.steady_error = per.steady_error.max(err);
+                        per.steady_ratio_paper = per
+                            .steady_ratio_paper
+                            .max(err / (c.paper_bound_factor * p.rho_inf));
+                        per.steady_ratio_exact = per
+                            .steady_ratio_exact
+                            .max(err / (c.exact_bound_factor * p.rho_inf));
+                    }
+                }
+            }
+            if any {
+                self.per[k].steady_ticks += 1;
+                self.per[k].steady_start.get_or_insert(o.time);
+            }
+        }
+        // Supply–demand balance, split at the knee (E_a of connected buses ≤ a1).
+        let connected: Vec<usize> = (0..o.soc.len()).filter(|&i| o.connected[i]).collect();
+        if !connected.is_empty() && self.knee.is_none() {
+            let e_a = connected.iter().map(|&i| o.soc[i]).sum::<f64>() / connected.len() as f64;
+            if e_a <= self.soc_floor + bess_plant::FLOOR_TOLERANCE {
+                self.knee = Some(o.time);
+            }
+        }
+        let gap = (o.balance.supply - o.balance.demand).abs() * self.dt;
+        let demand = o.balance.demand.abs() * self.dt;
+        if self.knee.is_none() {
+            self.imbalance_before += gap;
+            self.demand_before += demand;
+        } else {
+            self.imbalance_after += gap;
+            self.demand_after += demand;
+        }
+        self.last_soc.copy_from_slice(o.soc);
+        self.last_connected.copy_from_slice(o.connected);
+        if self.trace.as_ref().is_some_and(|t| t.wants(o.tick)) {
+            let mut truth = vec![[f64::NAN; 2]; o.soc.len()];
+            for c in &self.components {
+                let mean = |x: &[f64]| {
+                    c.members.iter().map(|&i| x[i]).sum::<f64>() / c.members.len() as f64
+                };
+                let avg = [mean(o.load), mean(o.soc)];
+                for &i in &c.members {
+                    truth[i] = avg;
+                }
+            }
+            if let Some(tr) = &mut self.trace {
+                tr.sample(o, truth, &self.edges, &self.funnels);
+            }
+        }
+    }
+
+    /// The report; `plant` gives the final SoC and the floor-crossing times.
+    pub fn report(&self, plant: &Plant) -> Report {
+        let estimators = [Estimator::Power, Estimator::Soc]
+            .iter()
+            .map(|&e| {
+                let k = e.index();
+                let p = &self.per[k];
+                let pr = self.params[k];
+                let edges = self
+                    .edges
+                    .iter()
+                    .enumerate()
+                    .map(|(l, &(a, b))| EdgeFunnel {
+                        edge: [self.ids[a], self.ids[b]],
+                        funnel_ratio_max: self.edge_ratio_max[l][k],
+                    })
+                    .collect();
+                let events: Vec<DirectedEvents> = self
+                    .directed
+                    .iter()
+                    .filter(|((_, _, est), _)| *est == e)
+                    .map(|(&(from, to, _), d)| DirectedEvents {
+                        from,
+                        to,
+                        events: d.count,
+                        min_inter_event_time_s: d.min_gap.map(|g| g * 3600.0),
+                    })
+                    .collect();
+                let min_gap = self
+                    .directed
+                    .iter()
+                    .filter(|((_, _, est), _)| *est == e)
+                    .filter_map(|(_, d)| d.min_gap)
+                    .fold(None, |m: Option<f64>, g| Some(m.map_or(g, |m| m.min(g))));
+                EstimatorReport {
+                    estimator: e.name().to_string(),
+                    funnel_ratio_max: p.funnel_ratio_max,
+                    funnel_reached_one: p.funnel_ratio_max >= 1.0,
+                    funnel_exceeded_ticks: p.funnel_exceeded_ticks,
+                    edges,
+                    steady_window_start_h: p.steady_start,
+                    steady_window_ticks: p.steady_ticks,
+                    steady_error: (p.steady_ticks > 0).then_some(p.steady_error),
+                    steady_bound: self.graph.diameter().unwrap_or(0) as f64 * pr.rho_inf / 2.0,
+                    steady_bound_exact: self.graph.mean_distance_factor().unwrap_or(0.0)
+                        * pr.rho_inf,
+                    steady_error_over_bound: (p.steady_ticks > 0).then_some(p.steady_ratio_paper),
+                    steady_error_over_bound_exact: (p.steady_ticks > 0)
+                        .then_some(p.steady_ratio_exact),
+                    tracking_error_max: p.tracking_error_max,
+                    events_total: events.iter().map(|d| d.events).sum(),
+                    events,
+                    min_inter_event_time_s: min_gap.map(|g| g * 3600.0),
+                    min_inter_event_ticks: min_gap.map(|g| (g / self.dt).round() as u64),
+                    h_tilde_rate_max: p.h_tilde_rate_max,
+                    link_faults: LinkFaultReport {
+                        dropped: p.dropped,
+                        duplicated: p.duplicated,
+                        delayed: p.delayed,
+                    },
+                    guard: GuardReport {
+                        forced_triggers: p.forced_triggers,
+                        margin_exchanges: p.margin_exchanges,
+                        retries: p.retries,
+                        funnel_violations: p.agent_funnel_violations,
+                        funnel_restarts: p.funnel_restarts,
+                    },
+                }
+            })
+            .collect();
+        let floor_times: Vec<Option<f64>> = plant
+            .batteries
+            .iter()
+            .map(|b| b.flags.reached_floor_at)
+            .collect();
+        // Simultaneous depletion is a claim about the batteries on the bus at the end.
+        let on_bus: Vec<Option<f64>> = (0..floor_times.len())
+            .filter(|&i| plant.topology.is_connected(i))
+            .map(|i| floor_times[i])
+            .collect();
+        let reached: Vec<f64> = on_bus.iter().flatten().copied().collect();
+        let spread = |v: &[f64]| -> Option<f64> {
+            let max = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let min = v.iter().copied().fold(f64::INFINITY, f64::min);
+            (!v.is_empty()).then_some(max - min)
+        };
+        let connected_soc: Vec<f64> = plant
+            .batteries
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| plant.topology.is_connected(*i))
+            .map(|(_, b)| b.soc)
+            .collect();
+        Report {
+            scenario: String::new(),
+            batteries: self.ids.len(),
+            ticks: self.ticks,
+            simulated_h: self.last_time,
+            estimators,
+            supply_demand: SupplyDemand {
+                knee_h: self.knee,
+                imbalance_before_knee: self.imbalance_before,
+                imbalance_after_knee: self.imbalance_after,
+                demand_before_knee: self.demand_before,
+                demand_after_knee: self.demand_after,
+                relative_imbalance_before_knee: rel(self.imbalance_before, self.demand_before),
+            },
+            depletion: Depletion {
+                floor_times_h: floor_times.clone(),
+                floor_time_spread_h: if reached.len() == on_bus.len() {
+                    spread(&reached)
+                } else {
+                    None
+                },
+                batteries_reached_floor: floor_times.iter().flatten().count(),
+                final_soc: plant.batteries.iter().map(|b| b.soc).collect(),
+                final_soc_spread: spread(&connected_soc).unwrap_or(0.0),
+            },
+            non_finite_values: self.non_finite,
+            timing: None,
+            recording: None,
+            schedulability: None,
+            coverage: Coverage::whole(self.ticks),
+            supervision: None,
+            failures: Vec::new(),
+        }
+    }
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    if b > 0.0 {
+        a / b
+    } else {
+        0.0
+    }
+}
+
+/// One undirected edge's worst funnel ratio |δ_l|/ρ_l over the run.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct EdgeFunnel {
+    pub edge: [u32; 2],
+    pub funnel_ratio_max: f64,
+}
+
+/// Messages on one directed edge.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct DirectedEvents {
+    pub from: u32,
+    pub to: u32,
+    pub events: u64,
+    pub min_inter_event_time_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct GuardReport {
+    /// Triggers forced because the monitored h was non-finite or |ξ| ≥ 1.
+    pub forced_triggers: u64,
+    /// Exchanges forced because a tick's step would have moved a ξ past half its
+    /// remaining margin.
+    pub margin_exchanges: u64,
+    /// Exchange requests sent again after going unanswered (lost or late).
+    pub retries: u64,
+    /// Exchanged pairs with |ξ| ≥ 1 (funnel left; funnel restarted), per edge once.
+    pub funnel_violations: u64,
+    /// Funnel restarts (plug-and-play rejoin or violation), per edge once.
+    pub funnel_restarts: u64,
+}
+
+/// Messages the lossy-link transport dropped, duplicated or delayed.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+pub struct LinkFaultReport {
+    pub dropped: u64,
+    pub duplicated: u64,
+    pub delayed: u64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct EstimatorReport {
+    pub estimator: String,
+    /// max over edges and ticks of |δ_l|/ρ_l(t), with both ends' true estimates.
+    pub funnel_ratio_max: f64,
+    pub funnel_reached_one: bool,
+    /// Edge-ticks with |δ_l| ≥ ρ_l.
+    pub funnel_exceeded_ticks: u64,
+    pub edges: Vec<EdgeFunnel>,
+    /// Steady window: every active funnel within 2ρ∞ and 5/k_r after the last
+    /// topology change.
+    pub steady_window_start_h: Option<f64>,
+    pub steady_window_ticks: u64,
+    /// max_i |x̂_i − true average| in the steady window (P: vs D_a, SoC: vs E_a).
+    pub steady_error: Option<f64>,
+    /// Paper's bound Diam(G)·ρ∞/2 (eq. 11/18) on the scenario graph.
+    pub steady_bound: f64,
+    /// Exact bound ρ∞·max_i (1/n)Σ_j dist(i,j) on the scenario graph.
+    pub steady_bound_exact: f64,
+    /// Worst error/bound ratio, each agent against the bound of its own component.
+    pub steady_error_over_bound: Option<f64>,
+    pub steady_error_over_bound_exact: Option<f64>,
+    /// max_i |x̂_i − true average| over the whole run (transients included).
+    pub tracking_error_max: f64,
+    pub events_total: u64,
+    pub events: Vec<DirectedEvents>,
+    /// Zeno check: smallest gap between two messages on one directed edge.
+    pub min_inter_event_time_s: Option<f64>,
+    pub min_inter_event_ticks: Option<u64>,
+    /// Largest observed |dh̃/dt| (per hour): the h̄ of eq. (16)-(17) actually seen.
+    pub h_tilde_rate_max: f64,
+    /// Faults injected into this estimator's messages (lossy links).
+    pub link_faults: LinkFaultReport,
+    pub guard: GuardReport,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct SupplyDemand {
+    /// First time the connected buses' average SoC E_a reached a1.
+    pub knee_h: Option<f64>,
+    /// ∫|ΣP − ΣD| dt before / after the knee (pu SoC).
+    pub imbalance_before_knee: f64,
+    pub imbalance_after_knee: f64,
+    /// ∫ΣD dt before / after the knee, for scale.
+    pub demand_before_knee: f64,
+    pub demand_after_knee: f64,
+    pub relative_imbalance_before_knee: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Depletion {
+    /// Per battery, first time E_i ≤ a1.
+    pub floor_times_h: Vec<Option<f64>>,
+    /// max − min of the floor times of the batteries connected at the end (None
+    /// unless each of them reached a1).
+    pub floor_time_spread_h: Option<f64>,
+    pub batteries_reached_floor: usize,
+    pub final_soc: Vec<f64>,
+    /// max − min of the final SoC of connected batteries.
+    pub final_soc_spread: f64,
+}
+
+/// The report of one run (`bess-hil sim --json` writes this).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Report {
+    pub scenario: String,
+    pub batteries: usize,
+    pub ticks: u64,
+    pub simulated_h: f64,
+    pub estimators: Vec<EstimatorReport>,
+    pub supply_demand: SupplyDemand,
+    pub depletion: Depletion,
+    /// NaN/∞ estimates or setpoints seen (must be 0).
+    pub non_finite_values: u64,
+    /// Real-time figures, for multi-process runs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub timing: Option<TimingReport>,
+    /// What was recorded, for recorded runs and replays.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recording: Option<RecordingReport>,
+    /// The schedulability report from the run's log (recorded runs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub schedulability: Option<crate::report::schedulability::Schedulability>,
+    /// Which part of the scenario the claims above were measured on: all of it, or
+    /// (a stopped run, a cut or damaged log) the ticks before `ticks_covered`.
+    #[serde(default)]
+    pub coverage: Coverage,
+    /// Unplanned process failures and what the supervisor did about them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub supervision: Option<SupervisionReport>,
+    /// Every process of the run that failed (crashed, was killed, exited non-zero),
+    /// as the launcher saw it; empty for a clean run.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub failures: Vec<String>,
+}
+
+/// What a report's claims stand on. A partial report measures every claim over
+/// ticks `0..ticks_covered` only and says why it stops there.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+pub struct Coverage {
+    /// True when every planned tick was played (run) or has complete inputs (log).
+    pub complete: bool,
+    /// Why the report stops early (a failure, a signal, the end of a cut log, a gap).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    pub ticks_planned: u64,
+    /// Claims are measured over ticks `0..ticks_covered`.
+    pub ticks_covered: u64,
+    /// Sequence gaps in the recorded channels the report needs, in log order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub gaps: Vec<ChannelGap>,
+    /// Chunks of the log dropped for failing their integrity check.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub corrupt_chunks: Vec<String>,
+}
+
+impl Coverage {
+    /// Every one of `ticks` played.
+    pub fn whole(ticks: u64) -> Coverage {
+        Coverage {
+            complete: true,
+            ticks_planned: ticks,
+            ticks_covered: ticks,
+            ..Coverage::default()
+        }
+    }
+}
+
+/// Samples one sender never delivered on one channel (its sequence numbers jump).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ChannelGap {
+    pub topic: String,
+    pub sender: u32,
+    /// Samples missing between the two recorded ones.
+    pub missing: u64,
+    /// Tick of the last sample before the gap.
+    pub after_tick: u64,
+}
+
+/// One unplanned exit of an agent process.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Crash {
+    pub battery: u32,
+    pub pid: u32,
+    /// The plant tick at which the supervisor saw it.
+    pub tick: u64,
+    /// "signal 9", "exit code 2", …
+    pub how: String,
+}
+
+/// Unplanned agent exits, restarts, and how long each battery ran without its agent.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+pub struct SupervisionReport {
+    pub policy: String,
+    pub crashes: Vec<Crash>,
+    /// `(battery, tick)` of each respawn the supervisor made.
+    pub restarts: Vec<(u32, u64)>,
+    /// Per battery (file order): ticks its bus ran without a live agent after a crash.
+    pub ticks_without_agent: Vec<u64>,
+    /// Batteries left without an agent (restart limit reached or policy `never`).
+    pub given_up: Vec<u32>,
+}
+
+impl Report {
+    pub fn estimator(&self, e: Estimator) -> &EstimatorReport {
+        &self.estimators[e.index()]
+    }
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or("—".to_string(), |x| format!("{x:.digits$}"))
+}
+
+impl std::fmt::Display for Report {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "scenario {}: {} batteries, {} ticks, {:.3} h simulated",
+            self.scenario, self.batteries, self.ticks, self.simulated_h
+        )?;
+        let c = &self.coverage;
+        if !c.complete {
+            writeln!(
+                f,
+                "PARTIAL: claims cover ticks 0–{} of {} only{}",
+                c.ticks_covered.saturating_sub(1),
+                c.ticks_planned,
+                c.reason
+                    .as_ref()
+                    .map_or(String::new(), |r| format!(" ({r})"))
+            )?;
+        }
+        for g in &c.gaps {
+            writeln!(
+                f,
+                "  gap on {} (sender {}): {} samples missing after tick {}",
+                g.topic, g.sender, g.missing, g.after_tick
+            )?;
+        }
+        for x in &c.corrupt_chunks {
+            writeln!(f, "  dropped corrupt {x}")?;
+        }
+        for e in &self.estimators {
+            writeln!(f, "{} estimator", e.estimator)?;
+            writeln!(
+                f,
+                "  funnel ratio max      {:.4}{}",
+                e.funnel_ratio_max,
+                if e.funnel_reached_one {
+                    "  FUNNEL LEFT"
+                } else {
+                    "  (< 1: held)"
+                }
+            )?;
+            writeln!(
+                f,
+                "  steady error          {} (bound Diam·ρ∞/2 = {:.3e}, exact {:.3e}; from {} h)",
+                opt(e.steady_error, 6),
+                e.steady_bound,
+                e.steady_bound_exact,
+                opt(e.steady_window_start_h, 2)
+            )?;
+            writeln!(
+                f,
+                "  events                {} total; min inter-event {} s",
+                e.events_total,
+                opt(e.min_inter_event_time_s, 2)
+            )?;
+            for d in &e.events {
+                write!(f, "    {}→{}: {}", d.from, d.to, d.events)?;
+            }
+            writeln!(f)?;
+            writeln!(
+                f,
+                "  guard                 {} forced triggers, {} margin exchanges, {} violations, {} funnel restarts",
+                e.guard.forced_triggers, e.guard.margin_exchanges, e.guard.funnel_violations, e.guard.funnel_restarts
+            )?;
+            let lf = &e.link_faults;
+            if lf.dropped + lf.duplicated + lf.delayed + e.guard.retries > 0 {
+                writeln!(
+                    f,
+                    "  lossy links           {} dropped, {} duplicated, {} delayed; {} requests retried",
+                    lf.dropped, lf.duplicated, lf.delayed, e.guard.retries
+                )?;
+            }
+        }
+        let sd = &self.supply_demand;
+        writeln!(
+            f,
+            "supply–demand ∫|ΣP−ΣD|: {:.3e} before the knee ({:.3}% of demand), {:.3e} after; knee at {} h",
+            sd.imbalance_before_knee,
+            100.0 * sd.relative_imbalance_before_knee,
+            sd.imbalance_after_knee,
+            opt(sd.knee_h, 3)
+        )?;
+        let d = &self.depletion;
+        writeln!(
+            f,
+            "depletion: {}/{} reached a1, spread of times {} h, final SoC spread {:.3e}",
+            d.batteries_reached_floor,
+            d.floor_times_h.len(),
+            opt(d.floor_time_spread_h, 3),
+            d.final_soc_spread
+        )?;
+        write!(f, "non-finite values: {}", self.non_finite_values)?;
+        for x in &self.failures {
+            write!(f, "\nFAILED: {x}")?;
+        }
+        if let Some(s) = &self.supervision {
+            write!(
+                f,
+                "\nsupervision ({}): {} crashes, {} restarts",
+                if s.policy.is_empty() {
+                    "as recorded"
+                } else {
+                    &s.policy
+                },
+                s.crashes.len(),
+                s.restarts.len()
+            )?;
+            for c in &s.crashes {
+                write!(
+                    f,
+                    "\n  agent {} (pid {}) crashed at tick {}: {}",
+                    c.battery, c.pid, c.tick, c.how
+                )?;
+            }
+            if !s.given_up.is_empty() {
+                write!(f, "\n  left without an agent: {:?}", s.given_up)?;
+            }
+            if s.ticks_without_agent.iter().any(|&t| t > 0) {
+                write!(
+                    f,
+                    "\n  ticks without an agent per battery: {:?}",
+                    s.ticks_without_agent
+                )?;
+            }
+        }
+        if let Some(t) = &self.timing {
+            write!(
+                f,
+                "\ntiming ({}): {} ticks in {:.2} s; lateness p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; {} misses, {} overruns ({}); late setpoints {:?}",
+                t.mode, t.ticks, t.wall_s, t.lateness_p50_us, t.lateness_p99_us, t.lateness_max_us,
+                t.deadline_misses, t.overruns, t.overrun_policy, t.late_setpoints
+            )?;
+        }
+        if let Some(r) = &self.recording {
+            write!(
+                f,
+                "\nrecorded: {} messages on {} channels in {} file(s), {:.1} MB; lost {}; recorder lag max {:.1} µs, backlog max {}",
+                r.messages,
+                r.channels.len(),
+                r.files.len(),
+                r.bytes as f64 / 1e6,
+                r.lost,
+                r.lag_max_us,
+                r.backlog_max
+            )?;
+            if r.unfinished {
+                write!(f, "; the log ends early (its writer did not finish it)")?;
+            }
+            for c in r.channels.iter().filter(|c| c.lost > 0) {
+                write!(
+                    f,
+                    "\n  lost on {}: {} of {}",
+                    c.topic,
+                    c.lost,
+                    c.messages + c.lost
+                )?;
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,132 @@
+//! The schedulability report of a run: plain data (computed from a log by
+//! [`crate::replay::timing`]).
+
+use bess_bus::timing::{PercentilesUs, ProcessCpu};
+use serde::{Deserialize, Serialize};
+
+/// Histogram bucket edges of the lateness, µs (1-2-5 steps).
+pub const BUCKETS_US: [f64; 14] = [
+    10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1e3, 2e3, 5e3, 1e4, 2e4, 5e4, 1e5, 2e5,
+];
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Bucket {
+    /// `[from_us, to_us)`; the last bucket has no upper edge (`to_us` = ∞ as null).
+    pub from_us: f64,
+    pub to_us: Option<f64>,
+    pub ticks: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AgentCompute {
+    pub agent: u32,
+    pub steps: u64,
+    pub p50_us: f64,
+    pub p999_us: f64,
+    pub max_us: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Schedulability {
+    pub scenario: String,
+    pub mode: String,
+    pub tick_rate_hz: f64,
+    pub ticks: u64,
+    pub overrun_policy: String,
+    pub lateness_us: PercentilesUs,
+    pub lateness_histogram: Vec<Bucket>,
+    pub compute_us: PercentilesUs,
+    pub idle_us: PercentilesUs,
+    pub overruns: u64,
+    pub overrun_max_periods: u64,
+    pub miss_rate: f64,
+    /// Per battery (file order): ticks whose setpoint was not there at the deadline.
+    pub late_setpoints: Vec<u64>,
+    pub agent_compute: Vec<AgentCompute>,
+    pub agent_compute_worst_us: f64,
+    pub agent_compute_p999_us: f64,
+    /// Measurement sent → that tick's setpoint received, over every setpoint.
+    pub chain_us: PercentilesUs,
+    /// Edge sample sent → received.
+    pub edge_latency_us: PercentilesUs,
+    /// The recorder's lag per 100 ms status interval (its worst in each).
+    pub recorder_lag_us: PercentilesUs,
+    pub recorder_backlog_max: u64,
+    pub cpu: Vec<ProcessCpu>,
+}
+
+impl std::fmt::Display for Schedulability {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "schedulability of {} ({}, {} Hz, {} ticks, overrun policy {})",
+            self.scenario, self.mode, self.tick_rate_hz, self.ticks, self.overrun_policy
+        )?;
+        writeln!(f, "plant lateness      {}", p(&self.lateness_us))?;
+        let most = self
+            .lateness_histogram
+            .iter()
+            .map(|b| b.ticks)
+            .max()
+            .unwrap_or(1)
+            .max(1);
+        for b in self.lateness_histogram.iter().filter(|b| b.ticks > 0) {
+            let to = b.to_us.map_or("∞".to_string(), |t| format!("{t}"));
+            // A log-scaled bar: a single late tick still shows.
+            let width = ((b.ticks as f64).ln_1p() / (most as f64).ln_1p() * 40.0).ceil() as usize;
+            writeln!(
+                f,
+                "  {:>7}–{:<7} µs {:>9}  {}",
+                b.from_us,
+                to,
+                b.ticks,
+                "#".repeat(width)
+            )?;
+        }
+        writeln!(f, "plant compute       {}", p(&self.compute_us))?;
+        writeln!(f, "plant idle          {}", p(&self.idle_us))?;
+        writeln!(
+            f,
+            "overruns            {} (worst {} periods); deadline-miss rate {:.4} %",
+            self.overruns,
+            self.overrun_max_periods,
+            100.0 * self.miss_rate
+        )?;
+        writeln!(f, "late setpoints      {:?}", self.late_setpoints)?;
+        writeln!(
+            f,
+            "agent step compute  p99.9 {:.1} µs, worst {:.1} µs (per agent: {})",
+            self.agent_compute_p999_us,
+            self.agent_compute_worst_us,
+            self.agent_compute
+                .iter()
+                .map(|a| format!("{} {:.1}/{:.1}", a.agent, a.p999_us, a.max_us))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )?;
+        writeln!(f, "chain latency       {}", p(&self.chain_us))?;
+        writeln!(f, "edge latency        {}", p(&self.edge_latency_us))?;
+        writeln!(
+            f,
+            "recorder lag        {} (per 100 ms); backlog max {}",
+            p(&self.recorder_lag_us),
+            self.recorder_backlog_max
+        )?;
+        write!(
+            f,
+            "CPU                 {}",
+            self.cpu
+                .iter()
+                .map(|c| format!("{} {:.0} %", c.process, 100.0 * c.utilisation))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    }
+}
+
+fn p(x: &PercentilesUs) -> String {
+    format!(
+        "p50 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1} µs",
+        x.p50, x.p99, x.p999, x.max
+    )
+}

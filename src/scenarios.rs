@@ -1,0 +1,147 @@
+//! The built-in scenarios, compiled into the binary (so `bess-hil run default`
+//! works from an installed binary with no source tree), and the one resolver of a
+//! `SCENARIO` argument: a file path, else a built-in name.
+//!
+//! The files themselves are `config/scenarios/*.toml`; a test checks that every
+//! file there is built in and every built-in validates.
+
+use anyhow::{Context, Result};
+use bess_config::ValidScenario;
+use std::path::{Path, PathBuf};
+
+/// One built-in scenario: its name and its file's text.
+#[derive(Debug, Clone, Copy)]
+pub struct Builtin {
+    pub name: &'static str,
+    pub text: &'static str,
+}
+
+macro_rules! builtin {
+    ($name:literal) => {
+        Builtin {
+            name: $name,
+            text: include_str!(concat!("../config/scenarios/", $name, ".toml")),
+        }
+    };
+}
+
+/// Every built-in scenario, by name.
+pub const BUILTIN: &[Builtin] = &[
+    builtin!("case1-event"),
+    builtin!("case2-baseline"),
+    builtin!("case3-plug-and-play"),
+    builtin!("case4-12-bess"),
+    builtin!("case5-self-trigger"),
+    builtin!("case5-self-trigger-paper"),
+    builtin!("default"),
+    builtin!("fault-kill-restart"),
+    builtin!("fault-lossy-links"),
+    builtin!("fault-plant-spike"),
+    builtin!("scale-16"),
+    builtin!("scale-32"),
+    builtin!("scale-64"),
+];
+
+/// The built-in scenario called `name`.
+pub fn builtin(name: &str) -> Option<&'static Builtin> {
+    BUILTIN.iter().find(|b| b.name == name)
+}
+
+impl Builtin {
+    /// The first comment line of the file (what the scenario is for).
+    pub fn summary(&self) -> &'static str {
+        self.text
+            .lines()
+            .map(str::trim)
+            .find(|l| l.starts_with('#') && l.len() > 1)
+            .map_or("", |l| l.trim_start_matches('#').trim())
+    }
+}
+
+/// Where a scenario came from.
+#[derive(Debug, Clone)]
+pub enum Source {
+    File(PathBuf),
+    Builtin(&'static Builtin),
+}
+
+impl Source {
+    /// The file, or the built-in's name, for messages.
+    pub fn describe(&self) -> String {
+        match self {
+            Source::File(p) => p.display().to_string(),
+            Source::Builtin(b) => format!("built-in scenario {}", b.name),
+        }
+    }
+}
+
+/// A scenario file path, else the built-in scenario of that name.
+pub fn resolve(scenario: &str) -> Result<Source> {
+    let direct = Path::new(scenario);
+    if direct.exists() {
+        return Ok(Source::File(direct.to_path_buf()));
+    }
+    match builtin(scenario) {
+        Some(b) => Ok(Source::Builtin(b)),
+        None => anyhow::bail!(
+            "no scenario file {scenario:?} and no built-in scenario of that name (built-ins: {}; `bess-hil scenarios` lists them)",
+            BUILTIN.iter().map(|b| b.name).collect::<Vec<_>>().join(", ")
+        ),
+    }
+}
+
+/// Resolves and validates a scenario.
+pub fn load(scenario: &str) -> Result<(ValidScenario, Source)> {
+    let source = resolve(scenario)?;
+    let v = match &source {
+        Source::File(p) => bess_config::load(p)?,
+        Source::Builtin(b) => bess_config::from_str_with_files(b.text, b.name, &|_| None)?,
+    };
+    Ok((v, source))
+}
+
+/// A file the processes of a run can read: the file itself, or the built-in's text
+/// written to `dir/scenario.toml`.
+pub fn as_file(source: &Source, dir: &Path) -> Result<PathBuf> {
+    match source {
+        Source::File(p) => Ok(p.clone()),
+        Source::Builtin(b) => {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+            let path = dir.join(bess_bus::run_dir::SCENARIO);
+            bess_bus::run_dir::write_atomic(&path, b.text)?;
+            Ok(path)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_scenario_file_is_built_in_and_every_built_in_validates() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/scenarios");
+        let mut files: Vec<String> = std::fs::read_dir(&dir)
+            .expect("config/scenarios")
+            .flatten()
+            .filter_map(|e| {
+                e.file_name()
+                    .to_str()?
+                    .strip_suffix(".toml")
+                    .map(String::from)
+            })
+            .collect();
+        files.sort();
+        let built: Vec<&str> = BUILTIN.iter().map(|b| b.name).collect();
+        assert_eq!(files, built, "config/scenarios and BUILTIN differ");
+        for b in BUILTIN {
+            let (v, _) = load(b.name).unwrap_or_else(|e| panic!("{}: {e:#}", b.name));
+            assert!(!v.ids.is_empty(), "{}", b.name);
+            assert!(
+                !b.summary().is_empty(),
+                "{} has no comment saying what it is",
+                b.name
+            );
+        }
+    }
+}
