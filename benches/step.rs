@@ -21,7 +21,7 @@ fn agent_step(c: &mut Criterion) {
     for _ in 0..20_000 {
         sim.step(); // past the transient: a steady-state agent
     }
-    let Some(agent) = sim.agents[1].clone() else {
+    let Some(agent) = sim.agents[1].as_ref().map(|d| d.agent().clone()) else {
         return;
     };
     let m = Measurement {

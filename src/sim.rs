@@ -1,11 +1,12 @@
 //! Deterministic in-process runner: the plant and every agent in one loop.
 //!
-//! Tick k: timeline events → link changes to both ends → each live agent steps on
-//! its measurement at t_k and the messages sent to it at tick k−1 → the plant
+//! Tick k: timeline events → each live agent steps, through the same
+//! [`StepDriver`] as the `bess-agent` process, on its measurement and link mask at
+//! t_k and the messages that went on the wire to it at tick k−1 → the plant
 //! integrates eq. (1) over the tick with the setpoints → the metrics observe it.
 
 use crate::report::{Metrics, Observation, Report};
-use bess_agent::{Agent, AgentConfig, EdgeMessage, LinkChange, Measurement, StepInput, StepOutput};
+use bess_agent::{AgentConfig, EdgeMessage, Measurement, StepDriver};
 use bess_config::ValidScenario;
 use bess_plant::{Plant, TopologyChange};
 
@@ -13,14 +14,14 @@ use bess_plant::{Plant, TopologyChange};
 pub struct Sim<'a> {
     pub scenario: &'a ValidScenario,
     pub plant: Plant,
-    /// `None` while a battery's agent is dead (killed, not yet restarted).
-    pub agents: Vec<Option<Agent>>,
-    outputs: Vec<StepOutput>,
-    /// Messages sent at the previous tick, per receiving agent index.
+    /// Each battery's agent, driven exactly as the `bess-agent` process drives it
+    /// (link changes from the plant's mask, lossy-link delays); `None` while the
+    /// agent is dead (killed, not yet restarted).
+    pub agents: Vec<Option<StepDriver>>,
+    /// Messages on the wire at the previous tick, per receiving agent index.
     inboxes: Vec<Vec<EdgeMessage>>,
-    /// Messages a lossy link delays: `(tick the sender puts it on the wire, message)`.
-    delayed: Vec<(u64, EdgeMessage)>,
-    links: Vec<Vec<LinkChange>>,
+    /// What goes on the wire this tick, per receiving agent index.
+    sent: Vec<Vec<EdgeMessage>>,
     changes: Vec<TopologyChange>,
     restarted: Vec<usize>,
     pub metrics: Metrics,
@@ -31,26 +32,23 @@ pub struct Sim<'a> {
     pub message_log: Option<Vec<EdgeMessage>>,
 }
 
+fn driver(v: &ValidScenario, id: u32) -> Option<StepDriver> {
+    AgentConfig::from_scenario(v, id).ok().map(StepDriver::new)
+}
+
 impl<'a> Sim<'a> {
     pub fn new(scenario: &'a ValidScenario) -> Sim<'a> {
         let n = scenario.len();
-        let agents = scenario
-            .ids
-            .iter()
-            .map(|&id| {
-                AgentConfig::from_scenario(scenario, id)
-                    .ok()
-                    .map(Agent::new)
-            })
-            .collect();
         Sim {
             scenario,
             plant: Plant::new(scenario),
-            agents,
-            outputs: vec![StepOutput::default(); n],
+            agents: scenario
+                .ids
+                .iter()
+                .map(|&id| driver(scenario, id))
+                .collect(),
             inboxes: vec![Vec::new(); n],
-            delayed: Vec::new(),
-            links: vec![Vec::new(); n],
+            sent: vec![Vec::new(); n],
             changes: Vec::new(),
             restarted: Vec::new(),
             metrics: Metrics::new(scenario),
@@ -78,136 +76,59 @@ impl<'a> Sim<'a> {
         self.restarted.clear();
         self.plant
             .events_at(k, &mut self.changes, &mut self.restarted);
-        for l in &mut self.links {
-            l.clear();
-        }
-        for c in &self.changes {
-            let (ia, ib) = (v.index_of(c.a), v.index_of(c.b));
-            if let (Some(ia), Some(ib)) = (ia, ib) {
-                let (da, db) = if c.up {
-                    (LinkChange::Up { peer: c.b }, LinkChange::Up { peer: c.a })
-                } else {
-                    (
-                        LinkChange::Down { peer: c.b },
-                        LinkChange::Down { peer: c.a },
-                    )
-                };
-                self.links[ia].push(da);
-                self.links[ib].push(db);
-            }
-        }
         for i in 0..v.len() {
+            // A killed agent's process is gone, and its held-back messages with it.
             if !self.plant.topology.is_alive(i) {
                 self.agents[i] = None;
-                let id = v.ids[i];
-                self.delayed.retain(|(_, m)| m.from != id);
             }
         }
         for &i in &self.restarted {
-            self.agents[i] = AgentConfig::from_scenario(v, v.ids[i]).ok().map(Agent::new);
-            // A fresh process knows none of its links: tell it which are down.
-            if let Some(a) = &self.agents[i] {
-                for &peer in &a.config.neighbours {
-                    let l = v.index_of(peer).and_then(|j| edge_index(v, i, j));
-                    if l.is_some_and(|l| !self.plant.topology.links_up()[l]) {
-                        self.links[i].push(LinkChange::Down { peer });
-                    }
-                }
-            }
+            self.agents[i] = driver(v, v.ids[i]);
         }
 
         let average_load = self.plant.average_load(t);
         let mut setpoints = vec![None; v.len()];
-        for (i, setpoint) in setpoints.iter_mut().enumerate() {
+        let mut estimates = vec![None; v.len()];
+        let mut rates = vec![[0.0; 2]; v.len()];
+        for i in 0..v.len() {
             let Some(agent) = &mut self.agents[i] else {
-                self.inboxes[i].clear();
                 continue;
             };
             let measurement = Measurement {
                 soc: self.plant.batteries[i].soc,
                 load: self.plant.load(i, t),
                 connected: self.plant.topology.is_connected(i),
-                average_load: if agent.config.is_leader {
+                average_load: if agent.agent().config.is_leader {
                     average_load
                 } else {
                     0.0
                 },
             };
-            let input = StepInput {
-                tick: k,
-                time: t,
-                measurement,
-                links: &self.links[i],
-                inbox: &self.inboxes[i],
-            };
-            agent.step(&input, &mut self.outputs[i]);
-            *setpoint = Some(self.outputs[i].setpoint.power);
-        }
-        for inbox in &mut self.inboxes {
-            inbox.clear();
-        }
-        // Delayed messages whose time has come go on the wire (a dead sender's
-        // queue died with it: see the kill handling above).
-        let mut i = 0;
-        while i < self.delayed.len() {
-            if self.delayed[i].0 == k {
-                let (_, m) = self.delayed.swap_remove(i);
-                self.metrics.on_message(&m, t);
-                if let Some(j) = v.index_of(m.to) {
-                    self.inboxes[j].push(m);
-                }
-            } else {
-                i += 1;
-            }
-        }
-        for i in 0..v.len() {
-            if self.agents[i].is_none() {
-                continue;
-            }
+            agent.step(k, t, measurement, self.plant.link_mask(i), &self.inboxes[i]);
+            let out = &agent.out;
+            setpoints[i] = Some(out.setpoint.power);
+            estimates[i] = Some([out.setpoint.power_estimate, out.setpoint.soc_estimate]);
+            rates[i] = [out.telemetry[0].h_tilde_rate, out.telemetry[1].h_tilde_rate];
             if let Some(log) = &mut self.message_log {
-                log.extend_from_slice(&self.outputs[i].messages);
+                log.extend_from_slice(&out.messages);
             }
-            // The transport's verdict: on the wire now (delivered next tick), later,
-            // twice, or never. The metrics count what goes on the wire, when it does.
-            for (m, verdict) in self.outputs[i]
-                .messages
-                .iter()
-                .zip(&self.outputs[i].verdicts)
-            {
-                for _ in 0..verdict.copies {
-                    if verdict.delay_ticks == 0 {
-                        self.metrics.on_message(m, t);
-                        if let Some(j) = v.index_of(m.to) {
-                            self.inboxes[j].push(*m);
-                        }
-                    } else {
-                        self.delayed.push((k + verdict.delay_ticks, *m));
-                    }
+            // What the transport put on the wire at this tick (now, delayed or
+            // duplicated): counted when it goes on the wire, delivered next tick.
+            for m in &agent.wire {
+                self.metrics.on_message(m, t);
+                if let Some(j) = v.index_of(m.to) {
+                    self.sent[j].push(*m);
                 }
             }
-            for e in &self.outputs[i].events {
+            for e in &out.events {
                 self.metrics.on_agent_event(v.ids[i], e, t);
             }
         }
-
-        let estimates: Vec<Option<[f64; 2]>> = (0..v.len())
-            .map(|i| {
-                self.agents[i].as_ref().map(|_| {
-                    let s = self.outputs[i].setpoint;
-                    [s.power_estimate, s.soc_estimate]
-                })
-            })
-            .collect();
-        let rates: Vec<[f64; 2]> = (0..v.len())
-            .map(|i| {
-                let tel = &self.outputs[i].telemetry;
-                if self.agents[i].is_some() {
-                    [tel[0].h_tilde_rate, tel[1].h_tilde_rate]
-                } else {
-                    [0.0, 0.0]
-                }
-            })
-            .collect();
+        for (inbox, sent) in self.inboxes.iter_mut().zip(&mut self.sent) {
+            inbox.clear();
+            // A message sent to an agent that is dead at its delivery is lost.
+            std::mem::swap(inbox, sent);
+        }
         if let Some(log) = &mut self.setpoint_log {
             log.extend(
                 setpoints
@@ -275,13 +196,6 @@ pub fn advance_and_observe(
         topology_changed,
         balance,
     });
-}
-
-fn edge_index(v: &ValidScenario, i: usize, j: usize) -> Option<usize> {
-    v.graph
-        .edges()
-        .iter()
-        .position(|&e| e == (i.min(j), i.max(j)))
 }
 
 /// Plays a whole scenario; `progress(done, total)` is called every 1000 ticks.

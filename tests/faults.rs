@@ -36,7 +36,7 @@ fn play(events: Vec<Event>) -> (bess_hil::Report, [f64; 2]) {
         sim.agents
             .iter()
             .flatten()
-            .map(|a| a.estimator(e).state())
+            .map(|a| a.agent().estimator(e).state())
             .sum::<f64>()
     });
     (sim.report(), sums)
@@ -83,7 +83,10 @@ fn under_ten_percent_drops_the_ends_of_an_edge_disagree_only_briefly() {
     while !sim.done() {
         sim.step();
         for &(a, b) in v.graph.edges() {
-            let (Some(x), Some(y)) = (&sim.agents[a], &sim.agents[b]) else {
+            let (Some(x), Some(y)) = (
+                sim.agents[a].as_ref().map(|d| d.agent()),
+                sim.agents[b].as_ref().map(|d| d.agent()),
+            ) else {
                 continue;
             };
             for e in Estimator::BOTH {

@@ -189,7 +189,7 @@ proptest! {
             prop_assert_eq!(e.funnel_reached_one, e.funnel_ratio_max >= 1.0);
         }
         for est in Estimator::BOTH {
-            let sum: f64 = sim.agents.iter().flatten().map(|a| a.estimator(est).state()).sum();
+            let sum: f64 = sim.agents.iter().flatten().map(|a| a.agent().estimator(est).state()).sum();
             prop_assert!(sum.abs() < 1e-9, "{:?}: Σ z_i = {} (Σ H_ij ≠ 0 somewhere)", est, sum);
         }
     }

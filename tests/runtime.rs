@@ -125,6 +125,17 @@ fn lockstep_case1_is_bit_identical_to_sim() {
     );
     let recording = replayed.recording.as_ref().expect("recording figures");
     assert_eq!(recording.lost, 0, "{recording:?}");
+    // Bytes per battery and tick, recounted from the log, and as the recorder said.
+    let per = recording.bytes as f64 / (90_000.0 * 4.0);
+    assert!(
+        (recording.bytes_per_agent_tick - per).abs() < 1e-9,
+        "{recording:?}"
+    );
+    let live = &report(&dir)["recording"]["bytes_per_agent_tick"];
+    assert!(
+        live.as_f64().is_some_and(|b| (b - per).abs() < 1.0),
+        "{live}"
+    );
     assert!(recording
         .channels
         .iter()

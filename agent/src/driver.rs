@@ -5,19 +5,10 @@
 //! tick, how often).
 
 use crate::{Agent, AgentConfig, EdgeMessage, LinkChange, Measurement, StepInput, StepOutput};
-
-/// The plant's link mask: bit `p − 1` set ⇔ the link to neighbour `p` carries
-/// traffic this tick (battery ids are 1..=64). The one encoder of that rule.
-pub fn link_bit(peer: u32) -> u64 {
-    1u64 << (peer - 1)
-}
-
-/// The mask with every link of `neighbours` up.
-pub fn all_links_up(neighbours: &[u32]) -> u64 {
-    neighbours.iter().fold(0, |mask, &p| mask | link_bit(p))
-}
+pub use bess_config::graph::{all_links_up, link_bit};
 
 /// One agent process's state around its [`Agent`].
+#[derive(Debug, Clone)]
 pub struct StepDriver {
     agent: Agent,
     neighbours: Vec<u32>,
@@ -47,6 +38,11 @@ impl StepDriver {
 
     pub fn neighbours(&self) -> &[u32] {
         &self.neighbours
+    }
+
+    /// The agent it drives.
+    pub fn agent(&self) -> &Agent {
+        &self.agent
     }
 
     /// One step at `tick` (sim time `time`, h) on the plant's measurement and link

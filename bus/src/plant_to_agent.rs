@@ -5,7 +5,7 @@ use iceoryx2::prelude::*;
 
 /// The rule of [`MeasurementMsg::links_up`] (bit `p − 1` ⇔ neighbour `p`), kept
 /// where the agent's driver decodes it.
-pub use bess_agent::driver::{all_links_up, link_bit};
+pub use bess_config::graph::{all_links_up, link_bit};
 
 /// Plant → one agent, every tick: its measurement and the state of its links.
 #[derive(

@@ -60,9 +60,24 @@ pub struct RecordingReport {
     /// The recorder's own CPU time per wall second.
     #[serde(default)]
     pub cpu_utilisation: f64,
+    /// Log bytes per battery and plant tick logged (the figure log budgets use).
+    #[serde(default)]
+    pub bytes_per_agent_tick: f64,
     /// The log ends early: its writer did not finish it (killed, disk full).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub unfinished: bool,
+}
+
+impl RecordingReport {
+    /// `bytes / (ticks × batteries)`; 0 before the first tick.
+    pub fn per_agent_tick(bytes: u64, ticks: u64, batteries: usize) -> f64 {
+        let n = ticks * batteries as u64;
+        if n == 0 {
+            0.0
+        } else {
+            bytes as f64 / n as f64
+        }
+    }
 }
 
 /// The temporary sibling of `path` that [`write_atomic`] fills before the rename.

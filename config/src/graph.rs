@@ -48,6 +48,11 @@ impl Graph {
         &self.adjacency[i]
     }
 
+    /// The index of the edge joining batteries `i` and `j` (file order), if any.
+    pub fn edge_between(&self, i: usize, j: usize) -> Option<usize> {
+        edge_between(&self.edges, i, j)
+    }
+
     /// Hop distances from `source` (`None` = unreachable), by breadth-first search.
     pub fn distances_from(&self, source: usize) -> Vec<Option<usize>> {
         let mut dist = vec![None; self.n];
@@ -158,6 +163,24 @@ impl Graph {
             .collect();
         (Graph::new(old.len(), &edges), old)
     }
+}
+
+/// The index in `edges` (each stored as `(min, max)`) of the edge joining `i` and
+/// `j`: the one lookup of an undirected edge.
+pub fn edge_between(edges: &[(usize, usize)], i: usize, j: usize) -> Option<usize> {
+    edges.iter().position(|&e| e == (i.min(j), i.max(j)))
+}
+
+/// The link mask a battery's measurement carries: bit `p − 1` set ⇔ the link to
+/// neighbour `p` carries traffic this tick (battery ids are 1..=64). The one
+/// encoder of that rule; the agent's driver decodes with it.
+pub fn link_bit(peer: u32) -> u64 {
+    1u64 << (peer - 1)
+}
+
+/// The mask with every link to `neighbours` up.
+pub fn all_links_up(neighbours: &[u32]) -> u64 {
+    neighbours.iter().fold(0, |mask, &p| mask | link_bit(p))
 }
 
 #[cfg(test)]

@@ -14,7 +14,7 @@
 #![forbid(unsafe_code)]
 
 mod error;
-mod graph;
+pub mod graph;
 mod load;
 mod schema;
 mod validate;

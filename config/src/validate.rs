@@ -344,9 +344,7 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
                     continue;
                 };
                 let pos = match (index_of(a), index_of(b)) {
-                    (Some(ia), Some(ib)) => {
-                        edges.iter().position(|&e| e == (ia.min(ib), ia.max(ib)))
-                    }
+                    (Some(ia), Some(ib)) => crate::graph::edge_between(&edges, ia, ib),
                     _ => None,
                 };
                 let Some(l) = pos else {
@@ -380,7 +378,7 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
         }
         if let Some([a, b]) = ev.link {
             if let (Some(ia), Some(ib)) = (index_of(a), index_of(b)) {
-                if let Some(l) = edges.iter().position(|&e| e == (ia.min(ib), ia.max(ib))) {
+                if let Some(l) = crate::graph::edge_between(&edges, ia, ib) {
                     link0[l] = matches!(ev.action, EventAction::LinkDown);
                 }
             }

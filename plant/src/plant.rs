@@ -22,6 +22,8 @@ pub struct Plant {
     /// Timeline compiled to ticks: (tick, action, battery index, edge index).
     timeline: Vec<(u64, EventAction, Option<usize>, Option<usize>)>,
     next_event: usize,
+    /// Per battery: its neighbours' ids with the graph edge to each.
+    neighbour_links: Vec<Vec<(usize, u32)>>,
 }
 
 impl Plant {
@@ -44,18 +46,24 @@ impl Plant {
             .iter()
             .map(|e| {
                 let battery = e.battery.and_then(|id| v.index_of(id));
-                let link = e.link.and_then(|[a, b]| {
-                    let (ia, ib) = (v.index_of(a)?, v.index_of(b)?);
-                    v.graph
-                        .edges()
-                        .iter()
-                        .position(|&x| x == (ia.min(ib), ia.max(ib)))
-                });
+                let link = e
+                    .link
+                    .and_then(|[a, b]| v.graph.edge_between(v.index_of(a)?, v.index_of(b)?));
                 (s.time.tick_of(e.at), e.action, battery, link)
+            })
+            .collect();
+        let neighbour_links = (0..v.len())
+            .map(|i| {
+                v.graph
+                    .neighbours(i)
+                    .iter()
+                    .filter_map(|&j| Some((v.graph.edge_between(i, j)?, v.ids[j])))
+                    .collect()
             })
             .collect();
         Plant {
             batteries,
+            neighbour_links,
             topology: Topology::new(v),
             soc_floor: s.soc_floor,
             timeline,
@@ -122,6 +130,16 @@ impl Plant {
         for a in actions.into_iter().flatten() {
             self.topology.apply(a, Some(i), None, changes);
         }
+    }
+
+    /// Battery `i`'s link mask this tick ([`bess_config::graph::link_bit`] per
+    /// neighbour whose link carries traffic): what its measurement tells its agent.
+    pub fn link_mask(&self, i: usize) -> u64 {
+        let up = self.topology.links_up();
+        self.neighbour_links[i]
+            .iter()
+            .filter(|(l, _)| up[*l])
+            .fold(0, |mask, &(_, p)| mask | bess_config::graph::link_bit(p))
     }
 
     /// D_i(t).

@@ -117,13 +117,23 @@ pub fn recording_of(log: &Log, files: &[PathBuf]) -> RecordingReport {
             .and_then(|v| v.parse::<u64>().ok())
     };
     let channels: Vec<ChannelCount> = channels.into_values().collect();
+    let bytes = files
+        .iter()
+        .filter_map(|f| std::fs::metadata(f).ok())
+        .map(|m| m.len())
+        .sum();
+    let ticks = channels
+        .iter()
+        .find(|c| Channel::parse(&c.topic) == Some(Channel::PlantTick))
+        .map_or(0, |c| c.messages);
+    let batteries = log
+        .run_info("batteries")
+        .and_then(|b| b.parse().ok())
+        .unwrap_or(0);
     RecordingReport {
         files: files.iter().map(|f| f.display().to_string()).collect(),
-        bytes: files
-            .iter()
-            .filter_map(|f| std::fs::metadata(f).ok())
-            .map(|m| m.len())
-            .sum(),
+        bytes,
+        bytes_per_agent_tick: RecordingReport::per_agent_tick(bytes, ticks, batteries),
         messages: channels.iter().map(|c| c.messages).sum(),
         lost: channels.iter().map(|c| c.lost).sum(),
         lag_max_us: stat("lag_max_ns").unwrap_or(0) as f64 / 1e3,

@@ -155,9 +155,7 @@ impl Metrics {
     fn edge_of(&self, a: u32, b: u32) -> Option<usize> {
         let ia = self.ids.iter().position(|&x| x == a)?;
         let ib = self.ids.iter().position(|&x| x == b)?;
-        self.edges
-            .iter()
-            .position(|&e| e == (ia.min(ib), ia.max(ib)))
+        bess_config::graph::edge_between(&self.edges, ia, ib)
     }
 
     /// A message was sent at time `t` (its sent tick's time).
@@ -875,11 +873,12 @@ impl std::fmt::Display for Report {
         if let Some(r) = &self.recording {
             write!(
                 f,
-                "\nrecorded: {} messages on {} channels in {} file(s), {:.1} MB; lost {}; recorder lag max {:.1} µs, backlog max {}",
+                "\nrecorded: {} messages on {} channels in {} file(s), {:.1} MB ({:.0} B per battery and tick); lost {}; recorder lag max {:.1} µs, backlog max {}",
                 r.messages,
                 r.channels.len(),
                 r.files.len(),
                 r.bytes as f64 / 1e6,
+                r.bytes_per_agent_tick,
                 r.lost,
                 r.lag_max_us,
                 r.backlog_max

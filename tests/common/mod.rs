@@ -7,8 +7,44 @@ use bess_hil::Report;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// The binaries `bess-hil run` starts live in their own packages: cargo builds
+/// them for `cargo test --workspace` (each has a smoke test), but not for
+/// `cargo test -p bess-hil`. Build them once if they are missing (dora's
+/// `ensure_built`).
+pub fn ensure_built() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let dir = Path::new(env!("CARGO_BIN_EXE_bess-hil"))
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
+        let missing = ["bess-agent", "bess-plant", "bess-recorder"]
+            .iter()
+            .any(|b| !dir.join(b).exists());
+        if missing {
+            let release = dir.ends_with("release");
+            let mut c = Command::new(env!("CARGO"));
+            c.args([
+                "build",
+                "-p",
+                "bess-agent-process",
+                "-p",
+                "bess-plant-process",
+            ])
+            .args(["-p", "bess-recorder-process"])
+            .current_dir(env!("CARGO_MANIFEST_DIR"));
+            if release {
+                c.arg("--release");
+            }
+            let ok = c.status().is_ok_and(|s| s.success());
+            assert!(ok, "building the process binaries failed");
+        }
+    });
+}
+
 /// A fresh scratch directory for one test.
 pub fn out_dir(tag: &str) -> PathBuf {
+    ensure_built();
     let d = std::env::temp_dir().join(format!("bess-rt-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     d
@@ -16,6 +52,7 @@ pub fn out_dir(tag: &str) -> PathBuf {
 
 /// Runs the real `bess-hil` binary to completion.
 pub fn bess_hil(args: &[&str]) -> Output {
+    ensure_built();
     Command::new(env!("CARGO_BIN_EXE_bess-hil"))
         .args(args)
         .output()

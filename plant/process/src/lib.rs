@@ -22,7 +22,6 @@ mod supervised;
 
 use agents::Agents;
 use anyhow::{anyhow, Context, Result};
-use bess_bus::plant_to_agent::link_bit;
 use bess_bus::process::{clock, controls::Controls, sys};
 use bess_bus::timing::{summarize, TimingContext};
 use bess_bus::{
@@ -98,24 +97,6 @@ impl RecorderPace {
     }
 }
 
-/// Each agent's neighbours with the graph edge that links them.
-fn links_of(v: &ValidScenario) -> Vec<Vec<(usize, u32)>> {
-    (0..v.len())
-        .map(|i| {
-            v.graph
-                .edges()
-                .iter()
-                .enumerate()
-                .filter_map(|(l, &(a, b))| match (a == i, b == i) {
-                    (true, _) => Some((l, v.ids[b])),
-                    (_, true) => Some((l, v.ids[a])),
-                    _ => None,
-                })
-                .collect()
-        })
-        .collect()
-}
-
 /// Runs the plant; returns its timing and the process exit code.
 pub fn run(o: PlantOptions) -> Result<(bess_bus::timing::TimingReport, u8)> {
     let v = o.scenario;
@@ -154,7 +135,6 @@ pub fn run(o: PlantOptions) -> Result<(bess_bus::timing::TimingReport, u8)> {
     let wall_start = ipc::monotonic_ns();
     let mut deadline = wall_start;
     let mut woke_at = wall_start;
-    let links = links_of(v);
     let leader = v.scenario.trigger.leader;
     // Measurement send stamps of the tick (for the chain latency) and the chain
     // latencies of every setpoint that arrived for its own tick.
@@ -234,11 +214,7 @@ pub fn run(o: PlantOptions) -> Result<(bess_bus::timing::TimingReport, u8)> {
         // Measurements for tick k.
         let average_load = plant.average_load(t);
         for i in (0..n).filter(|&i| plant.topology.is_alive(i)) {
-            let up = plant.topology.links_up();
-            let mask = links[i]
-                .iter()
-                .filter(|(l, _)| up[*l])
-                .fold(0u64, |m, (_, p)| m | link_bit(*p));
+            let mask = plant.link_mask(i);
             seq[i] += 1;
             sent_ns[i] = ipc::monotonic_ns();
             let msg = MeasurementMsg {

@@ -389,12 +389,14 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
         )?;
     }
     let files = w.finish()?;
+    let bytes = files
+        .iter()
+        .filter_map(|f| std::fs::metadata(f).ok())
+        .map(|m| m.len())
+        .sum();
     let recording = RecordingReport {
-        bytes: files
-            .iter()
-            .filter_map(|f| std::fs::metadata(f).ok())
-            .map(|m| m.len())
-            .sum(),
+        bytes,
+        bytes_per_agent_tick: RecordingReport::per_agent_tick(bytes, ticks.stats.messages, v.len()),
         files: files.iter().map(|f| f.display().to_string()).collect(),
         messages: channels.iter().map(|c| c.messages).sum(),
         lost,
