@@ -134,6 +134,7 @@ fn scenario(c: &Case) -> Scenario {
                 time_scale: 1.0,
                 capacity_kwh: None,
                 load: c.loads[i].clone(),
+                agent: None,
             })
             .collect(),
         graph: GraphConfig {

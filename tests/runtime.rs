@@ -48,6 +48,7 @@ fn sim_report(name: &str) -> serde_json::Value {
 fn without_timing(mut v: serde_json::Value) -> serde_json::Value {
     if let Some(o) = v.as_object_mut() {
         o.remove("timing");
+        o.remove("agents");
         o.remove("recording");
         o.remove("schedulability");
     }

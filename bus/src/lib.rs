@@ -28,6 +28,7 @@ pub mod agent_to_agent;
 pub mod agent_to_observers;
 pub mod agent_to_plant;
 pub mod channel;
+pub mod contract;
 pub mod header;
 pub mod namespace;
 pub mod plant_to_agent;

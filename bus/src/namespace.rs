@@ -50,6 +50,20 @@ impl Service {
     }
 }
 
+/// The QoS of one service as every process of a run opens it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Qos {
+    pub service: String,
+    pub kind: &'static str,
+    /// Publishers (pub/sub) or notifiers (event) admitted.
+    pub publishers: usize,
+    /// Subscribers (pub/sub) or listeners (event) admitted, observers included.
+    pub subscribers: usize,
+    pub max_nodes: usize,
+    /// Subscriber buffer per publisher (pub/sub), samples.
+    pub buffer: usize,
+}
+
 /// A run's iceoryx2 namespace and sizing.
 #[derive(Debug, Clone)]
 pub struct Namespace {
@@ -119,6 +133,45 @@ impl Namespace {
     /// replaced while its predecessor's node is not yet cleaned up.
     fn max_nodes(&self) -> usize {
         self.batteries + 4 + OBSERVERS
+    }
+
+    /// The QoS every process opens the services an agent touches with, for a run
+    /// of `v` (the agent contract's table; all have history 0 and safe overflow).
+    pub fn agent_qos(&self, v: &bess_config::ValidScenario, id: u32) -> Vec<Qos> {
+        let pubsub = |s: Service| Qos {
+            service: s.name,
+            kind: "publish-subscribe",
+            publishers: s.publishers,
+            subscribers: s.subscribers + OBSERVERS,
+            max_nodes: self.max_nodes(),
+            buffer: stall_buffer(self.tick_rate_hz, s.per_tick),
+        };
+        let event = |name: String, notifiers: usize| Qos {
+            service: name,
+            kind: "event",
+            publishers: notifiers + OBSERVERS,
+            subscribers: 1 + OBSERVERS,
+            max_nodes: self.max_nodes(),
+            buffer: 0,
+        };
+        let mut out = vec![
+            pubsub(self.measurement(id)),
+            event(wake_name(Some(id), self.batteries).0, 1),
+            pubsub(self.setpoint()),
+            event(wake_name(None, self.batteries).0, self.batteries),
+            pubsub(self.edge(id, crate::edge_readers(v, id))),
+        ];
+        let peers = v
+            .index_of(id)
+            .map(|i| v.graph.neighbours(i).to_vec())
+            .unwrap_or_default();
+        for j in peers {
+            let p = v.ids[j];
+            out.push(pubsub(self.edge(p, crate::edge_readers(v, p))));
+        }
+        out.push(pubsub(self.agent_event()));
+        out.push(pubsub(self.telemetry()));
+        out
     }
 
     fn pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(

@@ -219,6 +219,22 @@ pub struct Battery {
     /// Local load `D_i(t)` as a sum of terms.
     #[serde(default)]
     pub load: Vec<LoadTerm>,
+    /// The program that runs this battery's agent instead of `bess-agent` (a
+    /// controller under test; see agent/CONTRACT.md). Optional.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub agent: Option<AgentProgram>,
+}
+
+/// An external agent program: started by `bess-hil run` with `args`, then the
+/// contract's own arguments (`--scenario … --id … --run-id … --mode …`).
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(deny_unknown_fields)]
+pub struct AgentProgram {
+    /// A path (relative to the scenario file's directory, or absolute) or a name
+    /// on `PATH`.
+    pub program: String,
+    #[serde(default)]
+    pub args: Vec<String>,
 }
 
 /// One additive term of a local load `D_i(t)`.

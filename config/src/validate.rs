@@ -162,6 +162,13 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
         if let Some(c) = b.capacity_kwh {
             p.finite_positive(&f("capacity_kwh"), c);
         }
+        if let Some(a) = b.agent.as_ref().filter(|a| a.program.trim().is_empty()) {
+            p.add(
+                f("agent.program"),
+                format!("{:?}", a.program),
+                "must name a program",
+            );
+        }
         for (ti, term) in b.load.iter().enumerate() {
             let g = |x: &str| format!("battery[{i}].load[{ti}].{x}");
             let finite = |p: &mut Problems, name: &str, v: f64| {

@@ -31,6 +31,7 @@ pub fn figures(out: &Path) -> Result<()> {
                 supervision: v.scenario.supervision,
                 on_recorder_failure: Default::default(),
                 require_space: false,
+                agent_programs: Vec::new(),
             },
         )?;
         if outcome.code != bess_bus::exit::OK {

@@ -4,6 +4,7 @@
 
 pub mod baseline;
 pub mod check;
+pub mod conformance;
 pub mod figures;
 pub mod gates;
 pub mod recover;
@@ -51,7 +52,7 @@ pub enum Command {
     /// The main job: play a scenario as separate processes (one bess-plant, one
     /// bess-agent per battery) over iceoryx2 shared memory, then print the report.
     /// Exits non-zero if a process failed or a claim of the paper was violated.
-    Run(run::Args),
+    Run(Box<run::Args>),
     /// Rewrite a killed recorder's file (no summary, no index) as a complete MCAP
     /// file: every message up to the last complete chunk, indexed.
     Recover(recover::Args),
@@ -79,6 +80,10 @@ pub enum Command {
     },
     /// Play a scenario deterministically in one process and print its report.
     Sim(sim::Args),
+    /// Check that a program keeps the agent contract (agent/CONTRACT.md): runs it as
+    /// one battery of a short lockstep and realtime run, then alone, and reports
+    /// item by item (exit 1 if any item fails).
+    Conformance(conformance::Args),
 }
 
 #[derive(Subcommand)]
@@ -277,13 +282,16 @@ fn verdict(report: &bess_hil::Report) -> Result<()> {
     }
     let c = &report.coverage;
     if !c.complete {
+        let why = c.reason.as_deref().unwrap_or("no reason recorded");
+        let span = match c.ticks_covered {
+            0 => "no tick".to_string(),
+            n => format!("ticks 0–{}", n - 1),
+        };
         return Err(fail(
             exit::PARTIAL,
             format!(
-                "partial: the claims hold on ticks 0–{} of {} only ({})",
-                c.ticks_covered.saturating_sub(1),
-                c.ticks_planned,
-                c.reason.as_deref().unwrap_or("no reason recorded")
+                "partial: the claims hold on {span} of {} only ({why})",
+                c.ticks_planned
             ),
         ));
     }
@@ -313,13 +321,14 @@ pub fn dispatch(cli: Cli) -> Result<()> {
             print!("{}", b.text);
         }
         Command::Check(a) => check::run(a)?,
-        Command::Run(a) => run::run(a)?,
+        Command::Run(a) => run::run(*a)?,
         Command::Recover(a) => recover::run(a)?,
         Command::Figures { out } => figures::figures(&out)?,
         Command::Baseline { what } => baseline::baseline(what)?,
         Command::Timing(a) => timing::run(a)?,
         Command::Replay { what } => replay::replay(what)?,
         Command::Sim(a) => sim::run(a)?,
+        Command::Conformance(a) => conformance::run(a)?,
     }
     Ok(())
 }

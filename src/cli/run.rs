@@ -45,6 +45,12 @@ pub struct Args {
     /// Fail (exit 6) if the plant's p99 wake-up lateness exceeds this many µs.
     #[arg(long, value_name = "US")]
     pub max_p99_lateness_us: Option<f64>,
+    /// Run battery ID's agent with this program instead of bess-agent (a controller
+    /// under test; the command is split on spaces: program, then its arguments; the
+    /// contract's arguments follow, see agent/CONTRACT.md). Repeatable; overrides
+    /// the scenario's `[[battery]] agent`.
+    #[arg(long, value_name = "ID=COMMAND", value_parser = bess_hil::launch::agents::parse_override)]
+    pub agent_program: Vec<(u32, bess_config::AgentProgram)>,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -63,6 +69,7 @@ pub fn run(a: Args) -> Result<()> {
         ticks,
         max_miss_rate,
         max_p99_lateness_us,
+        agent_program,
     } = a;
     let (mut v, source) = bess_hil::scenarios::load(&scenario)?;
     let mut path = bess_hil::scenarios::as_file(&source, &out)?;
@@ -89,6 +96,7 @@ pub fn run(a: Args) -> Result<()> {
             supervision: supervision.over(v.scenario.supervision)?,
             on_recorder_failure: supervision.on_recorder_failure,
             require_space: supervision.require_space,
+            agent_programs: agent_program,
         },
     )?;
     let report = outcome.report;

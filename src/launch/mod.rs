@@ -9,6 +9,7 @@
 //! whole scenario.
 
 use bess_bus::{exit, fail, Mode, OverrunPolicy};
+pub mod agents;
 pub mod supervisor;
 
 use crate::report::Report;
@@ -40,6 +41,8 @@ pub struct RunOptions<'a> {
     pub on_recorder_failure: RecorderFailure,
     /// Refuse to start when the output filesystem lacks the estimated log size.
     pub require_space: bool,
+    /// External agent programs by battery id, over the scenario's `agent = …`.
+    pub agent_programs: Vec<(u32, bess_config::AgentProgram)>,
 }
 
 /// `bess-hil run` real-time flags, handed to each child as its own flags.
@@ -303,6 +306,9 @@ pub struct Outcome {
     pub report: Report,
     pub code: u8,
     pub message: Option<String>,
+    /// How each process of the run ended, by name (`bess-agent 2` → its exit code
+    /// or signal; `None` if unknown): the last process of each battery.
+    pub exits: Vec<(String, Option<std::process::ExitStatus>)>,
 }
 
 /// The run's processes and what the launcher has decided about them.
@@ -571,27 +577,38 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
     // Everything that can fail without a process running comes first.
     let agent_bin = sibling("bess-agent")?;
     let plant_bin = sibling("bess-plant")?;
-    let agent_program = agent_bin
-        .to_str()
-        .ok_or_else(|| anyhow!("bess-agent path is not UTF-8"))?
-        .to_string();
+    let launches = agents::plan(v, o.scenario_path, &agent_bin, &o.agent_programs)?;
+    let ns = bess_bus::Namespace::new(&run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+    // External programs get a contract file: what to open, with which QoS.
+    let contracts = launches
+        .iter()
+        .map(|l| {
+            l.external
+                .then(|| agents::write_contract(v, &ns, l.battery, mode, &o.out))
+                .transpose()
+        })
+        .collect::<Result<Vec<_>>>()?;
     // The one builder of an agent's command line: first starts and respawns alike.
     let agent_command = |index: usize| {
-        let mut c = Command::new(&agent_program);
-        c.args(o.controls.agent(index)).args([
+        let id = v.ids[index].to_string();
+        let contract_args = [
             "--scenario",
             scenario,
             "--id",
-            &v.ids[index].to_string(),
+            &id,
             "--run-id",
             &run_id,
             "--mode",
             mode.as_str(),
-        ]);
-        c
+        ];
+        agents::command(
+            &launches[index],
+            &o.controls.agent(index),
+            &contract_args,
+            contracts[index].as_deref(),
+        )
     };
     // The launcher's own port: crash and respawn notices to the plant.
-    let ns = bess_bus::Namespace::new(&run_id, v.len(), v.scenario.time.tick_rate_hz)?;
     let ports = ns.node("bess_launcher").and_then(|node| {
         let notices = ns.supervision_publisher(&node)?;
         let requests = ns.supervision_subscriber(&node)?;
@@ -776,6 +793,8 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
     if let Some(text) = &recorder_failed {
         failures.push(text.clone());
     }
+    let exits: Vec<(String, Option<std::process::ExitStatus>)> =
+        procs.all().map(|p| (p.name.clone(), p.status)).collect();
     let summary = procs
         .all()
         .map(|p| {
@@ -796,6 +815,7 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         stop.as_ref().map(|s| s.1.as_str()),
     );
     report.failures = failures;
+    report.agents = launches.iter().map(agents::AgentLaunch::run).collect();
     // CPU of every process of the run over its ticks: the plant measured its own,
     // the launcher read its other children's (each battery's agents summed).
     if let Some(timing) = report.timing.as_mut() {
@@ -859,6 +879,7 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         report,
         code,
         message,
+        exits,
     })
 }
 

@@ -55,7 +55,10 @@ pub fn from_log(log: &Log) -> Result<Schedulability> {
     let v = scenario_of(log)?;
     let ticks: Vec<PlantTickMsg> = messages(log, Channel::PlantTick)?;
     if ticks.is_empty() {
-        anyhow::bail!("the log has no bess/plant_tick channel (recorded by an older bess-hil?)");
+        anyhow::bail!(
+            "the log holds no {} sample (the run logged no tick, or an older bess-hil wrote it)",
+            Channel::PlantTick
+        );
     }
     let timing = plant_timing(log);
     let mode = log.run_info("mode").unwrap_or("unknown").to_string();

@@ -513,6 +513,7 @@ impl Metrics {
             coverage: Coverage::whole(self.ticks),
             supervision: None,
             failures: Vec::new(),
+            agents: Vec::new(),
         }
     }
 }
@@ -626,6 +627,15 @@ pub struct Depletion {
     pub final_soc_spread: f64,
 }
 
+/// What ran a battery's agent (a run's report lists one per battery).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AgentRun {
+    pub battery: u32,
+    /// `bess-agent`, or the external program with its own arguments.
+    pub program: String,
+    pub external: bool,
+}
+
 /// The report of one run (`bess-hil sim --json` writes this).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Report {
@@ -658,6 +668,9 @@ pub struct Report {
     /// as the launcher saw it; empty for a clean run.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub failures: Vec<String>,
+    /// What ran each battery's agent (a run's report; empty in `sim` and replay).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub agents: Vec<AgentRun>,
 }
 
 /// What a report's claims stand on. A partial report measures every claim over
@@ -746,15 +759,20 @@ impl std::fmt::Display for Report {
         )?;
         let c = &self.coverage;
         if !c.complete {
-            writeln!(
-                f,
-                "PARTIAL: claims cover ticks 0–{} of {} only{}",
-                c.ticks_covered.saturating_sub(1),
-                c.ticks_planned,
-                c.reason
-                    .as_ref()
-                    .map_or(String::new(), |r| format!(" ({r})"))
-            )?;
+            let why = c
+                .reason
+                .as_ref()
+                .map_or(String::new(), |r| format!(" ({r})"));
+            if c.ticks_covered == 0 {
+                writeln!(f, "PARTIAL: no tick of {} is covered{why}", c.ticks_planned)?;
+            } else {
+                writeln!(
+                    f,
+                    "PARTIAL: claims cover ticks 0–{} of {} only{why}",
+                    c.ticks_covered - 1,
+                    c.ticks_planned,
+                )?;
+            }
         }
         for g in &c.gaps {
             writeln!(
@@ -869,6 +887,15 @@ impl std::fmt::Display for Report {
                 t.mode, t.ticks, t.wall_s, t.lateness_p50_us, t.lateness_p99_us, t.lateness_max_us,
                 t.deadline_misses, t.overruns, t.overrun_policy, t.late_setpoints
             )?;
+        }
+        let external: Vec<String> = self
+            .agents
+            .iter()
+            .filter(|a| a.external)
+            .map(|a| format!("battery {}: {}", a.battery, a.program))
+            .collect();
+        if !external.is_empty() {
+            write!(f, "\nexternal agents: {}", external.join("; "))?;
         }
         if let Some(r) = &self.recording {
             write!(

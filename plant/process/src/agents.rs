@@ -54,17 +54,41 @@ impl Agents {
         self.latest[i].is_some_and(|s| s.header.tick == k)
     }
 
-    /// Waits until every agent in `which` announced itself.
+    /// Waits until every agent in `which` announced itself. At the start of the run
+    /// (`at_start`) an agent process the launcher saw exit ends the wait at once:
+    /// the run cannot start without it.
     pub fn await_ready(
         &mut self,
         ports: &Ports,
         v: &ValidScenario,
         which: &[usize],
         timeout: Duration,
+        at_start: bool,
     ) -> Result<()> {
         let started = Instant::now();
         loop {
             self.collect(ports, v)?;
+            while let Some(s) = at_start
+                .then(|| ports.supervision_in.receive())
+                .transpose()
+                .map_err(|e| anyhow!("receive: {e:?}"))?
+                .flatten()
+            {
+                let m = *s.payload();
+                let crashed = m.header.sender == bess_bus::LAUNCHER_ID
+                    && bess_bus::SupervisionKind::try_from(m.kind)
+                        == Ok(bess_bus::SupervisionKind::Crashed);
+                if crashed && v.index_of(m.battery).is_some_and(|i| !self.ready[i]) {
+                    return Err(fail(
+                        exit::AGENT_LOST,
+                        format!(
+                            "agent {} exited ({}) before it announced itself; the run cannot start",
+                            m.battery,
+                            m.how()
+                        ),
+                    ));
+                }
+            }
             let missing: Vec<u32> = which
                 .iter()
                 .filter(|&&i| !self.ready[i])

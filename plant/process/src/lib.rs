@@ -115,7 +115,13 @@ pub fn run(o: PlantOptions) -> Result<(bess_bus::timing::TimingReport, u8)> {
         late: vec![0; n],
         ..Default::default()
     };
-    agents.await_ready(&ports, v, &(0..n).collect::<Vec<_>>(), o.startup_timeout)?;
+    agents.await_ready(
+        &ports,
+        v,
+        &(0..n).collect::<Vec<_>>(),
+        o.startup_timeout,
+        true,
+    )?;
     let mut supervised = supervised::Supervised::new(n);
     // Set when the run must end before its last tick (a signal).
     let mut stopped: Option<String> = None;
@@ -206,7 +212,7 @@ pub fn run(o: PlantOptions) -> Result<(bess_bus::timing::TimingReport, u8)> {
             // Lockstep waits for the newcomers; realtime carries on and lets them
             // catch up (their setpoints count as late until they do).
             if o.mode == Mode::Lockstep {
-                agents.await_ready(&ports, v, &restarted, o.startup_timeout)?;
+                agents.await_ready(&ports, v, &restarted, o.startup_timeout, false)?;
             }
         }
 

@@ -1,0 +1,356 @@
+//! `bess-hil conformance`: does a program keep the agent contract
+//! (agent/CONTRACT.md)? It runs the program as one battery of short real runs and
+//! on its own, and reports item by item, each failure naming the rule it broke:
+//!
+//! 1. lockstep run: it announced itself; it answered every measurement, once, in
+//!    tick order, with no sequence gap; it exited 0 when the plant said stop; and,
+//!    with `expect_identical`, its setpoints are bit-identical to `bess-agent`'s;
+//! 2. realtime run: its setpoints arrived by the plant's deadlines (at most the
+//!    run's own bess-agents' late count + 1 % of ticks: the host's stalls delay all);
+//! 3. alone, with no plant: it exits 3 once the plant is silent for 5 s, and 5 on
+//!    SIGTERM.
+
+use crate::launch::{self, agents, RunOptions};
+use anyhow::Result;
+use bess_bus::process::sys;
+use bess_bus::{Channel, Mode, Namespace, SetpointMsg};
+use bess_config::{AgentProgram, ValidScenario};
+use std::path::Path;
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+/// One checked item.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Item {
+    pub name: &'static str,
+    /// `None`: not checked (and why in `detail`).
+    pub passed: Option<bool>,
+    pub detail: String,
+}
+
+impl std::fmt::Display for Item {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let verdict = match self.passed {
+            Some(true) => "PASS",
+            Some(false) => "FAIL",
+            None => "NOT CHECKED",
+        };
+        write!(f, "{verdict:<11} {}: {}", self.name, self.detail)
+    }
+}
+
+pub struct Options<'a> {
+    /// The scenario (its file for the processes) and the battery the program runs.
+    pub scenario: &'a ValidScenario,
+    pub scenario_path: &'a Path,
+    pub battery: u32,
+    pub program: AgentProgram,
+    pub ticks: u64,
+    pub expect_identical: bool,
+    /// Scratch directory for the runs.
+    pub out: &'a Path,
+}
+
+fn item(name: &'static str, ok: bool, detail: String) -> Item {
+    Item {
+        name,
+        passed: Some(ok),
+        detail,
+    }
+}
+
+fn short(v: &ValidScenario, ticks: u64) -> Result<ValidScenario> {
+    let mut s = v.scenario.clone();
+    s.time.horizon = ticks as f64 * s.time.step;
+    Ok(bess_config::validate(s, "conformance scenario")?)
+}
+
+/// Runs every check; the items in order.
+pub fn check(o: &Options) -> Result<Vec<Item>> {
+    let mut items = Vec::new();
+    let v = short(o.scenario, o.ticks)?;
+    let i = v.index_of(o.battery).ok_or_else(|| {
+        anyhow::anyhow!(
+            "the scenario has no battery {} (ids {:?})",
+            o.battery,
+            v.ids
+        )
+    })?;
+    // The processes read the shortened scenario from a file.
+    std::fs::create_dir_all(o.out)?;
+    let file = o.out.join("conformance-scenario.toml");
+    bess_bus::run_dir::write_atomic(&file, toml_of(&v)?)?;
+    let name = format!("bess-agent {}", o.battery);
+    let run = |mode: Mode, tag: &str| {
+        launch::run(
+            &v,
+            RunOptions {
+                scenario_path: &file,
+                mode,
+                policy: bess_bus::OverrunPolicy::Skip,
+                out: o.out.join(tag),
+                run_id: Some(format!("conf{tag}{}", std::process::id())),
+                controls: Default::default(),
+                record: true,
+                segments: Default::default(),
+                supervision: Default::default(),
+                on_recorder_failure: Default::default(),
+                require_space: false,
+                agent_programs: vec![(o.battery, o.program.clone())],
+            },
+        )
+    };
+
+    // 1. Lockstep.
+    let outcome = run(Mode::Lockstep, "lockstep")?;
+    let log = crate::replay::load(&[crate::replay::run_log(&o.out.join("lockstep"))]).ok();
+    let setpoints: Vec<(SetpointMsg, u32)> = log
+        .as_ref()
+        .map(|(l, _)| {
+            let topic = Channel::Setpoint.topic();
+            l.messages
+                .iter()
+                .filter(|m| m.topic == topic)
+                .filter_map(|m| Some((bess_bus::schema::decode(&m.data, &topic).ok()?, m.sequence)))
+                .filter(|(s, _): &(SetpointMsg, u32)| s.header.sender == o.battery)
+                .collect()
+        })
+        .unwrap_or_default();
+    let ready = setpoints.iter().filter(|(s, _)| s.ready != 0).count();
+    items.push(item(
+        "announced itself",
+        ready > 0,
+        if ready > 0 {
+            format!("{ready} ready announcement(s) on {}", Channel::Setpoint)
+        } else {
+            format!(
+                "no SetpointMsg with ready = 1 from battery {} (contract §3: announce every 50 ms until the first measurement)",
+                o.battery
+            )
+        },
+    ));
+    let answers: Vec<&SetpointMsg> = setpoints
+        .iter()
+        .map(|(s, _)| s)
+        .filter(|s| s.ready == 0)
+        .collect();
+    let ticks: Vec<u64> = answers.iter().map(|s| s.header.tick).collect();
+    let in_order = ticks.iter().copied().eq(0..v.scenario.time.ticks());
+    let in_order_item = item(
+        "answered every measurement, once, in tick order",
+        in_order,
+        if in_order {
+            format!(
+                "{} setpoints for ticks 0–{}",
+                ticks.len(),
+                ticks.len().saturating_sub(1)
+            )
+        } else {
+            let first_bad = ticks
+                .iter()
+                .enumerate()
+                .find(|(k, t)| **t != *k as u64)
+                .map_or(
+                    format!(
+                        "only {} of {} ticks answered",
+                        ticks.len(),
+                        v.scenario.time.ticks()
+                    ),
+                    |(k, t)| format!("setpoint {k} carries tick {t}, expected {k}"),
+                );
+            format!("{first_bad} (contract §4: one SetpointMsg per measurement, header tick = the measurement's)")
+        },
+    );
+    let seqs: Vec<u64> = setpoints.iter().map(|(s, _)| s.header.seq).collect();
+    let gapless = seqs.iter().copied().eq(1..=seqs.len() as u64);
+    let exit = outcome
+        .exits
+        .iter()
+        .find(|(n, _)| *n == name)
+        .and_then(|(_, s)| *s);
+    let clean = exit.is_some_and(|s| s.code() == Some(0));
+    let gapless_item = item(
+        "numbered its samples 1, 2, 3, …",
+        gapless,
+        if gapless {
+            format!("{} setpoint samples without a gap", seqs.len())
+        } else {
+            "header.seq of bess/setpoint is not 1, 2, 3, … (contract §4: a gap counts as a lost sample)".into()
+        },
+    );
+    let exit_item = item(
+        "exited 0 when the plant said stop",
+        clean,
+        match exit {
+            Some(s) if clean => format!("{s}"),
+            Some(s) => {
+                format!("it ended with {s} (contract §6: a measurement with stop = 1 means exit 0)")
+            }
+            None => "its end is unknown".into(),
+        },
+    );
+    if ready > 0 {
+        items.extend([in_order_item, gapless_item, exit_item]);
+    } else {
+        // Nothing after the announcement can be judged when the run never started.
+        for i in [in_order_item, gapless_item, exit_item] {
+            items.push(Item {
+                passed: None,
+                detail: "the run did not start without its announcement".into(),
+                ..i
+            });
+        }
+    }
+    if o.expect_identical {
+        let mut sim = crate::Sim::new(&v);
+        sim.setpoint_log = Some(Vec::new());
+        while !sim.done() {
+            sim.step();
+        }
+        let want: Vec<u64> = sim
+            .setpoint_log
+            .take()
+            .unwrap_or_default()
+            .into_iter()
+            .filter(|(_, j, _)| *j == i)
+            .map(|(_, _, p)| p.to_bits())
+            .collect();
+        let got: Vec<u64> = answers.iter().map(|s| s.power.to_bits()).collect();
+        let first = want.iter().zip(&got).position(|(a, b)| a != b);
+        let same = first.is_none() && want.len() == got.len();
+        items.push(item(
+            "setpoints bit-identical to bess-agent",
+            same,
+            match first {
+                None if same => format!("{} setpoints equal bit for bit", got.len()),
+                None => format!("{} setpoints, bess-agent gives {}", got.len(), want.len()),
+                Some(k) => format!(
+                    "tick {k}: P = {:?}, bess-agent gives {:?}",
+                    f64::from_bits(got[k]),
+                    f64::from_bits(want[k])
+                ),
+            },
+        ));
+    }
+
+    // 2. Realtime.
+    let outcome = run(Mode::Realtime, "realtime")?;
+    let timing = outcome.report.timing.as_ref();
+    let late = timing.and_then(|t| t.late_setpoints.get(i).copied());
+    // The same run's bess-agents are the baseline: the host's stalls delay them too.
+    let baseline = timing.map_or(0, |t| {
+        t.late_setpoints
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| *j != i)
+            .map(|(_, &l)| l)
+            .max()
+            .unwrap_or(0)
+    });
+    let ticks = v.scenario.time.ticks();
+    let allowed = baseline + ticks / 100;
+    items.push(match late {
+        Some(late) => item(
+            "answered in time (realtime)",
+            late <= allowed,
+            format!(
+                "{late} of {ticks} setpoints late at {} Hz; the run's bess-agents: at most {baseline} (passes up to theirs + 1 % of ticks = {allowed}; contract §4: the plant applies what arrived by its deadline)",
+                v.scenario.time.tick_rate_hz
+            ),
+        ),
+        None => Item {
+            name: "answered in time (realtime)",
+            passed: Some(false),
+            detail: format!(
+                "the realtime run reported no timing ({})",
+                outcome.message.unwrap_or_default()
+            ),
+        },
+    });
+
+    // 3. Alone: plant loss and SIGTERM.
+    items.push(alone(o, &v, &file, Stop::PlantSilent)?);
+    items.push(alone(o, &v, &file, Stop::Sigterm)?);
+    Ok(items)
+}
+
+fn toml_of(v: &ValidScenario) -> Result<String> {
+    Ok(toml::to_string(&v.scenario)?)
+}
+
+enum Stop {
+    PlantSilent,
+    Sigterm,
+}
+
+/// Starts the program with a contract of a run that has no plant.
+fn alone(o: &Options, v: &ValidScenario, file: &Path, how: Stop) -> Result<Item> {
+    let run_id = format!("confalone{}", std::process::id());
+    let ns = Namespace::new(&run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+    let contract = agents::write_contract(v, &ns, o.battery, Mode::Realtime, o.out)?;
+    let launch = agents::AgentLaunch {
+        battery: o.battery,
+        program: o.program.program.clone().into(),
+        args: o.program.args.clone(),
+        external: true,
+    };
+    let id = o.battery.to_string();
+    let scenario = file.to_string_lossy().into_owned();
+    let mut child = agents::command(
+        &launch,
+        &[],
+        &[
+            "--scenario",
+            &scenario,
+            "--id",
+            &id,
+            "--run-id",
+            &run_id,
+            "--mode",
+            "realtime",
+        ],
+        Some(&contract),
+    )
+    .stdout(Stdio::null())
+    .stderr(Stdio::null())
+    .spawn()?;
+    let started = Instant::now();
+    let (name, want, within) = match how {
+        Stop::PlantSilent => (
+            "exits 3 when the plant is silent",
+            3,
+            Duration::from_secs(9),
+        ),
+        Stop::Sigterm => ("exits 5 on SIGTERM", 5, Duration::from_secs(3)),
+    };
+    if let Stop::Sigterm = how {
+        std::thread::sleep(Duration::from_secs(1));
+        sys::signal(child.id(), sys::SIGTERM);
+    }
+    let status = loop {
+        if let Some(s) = child.try_wait()? {
+            break Some(s);
+        }
+        if started.elapsed() > within {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    bess_bus::remove_namespace_files(&run_id);
+    let took = started.elapsed();
+    Ok(match status {
+        Some(s) if s.code() == Some(want) => item(name, true, format!("{s} after {took:.1?}")),
+        Some(s) => item(
+            name,
+            false,
+            format!("it ended with {s} after {took:.1?} (contract §6: exit code {want})"),
+        ),
+        None => item(
+            name,
+            false,
+            format!("still running after {within:?}: killed (contract §6: exit code {want})"),
+        ),
+    })
+}

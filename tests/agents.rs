@@ -1,0 +1,344 @@
+//! Agents that are not ours (agent/CONTRACT.md), end to end with the real
+//! launcher, plant and recorder: our own `bess-agent` started as an external
+//! program, the Python package's no-cooperation agent next to three Rust agents,
+//! and broken programs (tests/agents/*.py), each named in a clear error.
+
+mod common;
+
+use common::{out_dir, processes_of, shm_files_of, text};
+use std::path::Path;
+
+/// The runs here share two cores: one at a time, so realtime figures mean something.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn report(dir: &Path) -> serde_json::Value {
+    let s = std::fs::read_to_string(dir.join("report.json")).expect("report.json");
+    serde_json::from_str(&s).expect("valid JSON")
+}
+
+/// Whether `python3` has the `iceoryx2` package (CI installs it; a machine without
+/// it skips the Python tests with a notice instead of failing them, unless CI is set).
+fn python_ready() -> bool {
+    let ok = std::process::Command::new("python3")
+        .args(["-c", "import iceoryx2"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must install the Python package: python3 -m pip install iceoryx2==0.10.0"
+        );
+        eprintln!("NOTE: python3 has no iceoryx2 package (pip install iceoryx2==0.10.0): Python agent test NOT RUN");
+    }
+    ok
+}
+
+fn assert_nothing_left(id: &str) {
+    assert!(
+        processes_of(id).is_empty(),
+        "orphans: {:?}",
+        processes_of(id)
+    );
+    assert!(shm_files_of(id).is_empty(), "left: {:?}", shm_files_of(id));
+}
+
+#[test]
+fn bess_agent_started_as_an_external_program_is_bit_identical_to_sim() {
+    let _one = serial();
+    let dir = out_dir("extself");
+    let agent = Path::new(env!("CARGO_BIN_EXE_bess-hil")).with_file_name("bess-agent");
+    let override_ = format!("3={}", agent.display());
+    let out = common::bess_hil(&[
+        "run",
+        "case1-event",
+        "--mode",
+        "lockstep",
+        "--ticks",
+        "20000",
+        "--run-id",
+        "extself",
+        "--agent-program",
+        &override_,
+        "--out",
+        dir.to_str().unwrap_or(""),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}{}",
+        text(&out.stdout),
+        text(&out.stderr)
+    );
+    let r = report(&dir);
+    assert_eq!(r["agents"][2]["external"], true, "{}", r["agents"]);
+    assert!(dir.join("agent-3-contract.json").exists());
+    // Against sim over the same 20 000 ticks.
+    let v = common::load_with("case1-event", |s| {
+        s.time.horizon = 20_000.0 * s.time.step;
+    });
+    let mut sim = serde_json::to_value(common::run(&v)).expect("json");
+    let mut got = r.clone();
+    for o in [&mut sim, &mut got] {
+        if let Some(o) = o.as_object_mut() {
+            for k in [
+                "timing",
+                "recording",
+                "schedulability",
+                "agents",
+                "scenario",
+                "coverage",
+            ] {
+                o.remove(k);
+            }
+        }
+    }
+    assert_eq!(got, sim);
+    assert_nothing_left("extself");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_python_no_cooperation_agent_runs_next_to_three_rust_agents_in_real_time() {
+    let _one = serial();
+    if !python_ready() {
+        return;
+    }
+    let dir = out_dir("pymix");
+    let out = common::bess_hil(&[
+        "run",
+        "default",
+        "--ticks",
+        "3000",
+        "--run-id",
+        "pymix",
+        "--agent-program",
+        "2=python3 agent/python/examples/no_cooperation.py",
+        "--out",
+        dir.to_str().unwrap_or(""),
+    ]);
+    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+    // The run completes; a battery that does not cooperate breaks the funnel claims
+    // on its edges, which the report says (exit 1), not a process failure.
+    assert_eq!(out.status.code(), Some(1), "{stdout}{stderr}");
+    assert!(stderr.contains("claims violated"), "{stderr}");
+    assert!(
+        stdout.contains("external agents: battery 2: python3"),
+        "{stdout}"
+    );
+    let r = report(&dir);
+    assert_eq!(r["coverage"]["complete"], true, "{}", r["coverage"]);
+    assert!(
+        r["failures"].as_array().is_none_or(|f| f.is_empty()),
+        "{}",
+        r["failures"]
+    );
+    // Battery 2 follows its own load: P_2(k) = D_2(k) at every tick it answered.
+    let (log, _) = bess_hil::replay::load(&[dir.join("run.mcap")]).expect("the log decodes");
+    let loads: std::collections::HashMap<u64, f64> = bess_bus::schema::messages::<
+        bess_bus::MeasurementMsg,
+    >(&log, bess_bus::Channel::Measurement(2))
+    .expect("measurements")
+    .into_iter()
+    .map(|m| (m.header.tick, m.load))
+    .collect();
+    let own: Vec<(u64, f64)> =
+        bess_bus::schema::messages::<bess_bus::SetpointMsg>(&log, bess_bus::Channel::Setpoint)
+            .expect("setpoints")
+            .into_iter()
+            .filter(|s| s.header.sender == 2 && s.ready == 0)
+            .map(|s| (s.header.tick, s.power))
+            .collect();
+    assert!(
+        own.len() >= 2_900,
+        "battery 2 answered {} of 3000 ticks",
+        own.len()
+    );
+    for (k, p) in &own {
+        assert_eq!(Some(p), loads.get(k), "tick {k}");
+    }
+    let late = &r["timing"]["late_setpoints"][1];
+    println!(
+        "mixed realtime run: Python agent answered {} of 3000 ticks, {} late; p99 lateness {} µs",
+        own.len(),
+        late,
+        r["timing"]["lateness_p99_us"]
+    );
+    assert_nothing_left("pymix");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// One broken program as battery 2 of a short lockstep run.
+fn broken(tag: &str, script: &str) -> (Option<i32>, String, String) {
+    let dir = out_dir(tag);
+    let program = format!("2=python3 tests/agents/{script}");
+    let out = common::bess_hil(&[
+        "run",
+        "default",
+        "--mode",
+        "lockstep",
+        "--ticks",
+        "500",
+        "--run-id",
+        tag,
+        "--agent-program",
+        &program,
+        "--out",
+        dir.to_str().unwrap_or(""),
+    ]);
+    assert_nothing_left(tag);
+    std::fs::remove_dir_all(&dir).ok();
+    (out.status.code(), text(&out.stdout), text(&out.stderr))
+}
+
+#[test]
+fn broken_agent_programs_are_named_and_leave_nothing_behind() {
+    let _one = serial();
+    if !python_ready() {
+        return;
+    }
+    // Exits at once: the run cannot start, and says which agent and how.
+    let (code, _, err) = broken("brexit", "exits_at_once.py");
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("agent 2 exited (exit code 7) before it announced itself"),
+        "{err}"
+    );
+    // The wrong iceoryx2 type name: its own open fails, naming the service.
+    let (code, _, err) = broken("brtype", "wrong_type_name.py");
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("opening bess/setpoint with payload bess_hil::NotASetpoint"),
+        "{err}"
+    );
+    assert!(err.contains("IncompatibleTypes"), "{err}");
+    // Never answers: after 5 s of silence it counts as dead; the others carry on.
+    let (code, out, err) = broken("brhang", "never_answers.py");
+    assert!(err.contains("agent 2 hung"), "{err}");
+    assert!(code == Some(1) || code == Some(8), "{code:?} {out}{err}");
+}
+
+/// `bess-hil conformance` on a program; returns its stdout and exit code.
+fn conformance(tag: &str, extra: &[&str], program: &[&str]) -> (Option<i32>, String) {
+    let dir = out_dir(tag);
+    let mut args = vec!["conformance", "--out", dir.to_str().unwrap_or("")];
+    args.extend_from_slice(extra);
+    args.extend_from_slice(program);
+    let out = common::bess_hil(&args);
+    std::fs::remove_dir_all(&dir).ok();
+    let stdout = text(&out.stdout);
+    println!("{stdout}");
+    (out.status.code(), stdout)
+}
+
+#[test]
+fn bess_agent_passes_conformance_bit_identically() {
+    let _one = serial();
+    let agent = Path::new(env!("CARGO_BIN_EXE_bess-hil")).with_file_name("bess-agent");
+    let agent = agent.to_string_lossy().into_owned();
+    let (code, out) = conformance("confself", &["--expect-identical"], &[&agent]);
+    assert_eq!(code, Some(0), "{out}");
+    for item in [
+        "PASS        announced itself",
+        "PASS        answered every measurement, once, in tick order: 2000 setpoints",
+        "PASS        exited 0 when the plant said stop",
+        "PASS        setpoints bit-identical to bess-agent: 2000 setpoints equal bit for bit",
+        "PASS        answered in time (realtime)",
+        "PASS        exits 3 when the plant is silent",
+        "PASS        exits 5 on SIGTERM",
+    ] {
+        assert!(out.contains(item), "missing {item:?} in\n{out}");
+    }
+}
+
+#[test]
+fn the_python_examples_pass_conformance_and_a_broken_one_fails_naming_the_rule() {
+    let _one = serial();
+    if !python_ready() {
+        return;
+    }
+    let (code, out) = conformance(
+        "confpy",
+        &[],
+        &["python3", "agent/python/examples/no_cooperation.py"],
+    );
+    assert_eq!(code, Some(0), "{out}");
+    assert!(!out.contains("FAIL"), "{out}");
+    let (code, out) = conformance(
+        "confbad",
+        &[],
+        &["python3", "tests/agents/exits_at_once.py"],
+    );
+    assert_eq!(code, Some(1), "{out}");
+    assert!(
+        out.contains("FAIL        announced itself: no SetpointMsg with ready = 1 from battery 2 (contract §3"),
+        "{out}"
+    );
+    assert!(out.contains("NOT CHECKED"), "{out}");
+}
+
+#[test]
+fn the_python_estimator_port_allocates_by_pcal_on_its_own_estimates() {
+    let _one = serial();
+    let selftest = std::process::Command::new("python3")
+        .args(["agent/python/examples/estimator_step.py", "--self-test"])
+        .output()
+        .expect("python3");
+    assert!(selftest.status.success(), "{}", text(&selftest.stderr));
+    if !python_ready() {
+        return;
+    }
+    let dir = out_dir("pyest");
+    let out = common::bess_hil(&[
+        "run",
+        "default",
+        "--mode",
+        "lockstep",
+        "--ticks",
+        "1000",
+        "--run-id",
+        "pyest",
+        "--agent-program",
+        "2=python3 agent/python/examples/estimator_step.py",
+        "--out",
+        dir.to_str().unwrap_or(""),
+    ]);
+    assert!(
+        matches!(out.status.code(), Some(0) | Some(1)),
+        "{}{}",
+        text(&out.stdout),
+        text(&out.stderr)
+    );
+    let (log, _) = bess_hil::replay::load(&[dir.join("run.mcap")]).expect("the log");
+    let soc: std::collections::HashMap<u64, f64> = bess_bus::schema::messages::<
+        bess_bus::MeasurementMsg,
+    >(&log, bess_bus::Channel::Measurement(2))
+    .expect("measurements")
+    .into_iter()
+    .map(|m| (m.header.tick, m.soc))
+    .collect();
+    let mine: Vec<bess_bus::SetpointMsg> =
+        bess_bus::schema::messages::<bess_bus::SetpointMsg>(&log, bess_bus::Channel::Setpoint)
+            .expect("setpoints")
+            .into_iter()
+            .filter(|s| s.header.sender == 2 && s.ready == 0)
+            .collect();
+    assert_eq!(mine.len(), 1000);
+    for s in &mine {
+        let e = soc[&s.header.tick];
+        let pcal = bess_agent::allocation::allocate(
+            bess_config::AllocationRule::Paper,
+            0.1,
+            1e-3,
+            e,
+            0.0,
+            s.power_estimate,
+            s.soc_estimate,
+        );
+        assert_eq!(s.power.to_bits(), pcal.to_bits(), "tick {}", s.header.tick);
+    }
+    assert_nothing_left("pyest");
+    std::fs::remove_dir_all(&dir).ok();
+}
