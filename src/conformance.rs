@@ -3,7 +3,8 @@
 //! on its own, and reports item by item, each failure naming the rule it broke:
 //!
 //! 1. lockstep run: it announced itself; it answered every measurement, once, in
-//!    tick order, with no sequence gap; it exited 0 when the plant said stop; and,
+//!    tick order, with no sequence gap; it kept the ordering rule on the edge
+//!    messages it sent and applied; it exited 0 when the plant said stop; and,
 //!    with `expect_identical`, its setpoints are bit-identical to `bess-agent`'s;
 //! 2. realtime run: its setpoints arrived by the plant's deadlines (at most the
 //!    run's own bess-agents' late count + 1 % of ticks: the host's stalls delay all);
@@ -201,6 +202,11 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
             });
         }
     }
+    items.push(ordering_item(
+        log.as_ref().map(|(l, _)| l),
+        o.battery,
+        &ticks,
+    ));
     if o.expect_identical {
         let mut sim = crate::Sim::new(&v);
         sim.setpoint_log = Some(Vec::new());
@@ -272,6 +278,79 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
     items.push(alone(o, &v, &file, Stop::PlantSilent)?);
     items.push(alone(o, &v, &file, Stop::Sigterm)?);
     Ok(items)
+}
+
+/// The ordering rule on what the program sent and applied: every edge message it
+/// put on the wire carries the tick of a step it answered, and every message its
+/// telemetry says it applied at tick k went on the wire before k.
+fn ordering_item(log: Option<&bess_recorder::Log>, battery: u32, answered: &[u64]) -> Item {
+    let name = "kept the ordering rule";
+    let Some(log) = log else {
+        return Item {
+            name,
+            passed: None,
+            detail: "no log".into(),
+        };
+    };
+    let answered: std::collections::HashSet<u64> = answered.iter().copied().collect();
+    let mut sent = 0;
+    let mut applied = 0;
+    for m in &log.messages {
+        match Channel::parse(&m.topic) {
+            Some(Channel::Edge(id)) if id == battery => {
+                let Ok(e) = bess_bus::schema::decode::<bess_bus::EdgeMsg>(&m.data, &m.topic) else {
+                    continue;
+                };
+                sent += 1;
+                if !answered.contains(&e.header.tick) {
+                    return item(
+                        name,
+                        false,
+                        format!(
+                            "an edge message to {} carries tick {}, at which it answered no measurement (contract §4: edge messages go out during the step of their tick)",
+                            e.to, e.header.tick
+                        ),
+                    );
+                }
+            }
+            Some(Channel::Telemetry) => {
+                let Ok(t) = bess_bus::schema::decode::<bess_bus::TelemetryMsg>(&m.data, &m.topic)
+                else {
+                    continue;
+                };
+                if t.header.sender != battery {
+                    continue;
+                }
+                let n = (t.applied_count as usize).min(t.applied.len());
+                for a in &t.applied[..n] {
+                    applied += 1;
+                    if a.wire_tick >= t.header.tick {
+                        return item(
+                            name,
+                            false,
+                            format!(
+                                "at tick {} it applied a message of agent {} put on the wire at tick {} (contract §4: apply at tick k only messages with header tick < k)",
+                                t.header.tick, a.from, a.wire_tick
+                            ),
+                        );
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    if sent == 0 && applied == 0 {
+        return Item {
+            name,
+            passed: None,
+            detail: "it sent no edge message and reported none applied (no telemetry)".into(),
+        };
+    }
+    item(
+        name,
+        true,
+        format!("{sent} edge messages sent during their steps; {applied} applied, each from an earlier tick"),
+    )
 }
 
 fn toml_of(v: &ValidScenario) -> Result<String> {

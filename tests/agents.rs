@@ -244,6 +244,7 @@ fn bess_agent_passes_conformance_bit_identically() {
         "PASS        announced itself",
         "PASS        answered every measurement, once, in tick order: 2000 setpoints",
         "PASS        exited 0 when the plant said stop",
+        "PASS        kept the ordering rule",
         "PASS        setpoints bit-identical to bess-agent: 2000 setpoints equal bit for bit",
         "PASS        answered in time (realtime)",
         "PASS        exits 3 when the plant is silent",
