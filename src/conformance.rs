@@ -8,7 +8,7 @@
 //!    with `expect_identical`, its setpoints are bit-identical to `bess-agent`'s;
 //! 2. realtime run: its setpoints arrived by the plant's deadlines (at most the
 //!    run's own bess-agents' late count + 1 % of ticks: the host's stalls delay all);
-//! 3. alone, with no plant: it exits 3 once the plant is silent for 5 s, and 5 on
+//! 3. alone, with no plant: it exits 3 once the plant is silent for 10 s, and 5 on
 //!    SIGTERM.
 
 use crate::launch::{self, agents, RunOptions};
@@ -398,7 +398,7 @@ fn alone(o: &Options, v: &ValidScenario, file: &Path, how: Stop) -> Result<Item>
         Stop::PlantSilent => (
             "exits 3 when the plant is silent",
             3,
-            Duration::from_secs(9),
+            Duration::from_secs_f64(agents::PLANT_DEADLINE_S + 4.0),
         ),
         Stop::Sigterm => ("exits 5 on SIGTERM", 5, Duration::from_secs(3)),
     };

@@ -137,27 +137,18 @@ fn the_python_no_cooperation_agent_runs_next_to_three_rust_agents_in_real_time()
     );
     // Battery 2 follows its own load: P_2(k) = D_2(k) at every tick it answered.
     let (log, _) = bess_hil::replay::load(&[dir.join("run.mcap")]).expect("the log decodes");
-    let loads: std::collections::HashMap<u64, f64> = bess_bus::schema::messages::<
-        bess_bus::MeasurementMsg,
-    >(&log, bess_bus::Channel::Measurement(2))
-    .expect("measurements")
-    .into_iter()
-    .map(|m| (m.header.tick, m.load))
-    .collect();
-    let own: Vec<(u64, f64)> =
-        bess_bus::schema::messages::<bess_bus::SetpointMsg>(&log, bess_bus::Channel::Setpoint)
-            .expect("setpoints")
-            .into_iter()
-            .filter(|s| s.header.sender == 2 && s.ready == 0)
-            .map(|s| (s.header.tick, s.power))
-            .collect();
+    let loads = common::measurements_of(&log, 2);
+    let own: Vec<(u64, f64)> = common::setpoints_of(&log, 2)
+        .iter()
+        .map(|s| (s.header.tick, s.power))
+        .collect();
     assert!(
         own.len() >= 2_900,
         "battery 2 answered {} of 3000 ticks",
         own.len()
     );
     for (k, p) in &own {
-        assert_eq!(Some(p), loads.get(k), "tick {k}");
+        assert_eq!(Some(p), loads.get(k).map(|m| &m.load), "tick {k}");
     }
     let late = &r["timing"]["late_setpoints"][1];
     println!(
@@ -170,8 +161,9 @@ fn the_python_no_cooperation_agent_runs_next_to_three_rust_agents_in_real_time()
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// One broken program as battery 2 of a short lockstep run.
-fn broken(tag: &str, script: &str) -> (Option<i32>, String, String) {
+/// One broken program as battery 2 of a short lockstep run: its exit code, stdout,
+/// stderr and report.
+fn broken(tag: &str, script: &str) -> (Option<i32>, String, String, serde_json::Value) {
     let dir = out_dir(tag);
     let program = format!("2=python3 tests/agents/{script}");
     let out = common::bess_hil(&[
@@ -189,8 +181,9 @@ fn broken(tag: &str, script: &str) -> (Option<i32>, String, String) {
         dir.to_str().unwrap_or(""),
     ]);
     assert_nothing_left(tag);
+    let r = report(&dir);
     std::fs::remove_dir_all(&dir).ok();
-    (out.status.code(), text(&out.stdout), text(&out.stderr))
+    (out.status.code(), text(&out.stdout), text(&out.stderr), r)
 }
 
 #[test]
@@ -200,24 +193,36 @@ fn broken_agent_programs_are_named_and_leave_nothing_behind() {
         return;
     }
     // Exits at once: the run cannot start, and says which agent and how.
-    let (code, _, err) = broken("brexit", "exits_at_once.py");
+    let (code, _, err, _) = broken("brexit", "exits_at_once.py");
     assert_eq!(code, Some(2), "{err}");
     assert!(
         err.contains("agent 2 exited (exit code 7) before it announced itself"),
         "{err}"
     );
     // The wrong iceoryx2 type name: its own open fails, naming the service.
-    let (code, _, err) = broken("brtype", "wrong_type_name.py");
+    let (code, _, err, _) = broken("brtype", "wrong_type_name.py");
     assert_eq!(code, Some(2), "{err}");
     assert!(
         err.contains("opening bess/setpoint with payload bess_hil::NotASetpoint"),
         "{err}"
     );
     assert!(err.contains("IncompatibleTypes"), "{err}");
-    // Never answers: after 5 s of silence it counts as dead; the others carry on.
-    let (code, out, err) = broken("brhang", "never_answers.py");
-    assert!(err.contains("agent 2 hung"), "{err}");
-    assert!(code == Some(1) || code == Some(8), "{code:?} {out}{err}");
+    // Never answers: after 5 s of silence it counts as dead; the others carry on
+    // (their own plant deadline, 10 s, outlasts the plant's wait for it).
+    let (code, out, err, r) = broken("brhang", "never_answers.py");
+    let deaths = r["timing"]["agent_deaths"].to_string();
+    assert!(deaths.contains("agent 2 hung"), "{deaths}\n{err}");
+    // The plant SIGKILLs the hung process: that one failure, none of the others.
+    let failures = r["failures"].as_array().cloned().unwrap_or_default();
+    assert!(
+        !failures.is_empty()
+            && failures
+                .iter()
+                .all(|f| f.as_str().is_some_and(|f| f.starts_with("bess-agent 2 "))),
+        "{failures:?}\n{err}"
+    );
+    assert_eq!(r["coverage"]["complete"], true, "{}", r["coverage"]);
+    assert_eq!(code, Some(8), "{out}{err}");
 }
 
 /// `bess-hil conformance` on a program; returns its stdout and exit code.
@@ -313,22 +318,10 @@ fn the_python_estimator_port_allocates_by_pcal_on_its_own_estimates() {
         text(&out.stderr)
     );
     let (log, _) = bess_hil::replay::load(&[dir.join("run.mcap")]).expect("the log");
-    let soc: std::collections::HashMap<u64, f64> = bess_bus::schema::messages::<
-        bess_bus::MeasurementMsg,
-    >(&log, bess_bus::Channel::Measurement(2))
-    .expect("measurements")
-    .into_iter()
-    .map(|m| (m.header.tick, m.soc))
-    .collect();
-    let mine: Vec<bess_bus::SetpointMsg> =
-        bess_bus::schema::messages::<bess_bus::SetpointMsg>(&log, bess_bus::Channel::Setpoint)
-            .expect("setpoints")
-            .into_iter()
-            .filter(|s| s.header.sender == 2 && s.ready == 0)
-            .collect();
-    assert_eq!(mine.len(), 1000);
+    let soc = common::measurements_of(&log, 2);
+    let mine = common::setpoints_of(&log, 2);
     for s in &mine {
-        let e = soc[&s.header.tick];
+        let e = soc[&s.header.tick].soc;
         let pcal = bess_agent::allocation::allocate(
             bess_config::AllocationRule::Paper,
             0.1,

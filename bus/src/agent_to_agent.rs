@@ -18,16 +18,7 @@ pub enum EdgeKind {
     Sample = 2,
 }
 
-impl TryFrom<u8> for EdgeKind {
-    type Error = CodeError;
-    fn try_from(code: u8) -> Result<Self, CodeError> {
-        use EdgeKind::*;
-        [Request, Reply, Sample]
-            .into_iter()
-            .find(|k| *k as u8 == code)
-            .ok_or(CodeError::new("EdgeKind", code))
-    }
-}
+crate::kind_codes!(EdgeKind: Request, Reply, Sample);
 
 /// The wire code of an estimator: its [`Estimator::index`] (0 power, 1 SoC).
 pub fn estimator_code(e: Estimator) -> u8 {

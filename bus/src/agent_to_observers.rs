@@ -66,24 +66,15 @@ pub enum AgentEventKind {
     LinkFault = 6,
 }
 
-impl TryFrom<u8> for AgentEventKind {
-    type Error = CodeError;
-    fn try_from(code: u8) -> Result<Self, CodeError> {
-        use AgentEventKind::*;
-        [
-            FunnelStarted,
-            EdgeDropped,
-            FunnelViolation,
-            ForcedTrigger,
-            MarginExchange,
-            Retry,
-            LinkFault,
-        ]
-        .into_iter()
-        .find(|k| *k as u8 == code)
-        .ok_or(CodeError::new("AgentEventKind", code))
-    }
-}
+crate::kind_codes!(
+    AgentEventKind: FunnelStarted,
+    EdgeDropped,
+    FunnelViolation,
+    ForcedTrigger,
+    MarginExchange,
+    Retry,
+    LinkFault,
+);
 
 /// Agent → observers: one [`bess_agent::AgentEvent`].
 #[derive(

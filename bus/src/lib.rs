@@ -24,6 +24,23 @@
 //! depend on it). Kind bytes are `#[repr(u8)]` enums whose `TryFrom<u8>` rejects
 //! unknown codes ([`CodeError`]).
 
+/// `TryFrom<u8>` for a `#[repr(u8)]` kind enum: the listed variants by their code,
+/// any other code a [`CodeError`] (never a default).
+macro_rules! kind_codes {
+    ($t:ident: $($v:ident),+ $(,)?) => {
+        impl TryFrom<u8> for $t {
+            type Error = $crate::CodeError;
+            fn try_from(code: u8) -> Result<Self, $crate::CodeError> {
+                [$($t::$v),+]
+                    .into_iter()
+                    .find(|k| *k as u8 == code)
+                    .ok_or($crate::CodeError::new(stringify!($t), code))
+            }
+        }
+    };
+}
+pub(crate) use kind_codes;
+
 pub mod agent_to_agent;
 pub mod agent_to_observers;
 pub mod agent_to_plant;

@@ -24,23 +24,14 @@ pub enum SupervisionKind {
     RestartRequested = 5,
 }
 
-impl TryFrom<u8> for SupervisionKind {
-    type Error = u8;
-    fn try_from(code: u8) -> Result<Self, u8> {
-        use SupervisionKind::*;
-        [
-            Crashed,
-            Respawned,
-            GivenUp,
-            Departed,
-            Rejoined,
-            RestartRequested,
-        ]
-        .into_iter()
-        .find(|k| *k as u8 == code)
-        .ok_or(code)
-    }
-}
+crate::kind_codes!(
+    SupervisionKind: Crashed,
+    Respawned,
+    GivenUp,
+    Departed,
+    Rejoined,
+    RestartRequested,
+);
 
 /// Launcher → plant (+ observers): an agent process crashed, was respawned, or is
 /// given up; plant → observers: the tick at which it took the battery out or back

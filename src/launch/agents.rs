@@ -12,6 +12,10 @@ use bess_config::{AgentProgram, ValidScenario};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+/// How long an agent waits for a measurement before it exits 3: longer than the
+/// plant's agent deadline (5 s), which a hung agent holds a lockstep plant for.
+pub const PLANT_DEADLINE_S: f64 = 10.0;
+
 /// The environment variable holding the path of an external agent's contract file.
 pub const CONTRACT_ENV: &str = "BESS_AGENT_CONTRACT";
 
@@ -160,7 +164,7 @@ pub fn write_contract(
         "tick_rate_hz": v.scenario.time.tick_rate_hz,
         "step_h": v.scenario.time.step,
         "ticks": v.scenario.time.ticks(),
-        "plant_deadline_s": 5.0,
+        "plant_deadline_s": PLANT_DEADLINE_S,
         "subscriber_expired_connection_buffer": 4,
         "services": ns.agent_qos(v, id),
         "layouts": bess_bus::contract::layouts(),

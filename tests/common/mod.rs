@@ -59,6 +59,27 @@ pub fn bess_hil(args: &[&str]) -> Output {
         .expect("start bess-hil")
 }
 
+/// Battery `id`'s setpoints in a log (answers, not ready announcements), in order.
+pub fn setpoints_of(log: &bess_recorder::Log, id: u32) -> Vec<bess_bus::SetpointMsg> {
+    bess_bus::schema::messages::<bess_bus::SetpointMsg>(log, bess_bus::Channel::Setpoint)
+        .expect("setpoints decode")
+        .into_iter()
+        .filter(|s| s.header.sender == id && s.ready == 0)
+        .collect()
+}
+
+/// Battery `id`'s measurements in a log, by tick.
+pub fn measurements_of(
+    log: &bess_recorder::Log,
+    id: u32,
+) -> std::collections::HashMap<u64, bess_bus::MeasurementMsg> {
+    bess_bus::schema::messages::<bess_bus::MeasurementMsg>(log, bess_bus::Channel::Measurement(id))
+        .expect("measurements decode")
+        .into_iter()
+        .map(|m| (m.header.tick, m))
+        .collect()
+}
+
 pub fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }

@@ -25,8 +25,10 @@ struct Args {
     /// realtime: act on the newest measurement only; lockstep: on every one, in order.
     #[arg(long, value_enum, default_value = "realtime")]
     mode: Mode,
-    /// Stop (exit code 3) when the plant sends nothing for this many seconds.
-    #[arg(long, default_value_t = 5.0)]
+    /// Stop (exit code 3) when the plant sends nothing for this many seconds. It must
+    /// exceed the plant's agent deadline (5 s): in lockstep a hung neighbour holds the
+    /// plant that long before it counts as dead, and the live agents must outlast it.
+    #[arg(long, default_value_t = 10.0)]
     plant_deadline_s: f64,
     #[command(flatten)]
     controls: ControlArgs,

@@ -204,7 +204,7 @@ class Agent:
         except Exception as e:  # an open that fails names the service and why
             print(f"bess-agent {self.id} (python): {e}", file=sys.stderr)
             sys.exit(ERROR)
-        deadline_s = float(self.contract.get("plant_deadline_s", 5.0))
+        deadline_s = float(self.contract.get("plant_deadline_s", 10.0))
         stepped, announced, last_heard = False, 0.0, time.monotonic()
         while True:
             if stop["now"] or not self._node_alive():
