@@ -43,7 +43,6 @@ impl std::fmt::Display for Item {
 pub struct Options<'a> {
     /// The scenario (its file for the processes) and the battery the program runs.
     pub scenario: &'a ValidScenario,
-    pub scenario_path: &'a Path,
     pub battery: u32,
     pub program: AgentProgram,
     pub ticks: u64,
@@ -60,16 +59,17 @@ fn item(name: &'static str, ok: bool, detail: String) -> Item {
     }
 }
 
-fn short(v: &ValidScenario, ticks: u64) -> Result<ValidScenario> {
-    let mut s = v.scenario.clone();
-    s.time.horizon = ticks as f64 * s.time.step;
-    Ok(bess_config::validate(s, "conformance scenario")?)
-}
-
 /// Runs every check; the items in order.
 pub fn check(o: &Options) -> Result<Vec<Item>> {
     let mut items = Vec::new();
-    let v = short(o.scenario, o.ticks)?;
+    // The processes read the shortened scenario from a file.
+    let (v, file) = crate::scenarios::with_time(
+        o.scenario.clone(),
+        &o.scenario.scenario.name,
+        None,
+        Some(o.ticks),
+        o.out,
+    )?;
     let i = v.index_of(o.battery).ok_or_else(|| {
         anyhow::anyhow!(
             "the scenario has no battery {} (ids {:?})",
@@ -77,10 +77,6 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
             v.ids
         )
     })?;
-    // The processes read the shortened scenario from a file.
-    std::fs::create_dir_all(o.out)?;
-    let file = o.out.join("conformance-scenario.toml");
-    bess_bus::run_dir::write_atomic(&file, toml_of(&v)?)?;
     let name = format!("bess-agent {}", o.battery);
     let run = |mode: Mode, tag: &str| {
         launch::run(
@@ -351,10 +347,6 @@ fn ordering_item(log: Option<&bess_recorder::Log>, battery: u32, answered: &[u64
         true,
         format!("{sent} edge messages sent during their steps; {applied} applied, each from an earlier tick"),
     )
-}
-
-fn toml_of(v: &ValidScenario) -> Result<String> {
-    Ok(toml::to_string(&v.scenario)?)
 }
 
 enum Stop {

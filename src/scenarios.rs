@@ -114,6 +114,42 @@ pub fn as_file(source: &Source, dir: &Path) -> Result<PathBuf> {
     }
 }
 
+/// The scenario with a changed tick rate or length, validated again and written to
+/// `out/scenario.toml` for the processes to read (`from` names the original in
+/// errors). `bess-hil run --tick-rate-hz/--ticks` and `conformance` use it.
+pub fn with_time(
+    v: ValidScenario,
+    from: &str,
+    tick_rate_hz: Option<f64>,
+    ticks: Option<u64>,
+    out: &Path,
+) -> Result<(ValidScenario, PathBuf)> {
+    let mut s = v.scenario;
+    let uses_csv = s.batteries.iter().any(|b| {
+        b.load
+            .iter()
+            .any(|t| matches!(t, bess_config::LoadTerm::Csv { .. }))
+    });
+    if uses_csv {
+        anyhow::bail!(
+            "{from}: --tick-rate-hz/--ticks cannot rewrite a scenario with csv loads; edit a copy instead"
+        );
+    }
+    if let Some(hz) = tick_rate_hz {
+        s.time.tick_rate_hz = hz;
+    }
+    if let Some(n) = ticks {
+        s.time.horizon = n as f64 * s.time.step;
+    }
+    let changed = format!("{from} (with --tick-rate-hz/--ticks)");
+    let v = bess_config::validate(s, &changed)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let file = out.join(bess_bus::run_dir::SCENARIO);
+    let text = toml::to_string(&v.scenario).context("writing the changed scenario as TOML")?;
+    bess_bus::run_dir::write_atomic(&file, text)?;
+    Ok((v, file))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{out_dir, processes_of, shm_files_of, text};
+use common::{processes_of, shm_files_of, text, Scratch};
 use std::path::Path;
 
 /// The runs here share two cores: one at a time, so realtime figures mean something.
@@ -37,6 +37,31 @@ fn python_ready() -> bool {
     ok
 }
 
+/// `bess-hil run SCENARIO` with `program` as one battery's agent (`ID=COMMAND`).
+fn run_with(
+    scenario: &str,
+    mode: &str,
+    ticks: &str,
+    run_id: &str,
+    program: &str,
+    dir: &Path,
+) -> std::process::Output {
+    common::bess_hil(&[
+        "run",
+        scenario,
+        "--mode",
+        mode,
+        "--ticks",
+        ticks,
+        "--run-id",
+        run_id,
+        "--agent-program",
+        program,
+        "--out",
+        dir.to_str().unwrap_or_default(),
+    ])
+}
+
 fn assert_nothing_left(id: &str) {
     assert!(
         processes_of(id).is_empty(),
@@ -49,23 +74,17 @@ fn assert_nothing_left(id: &str) {
 #[test]
 fn bess_agent_started_as_an_external_program_is_bit_identical_to_sim() {
     let _one = serial();
-    let dir = out_dir("extself");
+    let dir = Scratch::new("extself");
     let agent = Path::new(env!("CARGO_BIN_EXE_bess-hil")).with_file_name("bess-agent");
     let override_ = format!("3={}", agent.display());
-    let out = common::bess_hil(&[
-        "run",
+    let out = run_with(
         "case1-event",
-        "--mode",
         "lockstep",
-        "--ticks",
         "20000",
-        "--run-id",
         "extself",
-        "--agent-program",
         &override_,
-        "--out",
-        dir.to_str().unwrap_or(""),
-    ]);
+        &dir,
+    );
     assert!(
         out.status.success(),
         "{}{}",
@@ -97,7 +116,6 @@ fn bess_agent_started_as_an_external_program_is_bit_identical_to_sim() {
     }
     assert_eq!(got, sim);
     assert_nothing_left("extself");
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
@@ -106,19 +124,15 @@ fn the_python_no_cooperation_agent_runs_next_to_three_rust_agents_in_real_time()
     if !python_ready() {
         return;
     }
-    let dir = out_dir("pymix");
-    let out = common::bess_hil(&[
-        "run",
+    let dir = Scratch::new("pymix");
+    let out = run_with(
         "default",
-        "--ticks",
+        "realtime",
         "3000",
-        "--run-id",
         "pymix",
-        "--agent-program",
         "2=python3 agent/python/examples/no_cooperation.py",
-        "--out",
-        dir.to_str().unwrap_or(""),
-    ]);
+        &dir,
+    );
     let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
     // The run completes; a battery that does not cooperate breaks the funnel claims
     // on its edges, which the report says (exit 1), not a process failure.
@@ -158,31 +172,16 @@ fn the_python_no_cooperation_agent_runs_next_to_three_rust_agents_in_real_time()
         r["timing"]["lateness_p99_us"]
     );
     assert_nothing_left("pymix");
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 /// One broken program as battery 2 of a short lockstep run: its exit code, stdout,
 /// stderr and report.
 fn broken(tag: &str, script: &str) -> (Option<i32>, String, String, serde_json::Value) {
-    let dir = out_dir(tag);
+    let dir = Scratch::new(tag);
     let program = format!("2=python3 tests/agents/{script}");
-    let out = common::bess_hil(&[
-        "run",
-        "default",
-        "--mode",
-        "lockstep",
-        "--ticks",
-        "500",
-        "--run-id",
-        tag,
-        "--agent-program",
-        &program,
-        "--out",
-        dir.to_str().unwrap_or(""),
-    ]);
+    let out = run_with("default", "lockstep", "500", tag, &program, &dir);
     assert_nothing_left(tag);
     let r = report(&dir);
-    std::fs::remove_dir_all(&dir).ok();
     (out.status.code(), text(&out.stdout), text(&out.stderr), r)
 }
 
@@ -227,12 +226,11 @@ fn broken_agent_programs_are_named_and_leave_nothing_behind() {
 
 /// `bess-hil conformance` on a program; returns its stdout and exit code.
 fn conformance(tag: &str, extra: &[&str], program: &[&str]) -> (Option<i32>, String) {
-    let dir = out_dir(tag);
-    let mut args = vec!["conformance", "--out", dir.to_str().unwrap_or("")];
+    let dir = Scratch::new(tag);
+    let mut args = vec!["conformance", "--out", dir.to_str().unwrap_or_default()];
     args.extend_from_slice(extra);
     args.extend_from_slice(program);
     let out = common::bess_hil(&args);
-    std::fs::remove_dir_all(&dir).ok();
     let stdout = text(&out.stdout);
     println!("{stdout}");
     (out.status.code(), stdout)
@@ -296,21 +294,15 @@ fn the_python_estimator_port_allocates_by_pcal_on_its_own_estimates() {
     if !python_ready() {
         return;
     }
-    let dir = out_dir("pyest");
-    let out = common::bess_hil(&[
-        "run",
+    let dir = Scratch::new("pyest");
+    let out = run_with(
         "default",
-        "--mode",
         "lockstep",
-        "--ticks",
         "1000",
-        "--run-id",
         "pyest",
-        "--agent-program",
         "2=python3 agent/python/examples/estimator_step.py",
-        "--out",
-        dir.to_str().unwrap_or(""),
-    ]);
+        &dir,
+    );
     assert!(
         matches!(out.status.code(), Some(0) | Some(1)),
         "{}{}",
@@ -334,5 +326,4 @@ fn the_python_estimator_port_allocates_by_pcal_on_its_own_estimates() {
         assert_eq!(s.power.to_bits(), pcal.to_bits(), "tick {}", s.header.tick);
     }
     assert_nothing_left("pyest");
-    std::fs::remove_dir_all(&dir).ok();
 }

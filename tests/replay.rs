@@ -7,7 +7,7 @@ mod common;
 
 use bess_bus::{Namespace, SetpointMsg};
 use bess_recorder::{decode_with_schema, Value};
-use common::{bess_hil, out_dir, text};
+use common::{bess_hil, text, Scratch};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -46,7 +46,7 @@ fn leaves(v: &Value, out: &mut Vec<Value>) {
 
 #[test]
 fn a_segmented_realtime_run_replays_verifies_exports_and_plays() {
-    let dir = out_dir("replay");
+    let dir = Scratch::new("replay");
     let out = bess_hil(&[
         "run",
         "default",
@@ -74,8 +74,7 @@ fn a_segmented_realtime_run_replays_verifies_exports_and_plays() {
 
     // Read as one run: the report from the log equals the live one on the claims
     // (the plant's ticks say which setpoint was in force, late or not).
-    let (log, read) =
-        bess_hil::replay::load(std::slice::from_ref(&dir)).expect("the run's segments");
+    let (log, read) = bess_hil::replay::load(&[dir.to_path_buf()]).expect("the run's segments");
     assert_eq!(read, files);
     assert!(log.complete);
     let replayed = bess_hil::replay::report(&log, &files).expect("replay report");
@@ -199,7 +198,7 @@ fn a_segmented_realtime_run_replays_verifies_exports_and_plays() {
             "--lead-in-s",
             "0.5",
         ])
-        .arg(&dir)
+        .arg(&*dir)
         .stdout(std::process::Stdio::piped())
         .spawn()
         .expect("start play");
@@ -260,5 +259,4 @@ fn a_segmented_realtime_run_replays_verifies_exports_and_plays() {
             assert!(len > 10_000, "{}: {len} bytes", f.display());
         }
     }
-    std::fs::remove_dir_all(&dir).ok();
 }

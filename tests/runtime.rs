@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{out_dir, pids_of, processes_of, shm_files_of, text};
+use common::{pids_of, processes_of, shm_files_of, text, Scratch};
 
 fn run(args: &[&str]) -> Output {
     common::bess_hil(args)
@@ -57,7 +57,7 @@ fn without_timing(mut v: serde_json::Value) -> serde_json::Value {
 
 #[test]
 fn lockstep_case1_is_bit_identical_to_sim() {
-    let dir = out_dir("lockstep");
+    let dir = Scratch::new("lockstep");
     let out = run(&[
         "run",
         "case1-event",
@@ -173,13 +173,12 @@ fn lockstep_case1_is_bit_identical_to_sim() {
         "{:?}",
         shm_files_of("lockc1")
     );
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn lockstep_kill_and_restart_of_an_agent_process_matches_sim() {
     // Agent 2 is SIGKILLed at 0.5 h and a fresh process started at 1.0 h.
-    let dir = out_dir("killrestart");
+    let dir = Scratch::new("killrestart");
     let out = run(&[
         "run",
         "fault-kill-restart",
@@ -209,14 +208,13 @@ fn lockstep_kill_and_restart_of_an_agent_process_matches_sim() {
         "the kill was planned"
     );
     assert!(shm_files_of("lockkill").is_empty());
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn lockstep_with_lossy_links_matches_sim() {
     // Faults are drawn from the seed per message, so the processes inject exactly
     // the drops, duplicates and delays the in-process runner does.
-    let dir = out_dir("lossy");
+    let dir = Scratch::new("lossy");
     let out = run(&[
         "run",
         "fault-lossy-links",
@@ -241,12 +239,11 @@ fn lockstep_with_lossy_links_matches_sim() {
             .unwrap_or(0)
             > 50
     );
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn realtime_kill_and_restart_survivors_keep_the_funnel() {
-    let dir = out_dir("rtkill");
+    let dir = Scratch::new("rtkill");
     let out = run(&[
         "run",
         "fault-kill-restart",
@@ -292,12 +289,11 @@ fn realtime_kill_and_restart_survivors_keep_the_funnel() {
     assert_eq!(r["non_finite_values"], 0);
     assert!(processes_of("rtkill").is_empty());
     assert!(shm_files_of("rtkill").is_empty());
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn a_sigkilled_run_never_blocks_the_next_one_with_the_same_id() {
-    let dir = out_dir("stale");
+    let dir = Scratch::new("stale");
     let mut launcher = start_run("stale", &dir, Stdio::null());
     std::thread::sleep(Duration::from_millis(500));
     // SIGKILL everything: the launcher gets no chance to clean up.
@@ -329,12 +325,11 @@ fn a_sigkilled_run_never_blocks_the_next_one_with_the_same_id() {
         "{:?}",
         shm_files_of("stale")
     );
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn realtime_default_at_1khz_completes_with_its_report() {
-    let dir = out_dir("realtime");
+    let dir = Scratch::new("realtime");
     let started = Instant::now();
     let out = run(&[
         "run",
@@ -382,12 +377,11 @@ fn realtime_default_at_1khz_completes_with_its_report() {
     assert_eq!(stats["bess/measurement/1.messages"], "20001");
     assert!(stats["bess/setpoint.messages"].parse::<u64>().unwrap_or(0) >= 4 * 19_000);
     assert!(shm_files_of("rtdef").is_empty());
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn a_sigkilled_recorder_leaves_a_log_readable_up_to_its_last_flush() {
-    let dir = out_dir("reckill");
+    let dir = Scratch::new("reckill");
     let launcher = start_run("reckill", &dir, Stdio::null());
     std::thread::sleep(Duration::from_secs(3));
     let pid = *pids_of("reckill", &["bess-recorder"])
@@ -447,12 +441,11 @@ fn a_sigkilled_recorder_leaves_a_log_readable_up_to_its_last_flush() {
     }
     assert_eq!(again.attachments, log.attachments);
     assert_eq!(again.metadata, log.metadata);
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn two_concurrent_runs_do_not_see_each_other() {
-    let (da, db) = (out_dir("iso-a"), out_dir("iso-b"));
+    let (da, db) = (Scratch::new("iso-a"), Scratch::new("iso-b"));
     let spawn = |id: &str, dir: &Path| {
         Command::new(env!("CARGO_BIN_EXE_bess-hil"))
             .args([
@@ -476,13 +469,11 @@ fn two_concurrent_runs_do_not_see_each_other() {
     let expected = sim_report("default");
     assert_eq!(without_timing(report(&da)), expected);
     assert_eq!(without_timing(report(&db)), expected);
-    std::fs::remove_dir_all(&da).ok();
-    std::fs::remove_dir_all(&db).ok();
 }
 
 #[test]
 fn sigterm_stops_every_process_and_leaves_no_shared_memory() {
-    let dir = out_dir("sigterm");
+    let dir = Scratch::new("sigterm");
     let mut launcher = start_run("sigterm", &dir, Stdio::piped());
     assert_eq!(processes_of("sigterm").len(), 5, "plant + 4 agents running");
     std::thread::sleep(Duration::from_secs(1));
@@ -514,12 +505,11 @@ fn sigterm_stops_every_process_and_leaves_no_shared_memory() {
         "{:?}",
         shm_files_of("sigterm")
     );
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn plant_death_stops_every_agent_within_a_second_and_still_reports() {
-    let dir = out_dir("plantdeath");
+    let dir = Scratch::new("plantdeath");
     let launcher = start_run("plantdeath", &dir, Stdio::piped());
     std::thread::sleep(Duration::from_secs(1));
     let plant = *pids_of("plantdeath", &["bess-plant"])
@@ -568,12 +558,11 @@ fn plant_death_stops_every_agent_within_a_second_and_still_reports() {
         "{:?}",
         shm_files_of("plantdeath")
     );
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn bad_input_starts_no_process() {
-    let dir = out_dir("bad");
+    let dir = Scratch::new("bad");
     let file = dir.with_extension("toml");
     let base = std::fs::read_to_string(common::scenario_path("default")).expect("default");
     std::fs::write(&file, base.replacen("k_r = 5.0", "k_r = 1.0", 1)).expect("write");
@@ -602,7 +591,7 @@ fn bad_input_starts_no_process() {
 /// `--agent-cpus/--fifo/--mlockall`: the new agent announced no controls.)
 #[test]
 fn a_restarted_agent_keeps_the_launchers_real_time_flags() {
-    let dir = out_dir("restartflags");
+    let dir = Scratch::new("restartflags");
     let out = run(&[
         "run",
         "fault-kill-restart",
@@ -642,5 +631,4 @@ fn a_restarted_agent_keeps_the_launchers_real_time_flags() {
     }
     assert!(processes_of("rflags").is_empty());
     assert!(shm_files_of("rflags").is_empty());
-    std::fs::remove_dir_all(&dir).ok();
 }

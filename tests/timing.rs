@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{bess_hil, out_dir, text};
+use common::{bess_hil, text, Scratch};
 use serde_json::Value;
 use std::path::Path;
 use std::sync::Mutex;
@@ -43,7 +43,7 @@ fn bare_loop(dir: &Path, seconds: u32) -> Value {
 /// A 10 s realtime run at 1 kHz against the bare loop measured just before it.
 fn realtime_against_the_bare_loop(scenario: &str, tag: &str) {
     let _serial = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
-    let dir = out_dir(tag);
+    let dir = Scratch::new(tag);
     std::fs::create_dir_all(&dir).expect("dir");
     let base = bare_loop(&dir, 10);
     let o = bess_hil(&[
@@ -95,7 +95,6 @@ fn realtime_against_the_bare_loop(scenario: &str, tag: &str) {
     for e in r["estimators"].as_array().expect("estimators") {
         assert!(f(&e["funnel_ratio_max"]) < 1.0, "{}", e["estimator"]);
     }
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
@@ -134,7 +133,7 @@ fn a_plant_compute_spike_is_recorded_and_both_overrun_policies_keep_plant_time()
     let step = v.scenario.time.step;
     let period = 1_000_000u64;
     for policy in ["skip", "catch-up"] {
-        let dir = out_dir(&format!("spike-{policy}"));
+        let dir = Scratch::new(&format!("spike-{policy}"));
         let o = bess_hil(&[
             "run",
             "fault-plant-spike",
@@ -209,6 +208,5 @@ fn a_plant_compute_spike_is_recorded_and_both_overrun_policies_keep_plant_time()
             after.iter().filter(|&&p| p > 0).count(),
             log.len()
         );
-        std::fs::remove_dir_all(&dir).ok();
     }
 }

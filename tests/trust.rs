@@ -6,8 +6,8 @@
 
 mod common;
 
-use common::{out_dir, pids_of, processes_of, shm_files_of, text};
-use std::path::{Path, PathBuf};
+use common::{out_dir, pids_of, processes_of, shm_files_of, text, Scratch};
+use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
@@ -18,25 +18,6 @@ fn bess_hil(args: &[&str]) -> Output {
 fn report(dir: &Path) -> serde_json::Value {
     let s = std::fs::read_to_string(dir.join("report.json")).expect("report.json");
     serde_json::from_str(&s).expect("valid JSON")
-}
-
-/// A test's scratch directory, removed when the test ends, also when it fails.
-struct Scratch(PathBuf);
-impl Scratch {
-    fn new(tag: &str) -> Scratch {
-        Scratch(out_dir(tag))
-    }
-}
-impl std::ops::Deref for Scratch {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
 }
 
 /// A `bess-hil run` in the background. If the test ends before it does (a failed

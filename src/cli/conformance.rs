@@ -30,15 +30,13 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let (v, source) = bess_hil::scenarios::load(&a.scenario)?;
-    let path = bess_hil::scenarios::as_file(&source, &a.out)?;
+    let (v, _) = bess_hil::scenarios::load(&a.scenario)?;
     let program = bess_config::AgentProgram {
         program: a.agent[0].clone(),
         args: a.agent[1..].to_vec(),
     };
     let items = bess_hil::conformance::check(&bess_hil::conformance::Options {
         scenario: &v,
-        scenario_path: &path,
         battery: a.battery,
         program,
         ticks: a.ticks,

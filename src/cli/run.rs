@@ -75,7 +75,8 @@ pub fn run(a: Args) -> Result<()> {
     let mut path = bess_hil::scenarios::as_file(&source, &out)?;
     if tick_rate_hz.is_some() || ticks.is_some() {
         // The processes read the scenario file: they get the changed one.
-        (v, path) = with_overrides(v, &path, tick_rate_hz, ticks, &out)?;
+        let from = path.display().to_string();
+        (v, path) = bess_hil::scenarios::with_time(v, &from, tick_rate_hz, ticks, &out)?;
     }
     let gates = gates::Gates {
         max_miss_rate,
@@ -135,40 +136,4 @@ pub fn run(a: Args) -> Result<()> {
         gates.check(t)?;
     }
     Ok(())
-}
-
-/// The scenario with a changed tick rate or length, validated again and written to
-/// OUT/scenario.toml for the processes to read.
-fn with_overrides(
-    v: ValidScenario,
-    path: &Path,
-    tick_rate_hz: Option<f64>,
-    ticks: Option<u64>,
-    out: &Path,
-) -> Result<(ValidScenario, PathBuf)> {
-    let mut s = v.scenario;
-    let uses_csv = s.batteries.iter().any(|b| {
-        b.load
-            .iter()
-            .any(|t| matches!(t, bess_config::LoadTerm::Csv { .. }))
-    });
-    if uses_csv {
-        anyhow::bail!(
-            "{}: --tick-rate-hz/--ticks cannot rewrite a scenario with csv loads; edit a copy instead",
-            path.display()
-        );
-    }
-    if let Some(hz) = tick_rate_hz {
-        s.time.tick_rate_hz = hz;
-    }
-    if let Some(n) = ticks {
-        s.time.horizon = n as f64 * s.time.step;
-    }
-    let changed = format!("{} (with --tick-rate-hz/--ticks)", path.display());
-    let v = bess_config::validate(s, &changed)?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let file = out.join("scenario.toml");
-    let text = toml::to_string(&v.scenario).context("writing the changed scenario as TOML")?;
-    bess_bus::run_dir::write_atomic(&file, text)?;
-    Ok((v, file))
 }

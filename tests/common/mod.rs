@@ -42,6 +42,30 @@ pub fn ensure_built() {
     });
 }
 
+/// A test's scratch directory, removed when the test ends, also when it fails.
+pub struct Scratch(PathBuf);
+impl Scratch {
+    pub fn new(tag: &str) -> Scratch {
+        Scratch(out_dir(tag))
+    }
+}
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
 /// A fresh scratch directory for one test.
 pub fn out_dir(tag: &str) -> PathBuf {
     ensure_built();
