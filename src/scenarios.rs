@@ -27,6 +27,7 @@ macro_rules! builtin {
 
 /// Every built-in scenario, by name.
 pub const BUILTIN: &[Builtin] = &[
+    builtin!("case1-certified"),
     builtin!("case1-event"),
     builtin!("case2-baseline"),
     builtin!("case3-plug-and-play"),

@@ -96,7 +96,11 @@ fn case1_event_trigger_meets_every_claim() {
     println!("{r}");
     assert_funnel_held(&r);
     assert_steady_within_bound(&r);
-    assert_zeno_free(&r, v.scenario.time.ticks(), v.scenario.trigger.power.c0);
+    assert_zeno_free(
+        &r,
+        v.scenario.time.ticks(),
+        v.scenario.trigger.power.c0.expect("c0"),
+    );
     // Intermittent: far fewer messages than continuous exchange (one per tick per directed edge).
     for e in &r.estimators {
         assert!(
@@ -174,7 +178,11 @@ fn case4_twelve_batteries_scale() {
     assert_eq!(r.batteries, 12);
     assert_funnel_held(&r);
     assert_steady_within_bound(&r);
-    assert_zeno_free(&r, v.scenario.time.ticks(), v.scenario.trigger.power.c0);
+    assert_zeno_free(
+        &r,
+        v.scenario.time.ticks(),
+        v.scenario.trigger.power.c0.expect("c0"),
+    );
     assert!(r.supply_demand.relative_imbalance_before_knee < 5e-3);
     let spread = r.depletion.floor_time_spread_h.expect("all reach a1");
     let base = no_cooperation_spread("case4-12-bess");

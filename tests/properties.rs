@@ -110,10 +110,11 @@ fn scenario(c: &Case) -> Scenario {
         lambda: 2.0,
     };
     let trig = |h_bar: Option<f64>| TriggerParams {
-        c0: 4.0,
-        c1: 20.0,
-        alpha: 1.0,
+        c0: Some(4.0),
+        c1: Some(20.0),
+        alpha: Some(1.0),
         h_bar,
+        ..Default::default()
     };
     let self_mode = c.mode == TriggerMode::SelfTriggered;
     let mut s = Scenario {
@@ -155,6 +156,7 @@ fn scenario(c: &Case) -> Scenario {
             rule: self_mode.then_some(SelfRule::Stable),
             xi_bar: None,
             leader: None,
+            protocol: None,
             power: trig(self_mode.then_some(1000.0)),
             soc: trig(self_mode.then_some(1000.0)),
         },

@@ -7,7 +7,7 @@ use crate::config::AgentConfig;
 use crate::estimator::{AverageEstimator, EstimatorStats, EstimatorTelemetry, Law};
 use crate::message::{AgentEvent, EdgeMessage, Estimator, LinkChange};
 use crate::transport::Verdict;
-use bess_config::TriggerMode;
+use bess_config::{soc_step, Protocol, TriggerMode};
 
 /// The plant's measurement of this battery at a tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,8 +76,8 @@ impl Agent {
             _ => (Law::Ppc, Law::Ppc),
         };
         let estimators = [
-            AverageEstimator::new(config.power, power_law, &config.neighbours),
-            AverageEstimator::new(config.soc, soc_law, &config.neighbours),
+            AverageEstimator::new(config.power, power_law, config.id, &config.neighbours),
+            AverageEstimator::new(config.soc, soc_law, config.id, &config.neighbours),
         ];
         Agent {
             config,
@@ -152,6 +152,30 @@ impl Agent {
         for (k, est) in self.estimators.iter_mut().enumerate() {
             est.integrate(input.time, sh.dt, signals[k].0, &sh);
         }
+        if sh.protocol == Protocol::Certified {
+            // The certified updates predict x(k+1): the load linearly, the SoC by
+            // the plant's own eq. (1) step with this tick's setpoint.
+            let soc_next = if m.connected {
+                soc_step(m.soc, out.setpoint.power, sh.dt, self.config.time_scale)
+            } else {
+                m.soc
+            };
+            let predictions = [
+                self.estimators[0].linear_prediction(m.load, sh.dt),
+                soc_next,
+            ];
+            for (k, est) in self.estimators.iter_mut().enumerate() {
+                est.publish(
+                    me,
+                    input.tick,
+                    input.time,
+                    signals[k].0,
+                    predictions[k],
+                    &sh,
+                    &mut out.messages,
+                );
+            }
+        }
         out.verdicts.clear();
         for m in &out.messages {
             let v = if self.config.transport.is_lossless() {
@@ -197,12 +221,14 @@ mod tests {
                 alpha: 1.0,
             },
             h_bar: Some(1000.0),
+            certified: None,
         };
         AgentConfig {
             id,
             neighbours: vec![peer],
             shared: Shared {
                 mode,
+                protocol: Protocol::Exchange,
                 peer_model: PeerModel::Linear,
                 period_ticks: 1,
                 self_rule: SelfRule::Stable,
@@ -216,6 +242,7 @@ mod tests {
             power: est(Estimator::Power, 0.15, 0.004, 0.01),
             soc: est(Estimator::Soc, 0.10, 0.002, 0.003),
             soc_floor: 0.1,
+            time_scale: 1.0,
             allocation: AllocationRule::Paper,
             epsilon: 1e-3,
             is_leader: false,

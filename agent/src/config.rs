@@ -4,7 +4,8 @@
 use crate::transport::Transport;
 use crate::trigger::Threshold;
 use bess_config::{
-    AllocationRule, EstimatorParams, PeerModel, SelfRule, TriggerMode, TriggerParams, ValidScenario,
+    AllocationRule, CertifiedParams, EstimatorParams, PeerModel, Protocol, SelfRule, TriggerMode,
+    TriggerParams, ValidScenario,
 };
 use thiserror::Error;
 
@@ -31,21 +32,30 @@ pub const XI_BAR: f64 = 0.5;
 pub struct EstimatorConfig {
     pub kind: Estimator,
     pub params: EstimatorParams,
+    /// Eq. (10)'s threshold (unused, and NaN, under the certified protocol).
     pub threshold: Threshold,
     pub h_bar: Option<f64>,
+    /// The certified protocol's parameters (`None` under every other protocol).
+    pub certified: Option<CertifiedParams>,
 }
 
 impl EstimatorConfig {
-    fn new(kind: Estimator, params: EstimatorParams, t: &TriggerParams) -> Self {
+    fn new(
+        kind: Estimator,
+        params: EstimatorParams,
+        t: &TriggerParams,
+        certified: Option<CertifiedParams>,
+    ) -> Self {
         EstimatorConfig {
             kind,
             params,
             threshold: Threshold {
-                c0: t.c0,
-                c1: t.c1,
-                alpha: t.alpha,
+                c0: t.c0.unwrap_or(f64::NAN),
+                c1: t.c1.unwrap_or(f64::NAN),
+                alpha: t.alpha.unwrap_or(f64::NAN),
             },
             h_bar: t.h_bar,
+            certified,
         }
     }
 }
@@ -54,6 +64,8 @@ impl EstimatorConfig {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Shared {
     pub mode: TriggerMode,
+    /// How `event` mode carries an edge event.
+    pub protocol: Protocol,
     /// How an end models the peer's estimate between events when monitoring (10).
     pub peer_model: PeerModel,
     /// Exchange every this many ticks (continuous: 1).
@@ -82,6 +94,8 @@ pub struct AgentConfig {
     pub power: EstimatorConfig,
     pub soc: EstimatorConfig,
     pub soc_floor: f64,
+    /// T of eq. (1) of this battery (the certified SoC prediction uses it).
+    pub time_scale: f64,
     pub allocation: AllocationRule,
     pub epsilon: f64,
     /// Node baseline: this agent is fed the network average load.
@@ -107,6 +121,11 @@ impl AgentConfig {
             neighbours,
             shared: Shared {
                 mode: s.trigger.mode,
+                protocol: if s.certified() {
+                    Protocol::Certified
+                } else {
+                    Protocol::Exchange
+                },
                 peer_model: s.trigger.peer_model.unwrap_or_default(),
                 period_ticks,
                 self_rule: s.trigger.rule.unwrap_or_default(),
@@ -117,9 +136,20 @@ impl AgentConfig {
                 retry_ticks: RETRY_TICKS,
                 dt: s.time.step,
             },
-            power: EstimatorConfig::new(Estimator::Power, s.estimator.power, &s.trigger.power),
-            soc: EstimatorConfig::new(Estimator::Soc, s.estimator.soc, &s.trigger.soc),
+            power: EstimatorConfig::new(
+                Estimator::Power,
+                s.estimator.power,
+                &s.trigger.power,
+                v.certified.map(|c| c[0]),
+            ),
+            soc: EstimatorConfig::new(
+                Estimator::Soc,
+                s.estimator.soc,
+                &s.trigger.soc,
+                v.certified.map(|c| c[1]),
+            ),
             soc_floor: s.soc_floor,
+            time_scale: s.batteries[i].time_scale,
             allocation: s.allocation.rule,
             epsilon: s.allocation.epsilon,
             is_leader: s.trigger.mode == TriggerMode::Node && s.trigger.leader == Some(id),

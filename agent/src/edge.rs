@@ -14,6 +14,7 @@
 //! [`Payload::Sample`] at the same scheduled tick and switch when the peer's
 //! arrives. The node baseline broadcasts samples and couples linearly.
 
+use crate::certified::CertifiedEdge;
 use crate::config::{EstimatorConfig, Shared};
 use crate::funnel::{coupling_term, inside_funnel, Funnel};
 use crate::message::{AgentEvent, EdgeMessage, Estimator, GuardAction, Payload};
@@ -116,11 +117,14 @@ pub struct EdgeLink {
     pub(crate) force_exchange: bool,
     /// Node baseline: the peer just (re)joined and needs this end's broadcast value.
     pub(crate) needs_greeting: bool,
+    /// Certified protocol: the edge models both ends hold.
+    pub(crate) cem: CertifiedEdge,
 }
 
 impl EdgeLink {
-    /// A link that is up at t = 0 with its funnel started at t = 0 (configured ρ0).
-    pub fn new(peer: u32, cfg: &EstimatorConfig) -> EdgeLink {
+    /// A link of `me` to `peer` that is up at t = 0 with its funnel started at
+    /// t = 0 (configured ρ0).
+    pub fn new(me: u32, peer: u32, cfg: &EstimatorConfig) -> EdgeLink {
         EdgeLink {
             peer,
             up: true,
@@ -141,6 +145,7 @@ impl EdgeLink {
             since: 0,
             force_exchange: false,
             needs_greeting: false,
+            cem: CertifiedEdge::new(me, peer),
         }
     }
 
@@ -155,10 +160,49 @@ impl EdgeLink {
     }
     /// The coupling term this end applies now (0 without a held pair).
     pub fn coupling(&self) -> f64 {
-        match (self.up, self.held) {
-            (true, Some(h)) => h.h,
-            _ => 0.0,
+        if !self.up {
+            return 0.0;
         }
+        if self.cem.paired() {
+            return self.cem.coupling();
+        }
+        self.held.map_or(0.0, |h| h.h)
+    }
+
+    /// Certified protocol: the edge models (for tests and diagnostics).
+    pub fn certified(&self) -> &CertifiedEdge {
+        &self.cem
+    }
+
+    /// Drops the funnel (the certified edge restarts it at the next pairing).
+    pub(crate) fn drop_funnel(&mut self) {
+        self.funnel = None;
+    }
+
+    /// Certified protocol: steps 1–2 of the tick on this edge (see
+    /// [`CertifiedEdge::couple`]), against this edge's funnel.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn certified_couple(
+        &mut self,
+        kind: Estimator,
+        tick: u64,
+        time: f64,
+        estimate: f64,
+        params: &bess_config::EstimatorParams,
+        c: &bess_config::CertifiedParams,
+        events: &mut Vec<AgentEvent>,
+    ) -> crate::certified::Coupled {
+        self.cem.couple(
+            self.peer,
+            kind,
+            tick,
+            time,
+            estimate,
+            &mut self.funnel,
+            params,
+            c,
+            events,
+        )
     }
 
     /// The link went down: drop held terms and the funnel (rejoin restarts it).
@@ -177,9 +221,9 @@ impl EdgeLink {
     /// restarted peer knows nothing of it), messages sent before `tick` are dropped,
     /// and the edge rejoins through the handshake, which restarts the funnel.
     pub fn up(&mut self, tick: u64) {
+        self.since = tick;
         self.clear();
         self.up = true;
-        self.since = tick;
         self.needs_greeting = true;
     }
 
@@ -196,6 +240,7 @@ impl EdgeLink {
         self.last_monitored = None;
         self.force_exchange = false;
         self.needs_greeting = false;
+        self.cem.clear(self.since);
     }
 
     /// Opens an exchange: sends this end's estimate and waits for the reply.
@@ -302,6 +347,8 @@ impl EdgeLink {
                     });
                 }
             }
+            // Certified protocol messages are handled by `CertifiedEdge`.
+            Payload::Update { .. } | Payload::Reset => {}
             Payload::Sample { value } => match sh.mode {
                 TriggerMode::Node => self.peer_broadcast = Some(value),
                 _ => {

@@ -42,6 +42,12 @@ pub struct EstimatorStats {
     pub forced_triggers: u64,
     pub margin_exchanges: u64,
     pub funnel_violations: u64,
+    /// Certified protocol: ticks × edges with C ≥ 1.
+    pub certificate_failures: u64,
+    /// Certified protocol: ticks × edges whose own model error exceeded β.
+    pub prediction_misses: u64,
+    /// Certified protocol: edge resets (late updates, skipped ticks).
+    pub resyncs: u64,
 }
 
 /// What the estimator observed this tick (telemetry).
@@ -49,7 +55,8 @@ pub struct EstimatorStats {
 pub struct EstimatorTelemetry {
     /// Estimate x̂_i at this tick (before integrating the tick).
     pub estimate: f64,
-    /// Largest local |x̂_i − x̂_j(held)|/ρ_ij(t) over this agent's edges.
+    /// Largest local |x̂_i − x̂_j(held)|/ρ_ij(t) over this agent's edges; under the
+    /// certified protocol the largest certificate C (≥ the true |δ|/ρ).
     pub local_funnel_ratio: f64,
     /// Largest |dh̃/dt| observed on this agent's edges since the previous tick.
     pub h_tilde_rate: f64,
@@ -70,28 +77,39 @@ pub struct AverageEstimator {
     /// Rate of the local signal dx_i/dt over the last tick, to predict x(t + dt).
     signal_rate: f64,
     last_signal: Option<(u64, f64)>,
+    /// Last tick stepped (a certified edge resets after a skipped tick).
+    last_tick: Option<u64>,
     pub stats: EstimatorStats,
 }
 
 impl AverageEstimator {
-    pub fn new(cfg: EstimatorConfig, law: Law, neighbours: &[u32]) -> Self {
+    pub fn new(cfg: EstimatorConfig, law: Law, me: u32, neighbours: &[u32]) -> Self {
         AverageEstimator {
             cfg,
             law,
             z: 0.0,
             started: false,
-            edges: neighbours.iter().map(|&p| EdgeLink::new(p, &cfg)).collect(),
+            edges: neighbours
+                .iter()
+                .map(|&p| EdgeLink::new(me, p, &cfg))
+                .collect(),
             own_broadcast: None,
             next_broadcast: None,
             last_estimate: None,
             signal_rate: 0.0,
             last_signal: None,
+            last_tick: None,
             stats: EstimatorStats::default(),
         }
     }
 
     pub fn edges(&self) -> &[EdgeLink] {
         &self.edges
+    }
+
+    /// x̂_i of the last tick stepped.
+    pub fn last_estimate(&self) -> Option<f64> {
+        self.last_estimate.map(|(_, x)| x)
     }
 
     /// The internal state z_i.
@@ -173,6 +191,35 @@ impl AverageEstimator {
             estimate,
             ..Default::default()
         };
+        let skipped = self.last_tick.map_or(tick > 0, |k| k + 1 != tick);
+        self.last_tick = Some(tick);
+        if let (Law::Ppc, Some(c)) = (self.law, cfg.certified) {
+            for e in self.edges.iter_mut().filter(|e| e.is_up()) {
+                let peer = e.peer;
+                // Ticks this end did not step are propagations it missed.
+                let reset = if skipped {
+                    e.cem.start_reset(tick);
+                    true
+                } else {
+                    e.cem.receive(inbox, peer, cfg.kind, tick)
+                };
+                if reset {
+                    e.drop_funnel();
+                    ctx.events.push(AgentEvent::Guard {
+                        peer,
+                        estimator: cfg.kind,
+                        action: GuardAction::Resync,
+                    });
+                }
+                let coupled =
+                    e.certified_couple(cfg.kind, tick, time, estimate, &cfg.params, &c, ctx.events);
+                if let Some(cert) = coupled.certificate {
+                    telemetry.local_funnel_ratio = telemetry.local_funnel_ratio.max(cert);
+                }
+            }
+            self.count(events_before, ctx.events);
+            return telemetry;
+        }
         for e in &mut self.edges {
             e.apply_due(&mut ctx, &cfg, sh);
             telemetry.h_tilde_rate = telemetry.h_tilde_rate.max(e.trigger(&mut ctx, &cfg, sh));
@@ -186,18 +233,65 @@ impl AverageEstimator {
         if sh.mode == TriggerMode::Node {
             self.node_broadcast(&mut ctx);
         }
-        for ev in &ctx.events[events_before..] {
+        self.count(events_before, ctx.events);
+        self.stats.messages_sent += (ctx.out.len() - sent_before) as u64;
+        telemetry
+    }
+
+    /// Counts the tick's events into the stats.
+    fn count(&mut self, from: usize, events: &[AgentEvent]) {
+        for ev in &events[from..] {
             match ev {
-                AgentEvent::Guard {
-                    action: GuardAction::ForcedTrigger,
-                    ..
-                } => self.stats.forced_triggers += 1,
+                AgentEvent::Guard { action, .. } => match action {
+                    GuardAction::ForcedTrigger => self.stats.forced_triggers += 1,
+                    GuardAction::PredictionMissed => self.stats.prediction_misses += 1,
+                    GuardAction::Resync => self.stats.resyncs += 1,
+                    GuardAction::MarginExchange | GuardAction::Retry => {}
+                },
                 AgentEvent::FunnelViolation { .. } => self.stats.funnel_violations += 1,
+                AgentEvent::CertificateFailed { .. } => self.stats.certificate_failures += 1,
                 _ => {}
             }
         }
-        self.stats.messages_sent += (ctx.out.len() - sent_before) as u64;
-        telemetry
+    }
+
+    /// The linear one-tick prediction of the local signal, x(k) + ẋ·dt, i.e.
+    /// 2x(k) − x(k−1); a hold (x(k)) without a previous sample.
+    pub fn linear_prediction(&self, x: f64, dt: f64) -> f64 {
+        x + self.signal_rate * dt
+    }
+
+    /// Certified protocol, after [`AverageEstimator::integrate`]: propagates every
+    /// edge's models over the tick and sends the updates the own-error rule asks
+    /// for. `x` is the local signal at t, `x_pred` its prediction for t + dt.
+    #[allow(clippy::too_many_arguments)]
+    pub fn publish(
+        &mut self,
+        me: u32,
+        tick: u64,
+        time: f64,
+        x: f64,
+        x_pred: f64,
+        sh: &Shared,
+        out: &mut Vec<EdgeMessage>,
+    ) {
+        let (Law::Ppc, Some(c)) = (self.law, self.cfg.certified) else {
+            return;
+        };
+        let p = self.cfg.params;
+        // z is z(k+1) now; the coupling is still S(k).
+        let ks = p.k * self.coupling_sum();
+        let predicted = self.z + x_pred;
+        let rate = -p.k_r * self.z - ks + (x_pred - x) / sh.dt;
+        let before = out.len();
+        for e in self.edges.iter_mut().filter(|e| e.is_up()) {
+            let funnel = e.funnel().copied();
+            e.cem
+                .propagate(p.k, sh.dt, time + sh.dt, funnel.as_ref(), &c);
+            e.cem
+                .publish(me, e.peer, self.cfg.kind, tick, predicted, rate, &c, out);
+        }
+        self.stats.messages_sent += (out.len() - before) as u64;
     }
 
     /// Node baseline: switch to the broadcast sent last tick, broadcast again when
@@ -269,6 +363,7 @@ impl AverageEstimator {
         };
         let z1 = rk4(self.z, dt, c, s);
         if self.law == Law::Ppc
+            && self.cfg.certified.is_none()
             && matches!(sh.mode, TriggerMode::Event | TriggerMode::SelfTriggered)
         {
             let x1 = x + self.signal_rate * dt;

@@ -23,6 +23,7 @@
 
 pub mod agent;
 pub mod allocation;
+pub mod certified;
 pub mod config;
 pub mod driver;
 pub mod edge;

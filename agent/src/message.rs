@@ -44,6 +44,12 @@ pub enum Payload {
     /// Continuous/periodic modes: both ends send their estimate at the same tick and
     /// switch on receipt. Node mode: a broadcast of the sender's estimate.
     Sample { value: f64 },
+    /// Certified protocol: the sender's predicted estimate x̂(k+1) and its rate,
+    /// applied by both ends at the next tick as the model of the sender's estimate.
+    Update { value: f64, rate: f64 },
+    /// Certified protocol: the two ends' models of this edge differ (a late update,
+    /// a skipped tick): both clear the edge and rejoin through fresh updates.
+    Reset,
 }
 
 /// One message on a directed edge `from → to` for one estimator.
@@ -66,6 +72,8 @@ impl EdgeMessage {
             Payload::Request { .. } => 0,
             Payload::Reply { .. } => 1,
             Payload::Sample { .. } => 2,
+            Payload::Update { .. } => 3,
+            Payload::Reset => 4,
         };
         (self.sent_tick, self.from, self.estimator, self.seq, kind)
     }
@@ -93,6 +101,12 @@ pub enum GuardAction {
     /// A request went unanswered for `retry_ticks` and was sent again (lost
     /// message, or a peer that was not up yet).
     Retry,
+    /// Certified protocol: this end's model error exceeded its bound β (the
+    /// prediction bound b did not hold): this tick's certificate is not proven.
+    PredictionMissed,
+    /// Certified protocol: the edge's two ends held different models (a late
+    /// update or skipped ticks); both cleared it and rejoin (uncertified meanwhile).
+    Resync,
 }
 
 /// Something an agent reports about its own run (rare; not per tick).
@@ -114,6 +128,14 @@ pub enum AgentEvent {
         peer: u32,
         estimator: Estimator,
         xi: f64,
+    },
+    /// Certified protocol: the certificate C = (|μ| + β_ij + β_ji)/ρ reached 1, so
+    /// the funnel is no longer proven on this edge; both ends see it at the same
+    /// tick and restart the funnel around it. Never silent.
+    CertificateFailed {
+        peer: u32,
+        estimator: Estimator,
+        certificate: f64,
     },
     Guard {
         peer: u32,

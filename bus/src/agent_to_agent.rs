@@ -16,9 +16,14 @@ pub enum EdgeKind {
     Reply = 1,
     /// A one-way sample (node broadcast, self trigger).
     Sample = 2,
+    /// Certified protocol: the sender's predicted estimate (`value`) and its rate,
+    /// applied by both ends at `sent_tick + 1`.
+    Update = 3,
+    /// Certified protocol: the ends' models differ; both clear the edge.
+    Reset = 4,
 }
 
-crate::kind_codes!(EdgeKind: Request, Reply, Sample);
+crate::kind_codes!(EdgeKind: Request, Reply, Sample, Update, Reset);
 
 /// The wire code of an estimator: its [`Estimator::index`] (0 power, 1 SoC).
 pub fn estimator_code(e: Estimator) -> u8 {
@@ -73,6 +78,8 @@ impl EdgeMsg {
                 ..
             } => (EdgeKind::Reply, value, rate, apply_tick),
             Payload::Sample { value } => (EdgeKind::Sample, value, 0.0, 0),
+            Payload::Update { value, rate } => (EdgeKind::Update, value, rate, m.sent_tick + 1),
+            Payload::Reset => (EdgeKind::Reset, 0.0, 0.0, 0),
         };
         EdgeMsg {
             header,
@@ -111,6 +118,11 @@ impl EdgeMsg {
                 funnel_start: self.funnel_start,
             },
             EdgeKind::Sample => Payload::Sample { value: self.value },
+            EdgeKind::Update => Payload::Update {
+                value: self.value,
+                rate: self.rate,
+            },
+            EdgeKind::Reset => Payload::Reset,
         };
         Ok(EdgeMessage {
             from: self.header.sender,
@@ -142,6 +154,11 @@ mod tests {
                 funnel_start: 3.0,
             },
             Payload::Sample { value: -3.0 },
+            Payload::Update {
+                value: 0.5,
+                rate: -0.25,
+            },
+            Payload::Reset,
         ];
         for payload in cases {
             let m = EdgeMessage {
@@ -167,8 +184,8 @@ mod tests {
             ..Default::default()
         };
         assert!(good.to_message().is_ok());
-        let bad_kind = EdgeMsg { kind: 3, ..good };
-        assert_eq!(bad_kind.to_message(), Err(CodeError::new("EdgeKind", 3)));
+        let bad_kind = EdgeMsg { kind: 5, ..good };
+        assert_eq!(bad_kind.to_message(), Err(CodeError::new("EdgeKind", 5)));
         let bad_estimator = EdgeMsg {
             estimator: 2,
             ..good

@@ -64,6 +64,12 @@ pub enum AgentEventKind {
     Retry = 5,
     /// A lossy link dropped, duplicated or delayed a message.
     LinkFault = 6,
+    /// Certified protocol: C ≥ 1 on an edge (`a` = C).
+    CertificateFailed = 7,
+    /// Guard, certified protocol: a model error exceeded its bound β.
+    PredictionMissed = 8,
+    /// Guard, certified protocol: the edge was reset (late update, skipped ticks).
+    Resync = 9,
 }
 
 crate::kind_codes!(
@@ -74,6 +80,9 @@ crate::kind_codes!(
     MarginExchange,
     Retry,
     LinkFault,
+    CertificateFailed,
+    PredictionMissed,
+    Resync,
 );
 
 /// Agent → observers: one [`bess_agent::AgentEvent`].
@@ -115,6 +124,9 @@ impl AgentEventMsg {
             FunnelViolation {
                 peer, estimator, ..
             } => (peer, estimator, AgentEventKind::FunnelViolation),
+            CertificateFailed {
+                peer, estimator, ..
+            } => (peer, estimator, AgentEventKind::CertificateFailed),
             Guard {
                 peer,
                 estimator,
@@ -126,6 +138,8 @@ impl AgentEventMsg {
                     GuardAction::ForcedTrigger => AgentEventKind::ForcedTrigger,
                     GuardAction::MarginExchange => AgentEventKind::MarginExchange,
                     GuardAction::Retry => AgentEventKind::Retry,
+                    GuardAction::PredictionMissed => AgentEventKind::PredictionMissed,
+                    GuardAction::Resync => AgentEventKind::Resync,
                 },
             ),
             LinkFault {
@@ -151,6 +165,10 @@ impl AgentEventMsg {
                 ..base
             },
             FunnelViolation { xi, .. } => AgentEventMsg { a: xi, ..base },
+            CertificateFailed { certificate, .. } => AgentEventMsg {
+                a: certificate,
+                ..base
+            },
             LinkFault {
                 copies,
                 delay_ticks,
@@ -190,6 +208,13 @@ impl AgentEventMsg {
             AgentEventKind::ForcedTrigger => guard(GuardAction::ForcedTrigger),
             AgentEventKind::MarginExchange => guard(GuardAction::MarginExchange),
             AgentEventKind::Retry => guard(GuardAction::Retry),
+            AgentEventKind::CertificateFailed => CertificateFailed {
+                peer,
+                estimator,
+                certificate: self.a,
+            },
+            AgentEventKind::PredictionMissed => guard(GuardAction::PredictionMissed),
+            AgentEventKind::Resync => guard(GuardAction::Resync),
             AgentEventKind::LinkFault => LinkFault {
                 peer,
                 estimator,
@@ -234,6 +259,21 @@ mod tests {
                 estimator: Estimator::Power,
                 action: GuardAction::Retry,
             },
+            AgentEvent::CertificateFailed {
+                peer: 3,
+                estimator: Estimator::Soc,
+                certificate: 1.25,
+            },
+            AgentEvent::Guard {
+                peer: 4,
+                estimator: Estimator::Power,
+                action: GuardAction::PredictionMissed,
+            },
+            AgentEvent::Guard {
+                peer: 4,
+                estimator: Estimator::Soc,
+                action: GuardAction::Resync,
+            },
             AgentEvent::LinkFault {
                 peer: 4,
                 estimator: Estimator::Soc,
@@ -252,9 +292,9 @@ mod tests {
     #[test]
     fn an_unknown_event_code_is_an_error_not_a_retry() {
         let m = AgentEventMsg {
-            kind: 7,
+            kind: 10,
             ..Default::default()
         };
-        assert_eq!(m.to_event(), Err(CodeError::new("AgentEventKind", 7)));
+        assert_eq!(m.to_event(), Err(CodeError::new("AgentEventKind", 10)));
     }
 }

@@ -13,18 +13,21 @@
 
 #![forbid(unsafe_code)]
 
+mod dynamics;
 mod error;
 pub mod graph;
 mod load;
 mod schema;
 mod validate;
 
+pub use dynamics::soc_step;
 pub use error::{ConfigError, Problem};
 pub use graph::Graph;
 pub use load::{HermiteSpline, LoadProfile};
 pub use schema::*;
 pub use validate::{
-    delay_factor, exchange_delay_ticks, step_limit, validate, ValidScenario, MAX_BATTERIES,
+    certified_params, delay_factor, exchange_delay_ticks, step_limit, validate, CertifiedParams,
+    ValidScenario, MAX_BATTERIES, PREDICTION_ROUNDING, SIGMA0, SIGMA_INF,
 };
 
 use std::path::Path;

@@ -61,9 +61,45 @@ impl LoadProfile {
     pub fn rate(&self, t: f64) -> f64 {
         self.terms.iter().map(|c| c.rate(t)).sum()
     }
+
+    /// An upper bound on `sup_t |dD_i/dt|`: the sum of the terms' suprema (sine
+    /// |a|ω, smooth step |h|/2w, spline: the largest |p′| of its cubic pieces).
+    pub fn sup_rate(&self) -> f64 {
+        self.terms.iter().map(Compiled::sup_rate).sum()
+    }
+
+    /// An upper bound on `sup_t |d²D_i/dt²|` where it exists (every term is C¹ and
+    /// piecewise C², so a second difference over dt is bounded by dt² times this):
+    /// sine |a|ω², smooth step (4/3√3)·|h|/(2w²), spline: the largest |p″| at the
+    /// ends of its cubic pieces (p″ is linear on each).
+    pub fn sup_accel(&self) -> f64 {
+        self.terms.iter().map(Compiled::sup_accel).sum()
+    }
 }
 
 impl Compiled {
+    fn sup_rate(&self) -> f64 {
+        match self {
+            Compiled::Constant(_) => 0.0,
+            Compiled::Sine {
+                amplitude, omega, ..
+            } => amplitude.abs() * omega.abs(),
+            Compiled::SmoothStep { height, width, .. } => height.abs() / (2.0 * width.abs()),
+            Compiled::Spline(s) => s.sup_rate(),
+        }
+    }
+    fn sup_accel(&self) -> f64 {
+        match self {
+            Compiled::Constant(_) => 0.0,
+            Compiled::Sine {
+                amplitude, omega, ..
+            } => amplitude.abs() * omega * omega,
+            Compiled::SmoothStep { height, width, .. } => {
+                4.0 / (3.0 * 3f64.sqrt()) * height.abs() / (2.0 * width * width)
+            }
+            Compiled::Spline(s) => s.sup_accel(),
+        }
+    }
     fn value(&self, t: f64) -> f64 {
         match self {
             Compiled::Constant(v) => *v,
@@ -158,6 +194,51 @@ impl HermiteSpline {
         h00 * self.y[k] + h10 * h * self.m[k] + h01 * self.y[k + 1] + h11 * h * self.m[k + 1]
     }
 
+    /// The pieces as (h, y0, y1, m0·h, m1·h).
+    fn pieces(&self) -> impl Iterator<Item = (f64, f64, f64, f64, f64)> + '_ {
+        (0..self.t.len().saturating_sub(1)).map(|k| {
+            let h = self.t[k + 1] - self.t[k];
+            (
+                h,
+                self.y[k],
+                self.y[k + 1],
+                self.m[k] * h,
+                self.m[k + 1] * h,
+            )
+        })
+    }
+
+    /// `max |p′|` over the pieces: at a piece's ends or at the vertex of the
+    /// quadratic p′(s) = (a s² + b s + c)/h.
+    pub fn sup_rate(&self) -> f64 {
+        self.pieces()
+            .map(|(h, y0, y1, g0, g1)| {
+                let a = 6.0 * y0 + 3.0 * g0 - 6.0 * y1 + 3.0 * g1;
+                let b = -6.0 * y0 - 4.0 * g0 + 6.0 * y1 - 2.0 * g1;
+                let at = |s: f64| ((a * s + b) * s + g0).abs() / h;
+                let mut m = at(0.0).max(at(1.0));
+                if a != 0.0 {
+                    let v = -b / (2.0 * a);
+                    if (0.0..=1.0).contains(&v) {
+                        m = m.max(at(v));
+                    }
+                }
+                m
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// `max |p″|` over the pieces (p″ is linear on a piece: its ends).
+    pub fn sup_accel(&self) -> f64 {
+        self.pieces()
+            .map(|(h, y0, y1, g0, g1)| {
+                let at0 = (-6.0 * y0 - 4.0 * g0 + 6.0 * y1 - 2.0 * g1).abs();
+                let at1 = (6.0 * y0 + 2.0 * g0 - 6.0 * y1 + 4.0 * g1).abs();
+                at0.max(at1) / (h * h)
+            })
+            .fold(0.0, f64::max)
+    }
+
     pub fn rate(&self, t: f64) -> f64 {
         let Some(k) = self.locate(t) else {
             return 0.0;
@@ -202,6 +283,54 @@ mod tests {
             let v = s.value(i as f64 * 0.01);
             assert!((-1e-12..=1.0 + 1e-12).contains(&v), "overshoot {v}");
         }
+    }
+
+    /// The bounds hold against a dense scan of |D′| and of the second difference
+    /// that the certified protocol's prediction error is (b = dt²·sup|D̈|).
+    #[test]
+    fn sup_bounds_cover_a_dense_scan_and_are_tight() {
+        let p = LoadProfile::new(&[
+            LoadTerm::Sine {
+                amplitude: 0.03,
+                period: 1.1,
+                phase: 0.3,
+            },
+            LoadTerm::SmoothStep {
+                height: -0.02,
+                at: 2.0,
+                width: 0.05,
+            },
+            LoadTerm::Csv {
+                file: String::new(),
+                column: String::new(),
+                points: vec![(0.0, 0.0), (1.0, 0.01), (1.5, 0.03), (3.0, -0.01)],
+            },
+        ]);
+        let (sr, sa) = (p.sup_rate(), p.sup_accel());
+        let dt = 1e-3;
+        let (mut max_rate, mut max_second) = (0.0f64, 0.0f64);
+        for i in 1..4000 {
+            let t = i as f64 * 1e-3;
+            max_rate = max_rate.max(p.rate(t).abs());
+            let second = p.value(t + dt) - 2.0 * p.value(t) + p.value(t - dt);
+            max_second = max_second.max(second.abs());
+        }
+        assert!(max_rate <= sr, "{max_rate} > {sr}");
+        assert!(
+            max_second <= dt * dt * sa,
+            "{max_second} > {}",
+            dt * dt * sa
+        );
+        // Each term alone is tight (a sum of suprema need not be reached together).
+        let sine = LoadProfile::new(&[LoadTerm::Sine {
+            amplitude: 0.03,
+            period: 1.1,
+            phase: 0.3,
+        }]);
+        let scan = (0..20000)
+            .map(|i| sine.rate(i as f64 * 1e-4).abs())
+            .fold(0.0, f64::max);
+        assert!(scan > 0.999 * sine.sup_rate());
     }
 
     #[test]

@@ -362,22 +362,58 @@ pub struct TriggerConfig {
     /// `node` only: the agent fed the network average load (leader-follower).
     #[serde(default)]
     pub leader: Option<u32>,
+    /// `event` only: how an edge event is carried (default `exchange`).
+    #[serde(default)]
+    pub protocol: Option<Protocol>,
     /// Threshold of the power estimator's trigger (`c0, c1, α` of eq. 10a).
     pub power: TriggerParams,
     /// Threshold of the SoC estimator's trigger (`d0, d1, β` of eq. 10b).
     pub soc: TriggerParams,
 }
 
-/// `c0 + c1·e^{−α t}` of eq. (10) / (19), and `h̄` of eq. (19).
-#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+/// How `mode = "event"` carries an edge event.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Protocol {
+    /// Eq. (10) monitored by each end against its model of the peer; an event is a
+    /// two-way exchange (request, reply) that both ends apply at the same tick.
+    #[default]
+    Exchange,
+    /// Certified edge models: both ends hold the same models of both estimates,
+    /// couple through a barrier on a certificate C ≥ |δ|/ρ, and each end sends a
+    /// one-way update when its own predicted model error reaches a share σ(t) of the
+    /// funnel margin (`agent/src/certified.rs`).
+    Certified,
+}
+
+/// `c0 + c1·e^{−α t}` of eq. (10) / (19), and `h̄` of eq. (19); for the certified
+/// protocol, the accuracy share σ(t) = σ∞ + (σ0 − σ∞)·e^{−decay·t} and the bound b
+/// on the one-tick prediction error of the local signal.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Default)]
 #[serde(deny_unknown_fields)]
 pub struct TriggerParams {
-    pub c0: f64,
-    pub c1: f64,
-    pub alpha: f64,
+    #[serde(default)]
+    pub c0: Option<f64>,
+    #[serde(default)]
+    pub c1: Option<f64>,
+    #[serde(default)]
+    pub alpha: Option<f64>,
     /// Bound `h̄` on |dh̃/dt| used by the self trigger, eq. (19).
     #[serde(default)]
     pub h_bar: Option<f64>,
+    /// Certified: σ∞ (default 0.03 for power, 0.01 for SoC).
+    #[serde(default)]
+    pub sigma_inf: Option<f64>,
+    /// Certified: σ0 < ½ (default 0.4).
+    #[serde(default)]
+    pub sigma0: Option<f64>,
+    /// Certified: decay rate of σ(t) in 1/time unit (default: the estimator's λ).
+    #[serde(default)]
+    pub sigma_decay: Option<f64>,
+    /// Certified: bound b on |x(k+1) − x_pred(k+1)| (default: derived from the
+    /// load terms for power, dt²·sup|D̈|; 0 for SoC, whose plant model is exact).
+    #[serde(default)]
+    pub prediction_bound: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]

@@ -25,6 +25,50 @@ pub struct ValidScenario {
     pub mean_distance_factor: f64,
     /// Largest stable integration step (see [`step_limit`]).
     pub step_limit: f64,
+    /// The certified protocol's parameters per estimator (power, SoC), resolved;
+    /// `None` unless `mode = "event"` with `protocol = "certified"`.
+    pub certified: Option<[CertifiedParams; 2]>,
+}
+
+/// The certified protocol's parameters of one estimator with defaults filled in
+/// and the prediction bounds derived (`agent/src/certified.rs` uses them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CertifiedParams {
+    pub sigma_inf: f64,
+    pub sigma0: f64,
+    /// Decay rate of σ(t), 1/time unit.
+    pub sigma_decay: f64,
+    /// b: bound on the one-tick prediction error |x(k+1) − x_pred(k+1)| with the
+    /// linear prediction, the largest over all batteries (both ends of an edge must
+    /// use the same number).
+    pub bound: f64,
+    /// b_first: the same with a hold prediction, for a direction's first update
+    /// (no previous sample of the signal yet).
+    pub first_bound: f64,
+}
+
+impl CertifiedParams {
+    /// σ(s) = σ∞ + (σ0 − σ∞)·e^{−decay·s}, s = time since the edge's funnel start.
+    pub fn sigma(&self, s: f64) -> f64 {
+        self.sigma_inf + (self.sigma0 - self.sigma_inf) * (-self.sigma_decay * s.max(0.0)).exp()
+    }
+}
+
+/// Rounding allowance added to the derived prediction bounds: the agent's
+/// prediction `x + ((x − x_prev)/dt)·dt` differs from `2x − x_prev` by a few ulps.
+pub const PREDICTION_ROUNDING: f64 = 1e-12;
+
+/// Default σ∞ of the certified protocol: power, SoC.
+pub const SIGMA_INF: [f64; 2] = [0.03, 0.01];
+/// Default σ0 of the certified protocol.
+pub const SIGMA0: f64 = 0.4;
+
+impl Scenario {
+    /// Whether edge events use the certified protocol.
+    pub fn certified(&self) -> bool {
+        self.trigger.mode == TriggerMode::Event
+            && self.trigger.protocol == Some(Protocol::Certified)
+    }
 }
 
 impl ValidScenario {
@@ -52,8 +96,11 @@ pub fn delay_factor(delay_ticks: u32) -> f64 {
 /// Ticks between taking an estimate and using the term built from it: a sample sent at
 /// k is applied at k + 1 (time-triggered and node modes); an exchange requested at k is
 /// answered at k + 1 and applied at k + 2 (event and self modes).
-pub fn exchange_delay_ticks(mode: TriggerMode) -> u32 {
-    match mode {
+pub fn exchange_delay_ticks(scenario: &Scenario) -> u32 {
+    if scenario.certified() {
+        return 1; // a one-way update sent at k is applied at k + 1
+    }
+    match scenario.trigger.mode {
         TriggerMode::Event | TriggerMode::SelfTriggered => 2,
         TriggerMode::Continuous | TriggerMode::Periodic | TriggerMode::Node => 1,
     }
@@ -64,16 +111,87 @@ pub fn exchange_delay_ticks(mode: TriggerMode) -> u32 {
 /// PPC estimators (`a = step·k·λmax(L)` for the linear `node` baseline), must stay
 /// below [`delay_factor`] of the mode's [`exchange_delay_ticks`]. Larger |ξ| shrinks
 /// the limit further by J′(ξ); the agent's funnel guard handles that at run time.
+/// The certified protocol's barrier acts on ρ̃ ≥ (1 − 2σ(t))·ρ(t), so its limit uses
+/// the smallest such width over the horizon in place of ρ∞.
 pub fn step_limit(scenario: &Scenario, lambda_max: f64) -> f64 {
     if lambda_max <= 0.0 {
         return f64::INFINITY;
     }
-    let factor = delay_factor(exchange_delay_ticks(scenario.trigger.mode));
-    let per = |p: &EstimatorParams| match scenario.trigger.mode {
-        TriggerMode::Node => factor / (p.k * lambda_max),
+    let factor = delay_factor(exchange_delay_ticks(scenario));
+    let certified = certified_params(scenario);
+    let per = |p: &EstimatorParams, e: usize| match (scenario.trigger.mode, &certified) {
+        (TriggerMode::Node, _) => factor / (p.k * lambda_max),
+        (_, Some(c)) => {
+            let w = narrowest_certified_width(p, &c[e], scenario.time.horizon);
+            factor * w * w / (p.k * lambda_max)
+        }
         _ => factor * p.rho_inf * p.rho_inf / (p.k * lambda_max),
     };
-    per(&scenario.estimator.power).min(per(&scenario.estimator.soc))
+    per(&scenario.estimator.power, 0).min(per(&scenario.estimator.soc, 1))
+}
+
+/// min over [0, horizon] of (1 − 2σ(t))·ρ(t), on a grid of 2 000 points (both
+/// factors are smooth exponentials; the grid minimum is within 0.1 % of the true one
+/// for any decay the validation accepts), and never above ρ∞·(1 − 2σ∞).
+fn narrowest_certified_width(p: &EstimatorParams, c: &CertifiedParams, horizon: f64) -> f64 {
+    let width = |t: f64| {
+        (1.0 - 2.0 * c.sigma(t)) * ((p.rho0 - p.rho_inf) * (-p.lambda * t).exp() + p.rho_inf)
+    };
+    let n = 2000;
+    (0..=n)
+        .map(|i| width(horizon * i as f64 / n as f64))
+        .fold((1.0 - 2.0 * c.sigma_inf) * p.rho_inf, f64::min)
+}
+
+/// The certified parameters with defaults and derived bounds, or `None` if the
+/// scenario does not use the certified protocol. Power: b = dt²·sup|D̈_i| and
+/// b_first = dt·sup|D′_i| over every battery; SoC: 0, since the agent predicts its
+/// SoC with the plant's own eq. (1) step ([`crate::soc_step`]).
+pub fn certified_params(s: &Scenario) -> Option<[CertifiedParams; 2]> {
+    if !s.certified() {
+        return None;
+    }
+    let dt = s.time.step;
+    let loads: Vec<LoadProfile> = s
+        .batteries
+        .iter()
+        .map(|b| LoadProfile::new(&b.load))
+        .collect();
+    let accel = loads.iter().map(LoadProfile::sup_accel).fold(0.0, f64::max);
+    let rate = loads.iter().map(LoadProfile::sup_rate).fold(0.0, f64::max);
+    let derived = [
+        (
+            dt * dt * accel + PREDICTION_ROUNDING,
+            dt * rate + PREDICTION_ROUNDING,
+        ),
+        (0.0, 0.0),
+    ];
+    let mut out = [CertifiedParams {
+        sigma_inf: 0.0,
+        sigma0: 0.0,
+        sigma_decay: 0.0,
+        bound: 0.0,
+        first_bound: 0.0,
+    }; 2];
+    for (e, (tp, p)) in [
+        (&s.trigger.power, &s.estimator.power),
+        (&s.trigger.soc, &s.estimator.soc),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let bound = tp.prediction_bound.unwrap_or(derived[e].0);
+        out[e] = CertifiedParams {
+            sigma_inf: tp.sigma_inf.unwrap_or(SIGMA_INF[e]),
+            sigma0: tp.sigma0.unwrap_or(SIGMA0),
+            sigma_decay: tp.sigma_decay.unwrap_or(p.lambda),
+            bound,
+            first_bound: tp
+                .prediction_bound
+                .map_or(derived[e].1, |b| b.max(derived[e].1)),
+        };
+    }
+    Some(out)
 }
 
 struct Problems(Vec<Problem>);
@@ -434,22 +552,119 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
 
     // Triggers.
     let t = &s.trigger;
-    for (name, tp) in [("power", &t.power), ("soc", &t.soc)] {
+    let certified = s.certified();
+    if t.protocol.is_some() && t.mode != TriggerMode::Event {
+        p.add("trigger.protocol", "set", "only used by mode = \"event\"");
+    }
+    if certified && !s.link_faults.is_empty() {
+        p.add(
+            "trigger.protocol",
+            "certified",
+            "the certified protocol assumes every update arrives; [[link_fault]] needs protocol = \"exchange\" (acknowledged updates are not built yet)",
+        );
+    }
+    let resolved = certified_params(s);
+    for (e, (name, tp)) in [("power", &t.power), ("soc", &t.soc)]
+        .into_iter()
+        .enumerate()
+    {
         let f = |x: &str| format!("trigger.{name}.{x}");
+        let threshold = [("c0", tp.c0), ("c1", tp.c1), ("alpha", tp.alpha)];
+        let certified_only = [
+            ("sigma_inf", tp.sigma_inf),
+            ("sigma0", tp.sigma0),
+            ("sigma_decay", tp.sigma_decay),
+            ("prediction_bound", tp.prediction_bound),
+        ];
+        if let Some(c) = resolved.as_ref().map(|r| r[e]) {
+            for (field, v) in threshold {
+                if let Some(v) = v {
+                    p.add(
+                        f(field),
+                        v,
+                        "not used by protocol = \"certified\" (its threshold is a share σ(t) of the funnel margin)",
+                    );
+                }
+            }
+            let est = if e == 0 {
+                &s.estimator.power
+            } else {
+                &s.estimator.soc
+            };
+            p.check(
+                c.sigma_inf.is_finite() && c.sigma_inf > 0.0,
+                &f("sigma_inf"),
+                c.sigma_inf,
+                "must be a finite number > 0",
+            );
+            p.check(
+                c.sigma0.is_finite() && c.sigma0 >= c.sigma_inf && c.sigma0 < 0.5,
+                &f("sigma0"),
+                c.sigma0,
+                "must lie in [sigma_inf, 0.5): both ends' bounds take 2σ of the margin",
+            );
+            p.finite_positive(&f("sigma_decay"), c.sigma_decay);
+            p.check(
+                c.bound.is_finite() && c.bound >= 0.0,
+                &f("prediction_bound"),
+                c.bound,
+                "must be finite and ≥ 0",
+            );
+            let margin = c.sigma_inf * est.rho_inf;
+            if c.bound.is_finite() && c.bound >= 0.5 * margin {
+                p.add(
+                    f("prediction_bound"),
+                    format!("{:.3e}", c.bound),
+                    format!(
+                        "leaves no margin: b must stay below σ∞·ρ∞/2 = {:.3e} (σ∞ = {}, ρ∞ = {}), or every tick sends an update{}",
+                        0.5 * margin,
+                        c.sigma_inf,
+                        est.rho_inf,
+                        if tp.prediction_bound.is_none() {
+                            " (b was derived from the load terms as dt²·sup|D̈|: use a smaller time.step or smoother loads)"
+                        } else {
+                            ""
+                        }
+                    ),
+                );
+            }
+            if tp.h_bar.is_some() {
+                p.add(f("h_bar"), "set", "only used by mode = \"self\"");
+            }
+            continue;
+        }
+        for (field, v) in certified_only {
+            if v.is_some() {
+                p.add(f(field), "set", "only used by protocol = \"certified\"");
+            }
+        }
+        let [c0, c1, alpha] = threshold.map(|(field, v)| {
+            if v.is_none() {
+                p.add(
+                    f(field),
+                    "missing",
+                    "needed by this trigger mode (eq. 10 / 19)",
+                );
+            }
+            v.unwrap_or(f64::NAN)
+        });
+        if c0.is_nan() || c1.is_nan() || alpha.is_nan() {
+            continue;
+        }
         p.check(
-            tp.c0.is_finite() && tp.c0 >= 0.0,
+            c0.is_finite() && c0 >= 0.0,
             &f("c0"),
-            tp.c0,
+            c0,
             "must be finite and ≥ 0",
         );
         p.check(
-            tp.c1.is_finite() && tp.c1 >= 0.0,
+            c1.is_finite() && c1 >= 0.0,
             &f("c1"),
-            tp.c1,
+            c1,
             "must be finite and ≥ 0",
         );
-        p.finite_positive(&f("alpha"), tp.alpha);
-        if tp.c0 <= 0.0
+        p.finite_positive(&f("alpha"), alpha);
+        if c0 <= 0.0
             && matches!(
                 t.mode,
                 TriggerMode::Event | TriggerMode::SelfTriggered | TriggerMode::Node
@@ -457,7 +672,7 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
         {
             p.add(
                 f("c0"),
-                tp.c0,
+                c0,
                 "must be > 0: with c0 = 0 the threshold decays to 0 and the trigger approaches Zeno behaviour",
             );
         }
@@ -513,6 +728,12 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
             t.peer_model.is_some(),
             "trigger.peer_model",
             "event\" or \"self",
+        );
+    } else if certified && t.peer_model.is_some() {
+        p.add(
+            "trigger.peer_model",
+            "set",
+            "not used by protocol = \"certified\" (both ends hold the same models)",
         );
     }
     if t.mode == TriggerMode::SelfTriggered {
@@ -627,8 +848,8 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
             s.time.step,
             format!(
                 "exceeds the stability limit {limit:.3e} (f·ρ∞²/(k·λmax(L)) with λmax = {lambda_max:.4} and f = {:.3} for a {}-tick exchange delay)",
-                delay_factor(exchange_delay_ticks(s.trigger.mode)),
-                exchange_delay_ticks(s.trigger.mode)
+                delay_factor(exchange_delay_ticks(s)),
+                exchange_delay_ticks(s)
             ),
         );
     }
@@ -644,6 +865,7 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
         mean_distance_factor: graph.mean_distance_factor().unwrap_or(0.0),
         laplacian_max_eigenvalue: lambda_max,
         step_limit: limit,
+        certified: certified_params(&scenario),
         graph,
         ids,
         scenario,

@@ -33,13 +33,10 @@ impl Battery {
     /// step's power is limited to what was left.
     pub fn discharge(&mut self, power: f64, t: f64, dt: f64, soc_floor: f64) -> f64 {
         let mut delivered = power;
-        let next = self.soc - dt * power / self.time_scale;
-        self.soc = if next < 0.0 {
+        if self.soc - dt * power / self.time_scale < 0.0 {
             delivered = self.soc * self.time_scale / dt;
-            0.0
-        } else {
-            next.min(1.0)
-        };
+        }
+        self.soc = bess_config::soc_step(self.soc, power, dt, self.time_scale);
         if self.soc <= soc_floor + FLOOR_TOLERANCE && self.flags.reached_floor_at.is_none() {
             self.flags.reached_floor_at = Some(t + dt);
         }

@@ -77,6 +77,9 @@ struct PerEstimator {
     delayed: u64,
     agent_funnel_violations: u64,
     funnel_restarts: u64,
+    certificate_failures: u64,
+    prediction_misses: u64,
+    resyncs: u64,
 }
 
 /// Accumulates a run's observations.
@@ -105,6 +108,7 @@ pub struct Metrics {
     last_connected: Vec<bool>,
     /// Sampled time series for figures (off unless asked for).
     pub trace: Option<crate::report::trace::Trace>,
+    certified: bool,
 }
 
 impl Metrics {
@@ -116,6 +120,7 @@ impl Metrics {
             graph: v.graph.clone(),
             dt: s.time.step,
             soc_floor: s.soc_floor,
+            certified: s.certified(),
             params: [s.estimator.power, s.estimator.soc],
             funnels: v
                 .graph
@@ -227,6 +232,14 @@ impl Metrics {
                     self.per[estimator.index()].agent_funnel_violations += 1;
                 }
             }
+            AgentEvent::CertificateFailed {
+                estimator, peer, ..
+            } => {
+                // Both ends see the same certificate: count it once (lower id).
+                if from < peer {
+                    self.per[estimator.index()].certificate_failures += 1;
+                }
+            }
             AgentEvent::LinkFault {
                 estimator,
                 copies,
@@ -244,6 +257,8 @@ impl Metrics {
                 GuardAction::ForcedTrigger => self.per[estimator.index()].forced_triggers += 1,
                 GuardAction::MarginExchange => self.per[estimator.index()].margin_exchanges += 1,
                 GuardAction::Retry => self.per[estimator.index()].retries += 1,
+                GuardAction::PredictionMissed => self.per[estimator.index()].prediction_misses += 1,
+                GuardAction::Resync => self.per[estimator.index()].resyncs += 1,
             },
         }
     }
@@ -454,6 +469,9 @@ impl Metrics {
                         retries: p.retries,
                         funnel_violations: p.agent_funnel_violations,
                         funnel_restarts: p.funnel_restarts,
+                        certificate_failures: p.certificate_failures,
+                        prediction_misses: p.prediction_misses,
+                        resyncs: p.resyncs,
                     },
                 }
             })
@@ -483,6 +501,7 @@ impl Metrics {
             .collect();
         Report {
             scenario: String::new(),
+            certified: self.certified,
             batteries: self.ids.len(),
             ticks: self.ticks,
             simulated_h: self.last_time,
@@ -555,6 +574,18 @@ pub struct GuardReport {
     pub funnel_violations: u64,
     /// Funnel restarts (plug-and-play rejoin or violation), per edge once.
     pub funnel_restarts: u64,
+    /// Certified protocol: edge-ticks with certificate C ≥ 1 (the funnel not
+    /// proven there; restarted around C), per edge once.
+    #[serde(default)]
+    pub certificate_failures: u64,
+    /// Certified protocol: edge-end ticks whose own model error exceeded its bound
+    /// (the prediction bound did not hold: that tick's certificate is not proven).
+    #[serde(default)]
+    pub prediction_misses: u64,
+    /// Certified protocol: edge resets seen by either end (late updates, skipped
+    /// ticks): uncertified until the two ends rejoin.
+    #[serde(default)]
+    pub resyncs: u64,
 }
 
 /// Messages the lossy-link transport dropped, duplicated or delayed.
@@ -640,6 +671,10 @@ pub struct AgentRun {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Report {
     pub scenario: String,
+    /// Edge events use the certified protocol: each estimator's guard then says
+    /// whether the funnel was proven at every tick.
+    #[serde(default)]
+    pub certified: bool,
     pub batteries: usize,
     pub ticks: u64,
     pub simulated_h: f64,
@@ -819,6 +854,21 @@ impl std::fmt::Display for Report {
                 "  guard                 {} forced triggers, {} margin exchanges, {} violations, {} funnel restarts",
                 e.guard.forced_triggers, e.guard.margin_exchanges, e.guard.funnel_violations, e.guard.funnel_restarts
             )?;
+            if self.certified {
+                let g = &e.guard;
+                if g.certificate_failures + g.prediction_misses + g.resyncs == 0 {
+                    writeln!(
+                        f,
+                        "  certificate           C < 1 and its premises held at every tick (funnel proven on every edge)"
+                    )?;
+                } else {
+                    writeln!(
+                        f,
+                        "  certificate           NOT proven everywhere: {} failures (C ≥ 1), {} prediction misses, {} edge resets",
+                        g.certificate_failures, g.prediction_misses, g.resyncs
+                    )?;
+                }
+            }
             let lf = &e.link_faults;
             if lf.dropped + lf.duplicated + lf.delayed + e.guard.retries > 0 {
                 writeln!(

@@ -1,0 +1,403 @@
+//! Certified edge models: the edge protocol of `protocol = "certified"`, in which
+//! the funnel of eq. (9) is carried by a certificate both ends of an edge compute.
+//!
+//! Per undirected edge l = (low, high) and per estimator, both ends hold the same
+//! pair of models of the two estimates: direction 0 models x̂_low, direction 1
+//! models x̂_high, each with a value m, a rate r, a base term H0 and a bound β on
+//! its error. Each tick k, at both ends:
+//!
+//! 1. **apply** the updates sent at k − 1: m ← v, r ← r, H0 ← the edge's term in the
+//!    tail's S at k − 1, β ← b (the prediction bound); a direction without an
+//!    update takes β ← η, the threshold computed at k − 1;
+//! 2. **couple**: μ = m_0 − m_1, ρ̃ = ρ(t) − β_0 − β_1, and the certificate
+//!    `C = (|μ| + β_0 + β_1)/ρ(t)`. If C < 1 the term is H = h(μ; ρ̃) (low adds +H
+//!    to its S, high adds −H); C ≥ 1 is a certificate failure, reported, and the
+//!    funnel restarts around it at both ends;
+//! 3. (the estimator integrates z with its S);
+//! 4. **propagate** the models: m_d ← m_d + dt·(r_d − k·(H_{tail(d)}(k) − H0_d)),
+//!    the edge-aware term being the change of this edge's part of the tail's ż,
+//!    which both ends know; then η = σ(t+dt)·max(0, ρ(t+dt) − |m_0 − m_1|);
+//! 5. **send**, at the tail only: an [`Payload::Update`] with the predicted estimate
+//!    x̂_pred(k+1) = z(k+1) + x_pred(k+1) and its rate when
+//!    |x̂_pred(k+1) − m_d(k+1)| + b ≥ η(k+1), or when its direction is not known.
+//!
+//! Why it holds (assumptions: every update arrives the next tick; the one-tick
+//! prediction error of the local signal is ≤ b; both ends compute bit for bit the
+//! same): both ends hold the same state (by induction over ticks); the tail's model
+//! error |x̂_tail − m_d| is ≤ β_d (an update sets it to the prediction error ≤ b,
+//! otherwise the send rule kept it below η); so the true disagreement
+//! δ = μ + e_0 − e_1 satisfies |δ| ≤ C·ρ, and C < 1 ⇒ |δ| < ρ. Both ends see the
+//! same C, so a failure is never silent, and H_low = −H_high exactly (Σz decays
+//! to 0 as in the paper's Phase C).
+//!
+//! What breaks the assumptions is detected and reported, never silent:
+//! - the tail checks its own error every tick (`|x̂ − m_d| ≤ β_d`, the lemma the
+//!   proof rests on); a miss (a prediction bound that did not hold, e.g. a
+//!   realtime plant that applied an older setpoint) is reported as
+//!   [`GuardAction::PredictionMissed`]: that tick's certificate is not proven;
+//! - an update that arrives late, or an agent that skipped ticks, leaves the two
+//!   ends with different models: the end that sees it sends a [`Payload::Reset`],
+//!   both ends clear the edge (H = 0, which keeps H_low = −H_high) and rejoin
+//!   through fresh updates and a funnel restart ([`GuardAction::Resync`]); until
+//!   then the edge is uncertified.
+
+use crate::funnel::{coupling_term, Funnel};
+use crate::message::{AgentEvent, EdgeMessage, Estimator, GuardAction, Payload};
+use bess_config::{CertifiedParams, EstimatorParams};
+
+/// A rejoining edge's funnel restarts with ρ0 ≥ this factor times the certified
+/// disagreement |μ| + β_0 + β_1, so the first certificate is ≤ 1/1.5.
+pub const RESTART_MARGIN: f64 = 1.5;
+
+/// One direction's model of its tail's estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Model {
+    /// An update has been applied since the edge (re)started.
+    known: bool,
+    m: f64,
+    r: f64,
+    h0: f64,
+    beta: f64,
+    /// η for the next tick.
+    eta: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Update {
+    value: f64,
+    rate: f64,
+    sent_tick: u64,
+}
+
+/// What the coupling step of a tick found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coupled {
+    /// C of this tick (before a restart); `None` while the pair is incomplete.
+    pub certificate: Option<f64>,
+}
+
+/// The certified state of one edge for one estimator, identical at both ends.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CertifiedEdge {
+    me_low: bool,
+    /// [0]: models x̂_low, [1]: models x̂_high.
+    dirs: [Model; 2],
+    /// H this tick, with the low end's sign (0 until the pair is complete).
+    h: f64,
+    own_sent: Option<Update>,
+    incoming: Option<Update>,
+    /// Updates from the peer sent before this tick are not part of this edge's
+    /// current state (it was cleared after they were sent).
+    accept_from: u64,
+    /// Tick of this end's last reset (a crossed reset is resolved by id).
+    reset_at: Option<u64>,
+    /// This end must send a reset to the peer this tick.
+    reset_to_send: bool,
+    /// Sequence number of this end's next message on the edge.
+    next_seq: u32,
+    /// C of the last coupling step (`None` while the pair was incomplete).
+    certificate: Option<f64>,
+}
+
+impl CertifiedEdge {
+    pub fn new(me: u32, peer: u32) -> CertifiedEdge {
+        CertifiedEdge {
+            me_low: me < peer,
+            dirs: [Model::default(); 2],
+            h: 0.0,
+            own_sent: None,
+            incoming: None,
+            accept_from: 0,
+            reset_at: None,
+            reset_to_send: false,
+            next_seq: 0,
+            certificate: None,
+        }
+    }
+
+    /// C of this tick's coupling step (before any restart it caused); `None`
+    /// while the pair is incomplete.
+    pub fn certificate(&self) -> Option<f64> {
+        self.certificate
+    }
+
+    fn own(&self) -> usize {
+        if self.me_low {
+            0
+        } else {
+            1
+        }
+    }
+
+    /// The edge's sign in direction d's tail's S: +1 for the low end, −1 for high.
+    fn sign(d: usize) -> f64 {
+        if d == 0 {
+            1.0
+        } else {
+            -1.0
+        }
+    }
+
+    /// The coupling term this end adds to its S.
+    pub fn coupling(&self) -> f64 {
+        Self::sign(self.own()) * self.h
+    }
+
+    /// Both directions are known: the edge couples and is certified.
+    pub fn paired(&self) -> bool {
+        self.dirs[0].known && self.dirs[1].known
+    }
+
+    /// The bound β of direction `d` this tick (0: low's model, 1: high's).
+    pub fn bound(&self, d: usize) -> f64 {
+        self.dirs[d].beta
+    }
+
+    /// The model value m of direction `d` this tick.
+    pub fn model(&self, d: usize) -> f64 {
+        self.dirs[d].m
+    }
+
+    /// Forgets both models (link down/up, reset); peer updates sent before
+    /// `accept_from` are ignored from now on.
+    pub fn clear(&mut self, accept_from: u64) {
+        let seq = self.next_seq;
+        let me_low = self.me_low;
+        *self = CertifiedEdge {
+            accept_from,
+            next_seq: seq,
+            ..CertifiedEdge::new(0, 0)
+        };
+        self.me_low = me_low;
+    }
+
+    /// Handles the peer's messages of this tick (those of `inbox` from `peer` for
+    /// `kind`); resets go before updates, so a reset and the update sent with it
+    /// are taken in that order. Returns whether this end reset the edge (the
+    /// caller drops the funnel).
+    pub fn receive(
+        &mut self,
+        inbox: &[EdgeMessage],
+        peer: u32,
+        kind: Estimator,
+        tick: u64,
+    ) -> bool {
+        let msgs = || {
+            inbox
+                .iter()
+                .filter(move |m| m.from == peer && m.estimator == kind)
+        };
+        let mut reset = false;
+        for msg in msgs() {
+            if let Payload::Reset = msg.payload {
+                if msg.sent_tick < self.accept_from {
+                    continue;
+                }
+                match self.reset_at {
+                    // A crossed reset (both ends reset at the same tick): the low
+                    // end stays the initiator, the high end answers it.
+                    Some(at) if at == msg.sent_tick && self.me_low => continue,
+                    Some(at) if at > msg.sent_tick => continue,
+                    _ => {}
+                }
+                self.clear(msg.sent_tick);
+                reset = true;
+            }
+        }
+        for msg in msgs() {
+            if let Payload::Update { value, rate } = msg.payload {
+                if msg.sent_tick < self.accept_from {
+                    continue;
+                }
+                if msg.sent_tick + 1 == tick {
+                    if self.incoming.is_none() {
+                        self.incoming = Some(Update {
+                            value,
+                            rate,
+                            sent_tick: msg.sent_tick,
+                        });
+                    }
+                } else if msg.sent_tick + 1 < tick {
+                    // Applied by its sender at sent + 1, not here: the models differ.
+                    self.start_reset(tick);
+                    reset = true;
+                }
+            }
+        }
+        reset
+    }
+
+    /// This end resets the edge and tells the peer.
+    pub fn start_reset(&mut self, tick: u64) {
+        self.clear(tick + 1);
+        self.reset_at = Some(tick);
+        self.reset_to_send = true;
+    }
+
+    /// Steps 1–2: applies this tick's updates and evaluates the coupling and the
+    /// certificate against `funnel` (restarted here, around the certified spread,
+    /// on a failure or when the edge has none). `own_estimate` is this end's x̂(k),
+    /// for the own-error check of the proof's lemma.
+    #[allow(clippy::too_many_arguments)]
+    pub fn couple(
+        &mut self,
+        peer: u32,
+        kind: Estimator,
+        tick: u64,
+        time: f64,
+        own_estimate: f64,
+        funnel: &mut Option<Funnel>,
+        params: &EstimatorParams,
+        c: &CertifiedParams,
+        events: &mut Vec<AgentEvent>,
+    ) -> Coupled {
+        let restart = |spread: f64, events: &mut Vec<AgentEvent>| {
+            let rho0 = params.rho0.max(RESTART_MARGIN * spread);
+            events.push(AgentEvent::FunnelStarted {
+                peer,
+                estimator: kind,
+                rho0,
+                start: time,
+                restart: true,
+            });
+            Funnel {
+                rho0,
+                rho_inf: params.rho_inf,
+                lambda: params.lambda,
+                start: time,
+            }
+        };
+        let h_last = self.h;
+        let own = self.own();
+        let updates = [(own, self.own_sent.take()), (1 - own, self.incoming.take())];
+        for (d, u) in updates {
+            let dir = &mut self.dirs[d];
+            match u.filter(|u| u.sent_tick + 1 == tick) {
+                Some(u) => {
+                    dir.beta = if dir.known { c.bound } else { c.first_bound };
+                    dir.known = true;
+                    dir.m = u.value;
+                    dir.r = u.rate;
+                    dir.h0 = Self::sign(d) * h_last;
+                }
+                None => dir.beta = dir.eta,
+            }
+        }
+        if !self.paired() {
+            self.h = 0.0;
+            self.certificate = None;
+            return Coupled { certificate: None };
+        }
+        let own_dir = self.dirs[own];
+        if (own_estimate - own_dir.m).abs() > own_dir.beta {
+            events.push(AgentEvent::Guard {
+                peer,
+                estimator: kind,
+                action: GuardAction::PredictionMissed,
+            });
+        }
+        let mu = self.dirs[0].m - self.dirs[1].m;
+        let spread = mu.abs() + self.dirs[0].beta + self.dirs[1].beta;
+        let f = match *funnel {
+            Some(f) => f,
+            None => restart(spread, events),
+        };
+        let certificate = spread / f.rho(time);
+        self.certificate = Some(certificate);
+        let f = if certificate < 1.0 {
+            f
+        } else {
+            events.push(AgentEvent::CertificateFailed {
+                peer,
+                estimator: kind,
+                certificate,
+            });
+            restart(spread, events)
+        };
+        *funnel = Some(f);
+        let rho = f.rho(time);
+        let rho_reduced = (rho - self.dirs[0].beta) - self.dirs[1].beta;
+        self.h = if mu.abs() < rho_reduced {
+            coupling_term(mu, rho_reduced)
+        } else {
+            0.0 // unreachable after the restart above (ρ0 ≥ 1.5·spread)
+        };
+        Coupled {
+            certificate: Some(certificate),
+        }
+    }
+
+    /// Step 4: propagates both models over the tick and sets η for the next one.
+    pub fn propagate(
+        &mut self,
+        k: f64,
+        dt: f64,
+        next_time: f64,
+        funnel: Option<&Funnel>,
+        c: &CertifiedParams,
+    ) {
+        let h = self.h;
+        for (d, dir) in self.dirs.iter_mut().enumerate() {
+            if dir.known {
+                dir.m += dt * (dir.r - k * (Self::sign(d) * h - dir.h0));
+            }
+        }
+        let eta = match (self.paired(), funnel) {
+            (true, Some(f)) => {
+                let margin = f.rho(next_time) - (self.dirs[0].m - self.dirs[1].m).abs();
+                c.sigma(next_time - f.start) * margin.max(0.0)
+            }
+            _ => 0.0,
+        };
+        for dir in &mut self.dirs {
+            dir.eta = eta;
+        }
+    }
+
+    /// Step 5, at this end only: the reset it owes the peer, and the update of its
+    /// own direction when the own-error rule (or an unknown direction) asks for it.
+    #[allow(clippy::too_many_arguments)]
+    pub fn publish(
+        &mut self,
+        me: u32,
+        peer: u32,
+        kind: Estimator,
+        tick: u64,
+        predicted: f64,
+        rate: f64,
+        c: &CertifiedParams,
+        out: &mut Vec<EdgeMessage>,
+    ) {
+        let mut send = |payload, seq| {
+            out.push(EdgeMessage {
+                from: me,
+                to: peer,
+                estimator: kind,
+                seq,
+                sent_tick: tick,
+                payload,
+            })
+        };
+        if std::mem::take(&mut self.reset_to_send) {
+            send(Payload::Reset, self.next_seq);
+        }
+        let dir = self.dirs[self.own()];
+        let fire = !dir.known || (self.paired() && (predicted - dir.m).abs() + c.bound >= dir.eta);
+        if fire {
+            let seq = self.next_seq;
+            self.next_seq = self.next_seq.wrapping_add(1);
+            send(
+                Payload::Update {
+                    value: predicted,
+                    rate,
+                },
+                seq,
+            );
+            self.own_sent = Some(Update {
+                value: predicted,
+                rate,
+                sent_tick: tick,
+            });
+        }
+    }
+}

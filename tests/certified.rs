@@ -1,0 +1,283 @@
+//! The certified edge-model protocol (`protocol = "certified"`, agent/src/certified.rs):
+//! its proof checked tick by tick in-process, its cost against the exchange
+//! protocol and the continuous law on the same Case 1, its validation, and the
+//! multi-process lockstep run bit-identical to `sim`.
+
+mod common;
+
+use bess_agent::Estimator;
+use bess_hil::Sim;
+use common::{text, Scratch};
+
+/// Runs `sim` on `v`, checking at every tick and on every edge and estimator the
+/// facts the proof rests on: both ends computed the same certificate and
+/// opposite terms (common knowledge), and the certificate bounds the true
+/// disagreement of the two estimates, |δ|/ρ ≤ C. Returns (report, max C, max
+/// true |δ|/ρ, edge-ticks checked).
+fn sim_checking_the_proof(v: &bess_config::ValidScenario) -> (bess_hil::Report, f64, f64, u64) {
+    let mut sim = Sim::new(v);
+    let (mut c_max, mut ratio_max, mut checked) = (0.0f64, 0.0f64, 0u64);
+    let mut tick = 0u64;
+    while !sim.done() {
+        sim.step();
+        let time = tick as f64 * v.scenario.time.step;
+        for &(a, b) in v.graph.edges() {
+            let (Some(x), Some(y)) = (
+                sim.agents[a].as_ref().map(|d| d.agent()),
+                sim.agents[b].as_ref().map(|d| d.agent()),
+            ) else {
+                continue;
+            };
+            for e in Estimator::BOTH {
+                let link = |agent: &bess_agent::Agent, peer: u32| {
+                    agent
+                        .estimator(e)
+                        .edges()
+                        .iter()
+                        .find(|l| l.peer == peer)
+                        .cloned()
+                };
+                let (Some(lx), Some(ly)) = (link(x, v.ids[b]), link(y, v.ids[a])) else {
+                    continue;
+                };
+                let (cx, cy) = (lx.certified(), ly.certified());
+                assert_eq!(
+                    cx.certificate().map(f64::to_bits),
+                    cy.certificate().map(f64::to_bits),
+                    "tick {tick}, edge {}–{}, {e:?}: the two ends' certificates differ",
+                    v.ids[a],
+                    v.ids[b]
+                );
+                assert!(
+                    lx.coupling() == -ly.coupling(),
+                    "tick {tick}: H_ij = {} ≠ −H_ji = {}",
+                    lx.coupling(),
+                    -ly.coupling()
+                );
+                let Some(c) = cx.certificate() else { continue };
+                let (Some(f), Some(xa), Some(xb)) = (
+                    lx.funnel(),
+                    x.estimator(e).last_estimate(),
+                    y.estimator(e).last_estimate(),
+                ) else {
+                    continue;
+                };
+                let ratio = (xa - xb).abs() / f.rho(time);
+                assert!(
+                    ratio <= c * (1.0 + 1e-12),
+                    "tick {tick}, edge {}–{}, {e:?}: true |δ|/ρ = {ratio} > C = {c}",
+                    v.ids[a],
+                    v.ids[b]
+                );
+                c_max = c_max.max(c);
+                ratio_max = ratio_max.max(ratio);
+                checked += 1;
+            }
+        }
+        tick += 1;
+    }
+    (sim.report(), c_max, ratio_max, checked)
+}
+
+#[test]
+fn certified_case1_proves_the_funnel_at_every_tick_with_a_tenth_of_the_messages() {
+    let v = common::load("case1-certified");
+    let (r, c_max, ratio_max, checked) = sim_checking_the_proof(&v);
+    println!("{r}");
+    println!("max C {c_max:.4}, max true |δ|/ρ {ratio_max:.4}, {checked} edge-ticks checked");
+    // 3 edges × 2 estimators × (90 000 − 1) paired ticks.
+    assert_eq!(checked, 6 * 89_999);
+    assert!(c_max < 1.0 && ratio_max <= c_max);
+    assert!(r.certified);
+    for e in &r.estimators {
+        let g = &e.guard;
+        assert_eq!(
+            (g.certificate_failures, g.prediction_misses, g.resyncs),
+            (0, 0, 0),
+            "{}",
+            e.estimator
+        );
+        assert!(!e.funnel_reached_one);
+        // No Zeno behaviour: the shortest gap on any directed edge is well over a tick.
+        let min_ticks = e.min_inter_event_ticks.unwrap_or(0);
+        assert!(
+            min_ticks >= 5,
+            "{}: min inter-event {min_ticks} ticks",
+            e.estimator
+        );
+        assert!(e.steady_error_over_bound.is_some_and(|x| x < 1.0));
+    }
+
+    // The same Case 1 under the exchange protocol and under the continuous law.
+    let exchange = bess_hil::sim::simulate(&common::load("case1-event"), |_, _| {});
+    let continuous = bess_hil::sim::simulate(
+        &common::load_with("case1-event", |s| {
+            s.trigger.mode = bess_config::TriggerMode::Continuous
+        }),
+        |_, _| {},
+    );
+    for ((c, x), k) in r
+        .estimators
+        .iter()
+        .zip(&exchange.estimators)
+        .zip(&continuous.estimators)
+    {
+        let share = c.events_total as f64 / x.events_total as f64;
+        let steady = c.steady_error.unwrap_or(f64::NAN) / k.steady_error.unwrap_or(f64::NAN);
+        println!(
+            "{}: certified {} messages vs exchange {} ({share:.3}×); steady error {steady:.3}× the continuous law's",
+            c.estimator, c.events_total, x.events_total
+        );
+        assert!(share < 0.25, "{}: {share}", c.estimator);
+        assert!(steady < 1.1, "{}: {steady}", c.estimator);
+    }
+    let total = |r: &bess_hil::Report| r.estimators.iter().map(|e| e.events_total).sum::<u64>();
+    let share = total(&r) as f64 / total(&exchange) as f64;
+    assert!(
+        share < 0.15,
+        "all messages: {share:.3}× the exchange protocol's"
+    );
+}
+
+#[test]
+fn a_certificate_that_fails_is_reported_by_both_ends_at_once() {
+    // A funnel too narrow for the initial disagreement of the SoC estimates: the
+    // first pairing cannot be certified, both ends restart it around C.
+    let v = common::load_with("case1-certified", |s| {
+        s.time.horizon = 0.2;
+        s.estimator.soc.rho0 = 0.2;
+        s.estimator.soc.rho_inf = 0.002;
+        s.batteries[1].soc0 = 0.9;
+        s.batteries[0].soc0 = 0.9 - 0.19999;
+    });
+    let (r, _, _, _) = sim_checking_the_proof(&v);
+    let soc = &r.estimators[1];
+    println!("{r}");
+    assert!(
+        soc.guard.certificate_failures >= 1 && soc.guard.funnel_restarts >= 1,
+        "{:?}",
+        soc.guard
+    );
+    assert!(r
+        .to_string()
+        .contains("certificate           NOT proven everywhere"));
+}
+
+#[test]
+fn certified_validation_names_the_field_the_value_and_why() {
+    let bad = |change: &dyn Fn(&mut bess_config::Scenario)| -> String {
+        let text =
+            std::fs::read_to_string(common::scenario_path("case1-certified")).expect("scenario");
+        let mut s = bess_config::parse(&text, "case1-certified.toml").expect("parses");
+        change(&mut s);
+        match bess_config::validate(s, "case1-certified.toml") {
+            Ok(_) => String::new(),
+            Err(e) => e.to_string(),
+        }
+    };
+    let msg = bad(&|s| s.trigger.power.c0 = Some(4.0));
+    assert!(
+        msg.contains("trigger.power.c0") && msg.contains("not used by protocol"),
+        "{msg}"
+    );
+    let msg = bad(&|s| s.trigger.power.prediction_bound = Some(1e-3));
+    assert!(
+        msg.contains("trigger.power.prediction_bound") && msg.contains("leaves no margin"),
+        "{msg}"
+    );
+    let msg = bad(&|s| s.trigger.soc.sigma0 = Some(0.6));
+    assert!(
+        msg.contains("trigger.soc.sigma0") && msg.contains("0.5"),
+        "{msg}"
+    );
+    let msg = bad(&|s| {
+        s.link_faults = common::load("fault-lossy-links")
+            .scenario
+            .link_faults
+            .clone()
+    });
+    assert!(
+        msg.contains("trigger.protocol") && msg.contains("link_fault"),
+        "{msg}"
+    );
+    let msg = bad(&|s| s.trigger.mode = bess_config::TriggerMode::Continuous);
+    assert!(
+        msg.contains("trigger.protocol") && msg.contains("only used by mode"),
+        "{msg}"
+    );
+    // A load too sharp for the step: the derived b = dt²·sup|D̈| leaves no margin.
+    let msg = bad(&|s| {
+        s.batteries[0].load.push(bess_config::LoadTerm::SmoothStep {
+            height: 0.02,
+            at: 3.0,
+            width: 0.001,
+        })
+    });
+    assert!(
+        msg.contains("trigger.power.prediction_bound")
+            && msg.contains("derived from the load terms"),
+        "{msg}"
+    );
+    assert!(bad(&|_| {}).is_empty());
+}
+
+#[test]
+fn lockstep_certified_case1_is_bit_identical_to_sim() {
+    common::ensure_built();
+    let dir = Scratch::new("lockcert");
+    let out = common::bess_hil(&[
+        "run",
+        "case1-certified",
+        "--mode",
+        "lockstep",
+        "--run-id",
+        "lockcert",
+        "--out",
+        dir.to_str().unwrap_or(""),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}{}",
+        text(&out.stdout),
+        text(&out.stderr)
+    );
+    assert!(text(&out.stdout).contains("funnel proven on every edge"));
+    let v = common::load("case1-certified");
+    let mut sim = Sim::new(&v);
+    sim.setpoint_log = Some(Vec::new());
+    while !sim.done() {
+        sim.step();
+    }
+    let expected: Vec<(u64, u32, u64)> = sim
+        .setpoint_log
+        .take()
+        .unwrap_or_default()
+        .into_iter()
+        .map(|(k, i, p)| (k, v.ids[i], p.to_bits()))
+        .collect();
+    let (log, _) = bess_hil::replay::load(&[dir.join("run.mcap")]).expect("a readable log");
+    let mut got: Vec<(u64, u32, u64)> =
+        bess_bus::schema::messages::<bess_bus::SetpointMsg>(&log, bess_bus::Channel::Setpoint)
+            .expect("setpoints decode")
+            .into_iter()
+            .filter(|s| s.ready == 0)
+            .map(|s| (s.header.tick, s.header.sender, s.power.to_bits()))
+            .collect();
+    got.sort_unstable();
+    let mut expected_sorted = expected;
+    expected_sorted.sort_unstable();
+    assert_eq!(got.len(), 4 * 90_000);
+    assert!(got == expected_sorted, "setpoints differ from sim");
+    // The recorded run re-executes bit for bit from its log (updates included).
+    let verify = common::bess_hil(&[
+        "replay",
+        "verify",
+        dir.join("run.mcap").to_str().unwrap_or(""),
+    ]);
+    assert!(
+        verify.status.success(),
+        "{}{}",
+        text(&verify.stdout),
+        text(&verify.stderr)
+    );
+}
