@@ -9,14 +9,30 @@ use bess_agent::Estimator;
 use bess_hil::Sim;
 use common::{text, Scratch};
 
+/// What [`sim_checking_the_proof`] saw.
+struct Checked {
+    report: bess_hil::Report,
+    /// Largest certificate, largest true |δ|/ρ, over the edge-ticks where both
+    /// ends held the same certified state.
+    c_max: f64,
+    ratio_max: f64,
+    checked: u64,
+    /// Edge-ticks where the two ends' states differed, and the longest run of them
+    /// on one edge and estimator.
+    mismatched: u64,
+    longest_mismatch: u64,
+}
+
 /// Runs `sim` on `v`, checking at every tick and on every edge and estimator the
 /// facts the proof rests on: both ends computed the same certificate and
-/// opposite terms (common knowledge), and the certificate bounds the true
-/// disagreement of the two estimates, |δ|/ρ ≤ C. Returns (report, max C, max
-/// true |δ|/ρ, edge-ticks checked).
-fn sim_checking_the_proof(v: &bess_config::ValidScenario) -> (bess_hil::Report, f64, f64, u64) {
+/// opposite terms (common knowledge; with `lossless`, at every tick, otherwise
+/// the stretches where they differ are counted), and where they agree the
+/// certificate bounds the true disagreement of the two estimates, |δ|/ρ ≤ C.
+fn sim_checking_the_proof(v: &bess_config::ValidScenario, lossless: bool) -> Checked {
     let mut sim = Sim::new(v);
     let (mut c_max, mut ratio_max, mut checked) = (0.0f64, 0.0f64, 0u64);
+    let (mut mismatched, mut longest) = (0u64, 0u64);
+    let mut runs = std::collections::HashMap::new();
     let mut tick = 0u64;
     while !sim.done() {
         sim.step();
@@ -41,19 +57,26 @@ fn sim_checking_the_proof(v: &bess_config::ValidScenario) -> (bess_hil::Report, 
                     continue;
                 };
                 let (cx, cy) = (lx.certified(), ly.certified());
-                assert_eq!(
-                    cx.certificate().map(f64::to_bits),
-                    cy.certificate().map(f64::to_bits),
-                    "tick {tick}, edge {}–{}, {e:?}: the two ends' certificates differ",
-                    v.ids[a],
-                    v.ids[b]
-                );
-                assert!(
-                    lx.coupling() == -ly.coupling(),
-                    "tick {tick}: H_ij = {} ≠ −H_ji = {}",
-                    lx.coupling(),
-                    -ly.coupling()
-                );
+                let same = cx.certificate().map(f64::to_bits) == cy.certificate().map(f64::to_bits)
+                    && lx.coupling() == -ly.coupling();
+                let run = runs.entry((a, b, e)).or_insert(0u64);
+                if !same {
+                    assert!(
+                        !lossless,
+                        "tick {tick}, edge {}–{}, {e:?}: the two ends differ: C {:?} vs {:?}, H {} vs {}",
+                        v.ids[a],
+                        v.ids[b],
+                        cx.certificate(),
+                        cy.certificate(),
+                        lx.coupling(),
+                        -ly.coupling()
+                    );
+                    *run += 1;
+                    mismatched += 1;
+                    longest = longest.max(*run);
+                    continue;
+                }
+                *run = 0;
                 let Some(c) = cx.certificate() else { continue };
                 let (Some(f), Some(xa), Some(xb)) = (
                     lx.funnel(),
@@ -76,13 +99,26 @@ fn sim_checking_the_proof(v: &bess_config::ValidScenario) -> (bess_hil::Report, 
         }
         tick += 1;
     }
-    (sim.report(), c_max, ratio_max, checked)
+    Checked {
+        report: sim.report(),
+        c_max,
+        ratio_max,
+        checked,
+        mismatched,
+        longest_mismatch: longest,
+    }
 }
 
 #[test]
 fn certified_case1_proves_the_funnel_at_every_tick_with_a_tenth_of_the_messages() {
     let v = common::load("case1-certified");
-    let (r, c_max, ratio_max, checked) = sim_checking_the_proof(&v);
+    let Checked {
+        report: r,
+        c_max,
+        ratio_max,
+        checked,
+        ..
+    } = sim_checking_the_proof(&v, true);
     println!("{r}");
     println!("max C {c_max:.4}, max true |δ|/ρ {ratio_max:.4}, {checked} edge-ticks checked");
     // 3 edges × 2 estimators × (90 000 − 1) paired ticks.
@@ -112,7 +148,8 @@ fn certified_case1_proves_the_funnel_at_every_tick_with_a_tenth_of_the_messages(
     let exchange = bess_hil::sim::simulate(&common::load("case1-event"), |_, _| {});
     let continuous = bess_hil::sim::simulate(
         &common::load_with("case1-event", |s| {
-            s.trigger.mode = bess_config::TriggerMode::Continuous
+            s.trigger.mode = bess_config::TriggerMode::Continuous;
+            s.trigger.protocol = None;
         }),
         |_, _| {},
     );
@@ -150,7 +187,7 @@ fn a_certificate_that_fails_is_reported_by_both_ends_at_once() {
         s.batteries[1].soc0 = 0.9;
         s.batteries[0].soc0 = 0.9 - 0.19999;
     });
-    let (r, _, _, _) = sim_checking_the_proof(&v);
+    let r = sim_checking_the_proof(&v, true).report;
     let soc = &r.estimators[1];
     println!("{r}");
     assert!(
@@ -161,6 +198,60 @@ fn a_certificate_that_fails_is_reported_by_both_ends_at_once() {
     assert!(r
         .to_string()
         .contains("certificate           NOT proven everywhere"));
+}
+
+/// Lossy links (10 % dropped, 2 % duplicated, no delay): a lost update or
+/// acknowledgement makes the edge uncertified, both ends know it within a few
+/// ticks (the sender misses the acknowledgement two ticks after sending, its reset
+/// reaches the peer the tick after), the report says how long, and the edge
+/// recovers: the funnel holds and the steady error stays within its bound.
+#[test]
+fn a_lost_update_makes_the_edge_uncertified_briefly_and_it_recovers() {
+    let lossy = |protocol| {
+        common::load_with("fault-lossy-links", |s| {
+            s.trigger.protocol = Some(protocol);
+            if protocol == bess_config::Protocol::Certified {
+                s.trigger.power = Default::default();
+                s.trigger.soc = Default::default();
+            }
+            for f in &mut s.link_faults {
+                f.jitter_ticks = 0;
+            }
+        })
+    };
+    let v = lossy(bess_config::Protocol::Certified);
+    let c = sim_checking_the_proof(&v, false);
+    let exchange = bess_hil::sim::simulate(&lossy(bess_config::Protocol::Exchange), |_, _| {});
+    println!("{}", c.report);
+    println!(
+        "mismatched edge-ticks {} of {}, longest {}",
+        c.mismatched,
+        c.mismatched + c.checked,
+        c.longest_mismatch
+    );
+    assert!(c.c_max < 1.0 && c.ratio_max <= c.c_max);
+    assert!(
+        c.longest_mismatch <= 6,
+        "longest mismatch {}",
+        c.longest_mismatch
+    );
+    assert!((c.mismatched as f64) < 0.01 * c.checked as f64);
+    common::assert_funnel_held(&c.report);
+    for (e, x) in c.report.estimators.iter().zip(&exchange.estimators) {
+        let g = &e.guard;
+        assert!(g.resyncs > 0 && g.uncertified_ticks >= g.resyncs, "{g:?}");
+        assert!(g.uncertified_max_ticks <= 10, "{g:?}");
+        assert!(e.link_faults.dropped > 0);
+        assert!(e.steady_error_over_bound.is_some_and(|x| x < 1.0));
+        println!(
+            "{}: certified with acknowledgements {} messages vs exchange {} ({:.2}×)",
+            e.estimator,
+            e.events_total,
+            x.events_total,
+            e.events_total as f64 / x.events_total as f64
+        );
+    }
+    assert!(c.report.to_string().contains("edge-ticks uncertified"));
 }
 
 #[test]
@@ -188,16 +279,6 @@ fn certified_validation_names_the_field_the_value_and_why() {
     let msg = bad(&|s| s.trigger.soc.sigma0 = Some(0.6));
     assert!(
         msg.contains("trigger.soc.sigma0") && msg.contains("0.5"),
-        "{msg}"
-    );
-    let msg = bad(&|s| {
-        s.link_faults = common::load("fault-lossy-links")
-            .scenario
-            .link_faults
-            .clone()
-    });
-    assert!(
-        msg.contains("trigger.protocol") && msg.contains("link_fault"),
         "{msg}"
     );
     let msg = bad(&|s| s.trigger.mode = bess_config::TriggerMode::Continuous);

@@ -38,18 +38,35 @@ fn assert_steady_within_bound(r: &Report) {
     }
 }
 
-/// Zeno-freedom (Phase D, eq. 16–17): events are separated by at least the lower
-/// bound √c0/h̄ with the h̄ actually observed, and far from firing every tick.
-fn assert_zeno_free(r: &Report, ticks: u64, c0: f64) {
+/// Zeno-freedom. Eq. (10) (Phase D, eq. 16–17): events are separated by at least
+/// the lower bound √c0/h̄ with the h̄ actually observed. The certified protocol has
+/// no such bound (at most one update per directed edge and tick, by construction):
+/// its shortest gap is measured, and must stay well above one tick. Both: far from
+/// firing every tick on average.
+fn assert_zeno_free(r: &Report, ticks: u64, c0: Option<f64>) {
     for e in &r.estimators {
         let min_s = e.min_inter_event_time_s.expect("events happened");
-        let bound_s = c0.sqrt() / e.h_tilde_rate_max * 3600.0;
-        assert!(
-            min_s >= bound_s,
-            "{} {}: gap {min_s} s below eq. (17) bound {bound_s} s",
-            r.scenario,
-            e.estimator
-        );
+        match c0 {
+            Some(c0) => {
+                let bound_s = c0.sqrt() / e.h_tilde_rate_max * 3600.0;
+                assert!(
+                    min_s >= bound_s,
+                    "{} {}: gap {min_s} s below eq. (17) bound {bound_s} s",
+                    r.scenario,
+                    e.estimator
+                );
+            }
+            None => {
+                assert!(r.certified);
+                let min_ticks = e.min_inter_event_ticks.unwrap_or(0);
+                assert!(
+                    min_ticks >= 5,
+                    "{} {}: shortest gap {min_ticks} ticks",
+                    r.scenario,
+                    e.estimator
+                );
+            }
+        }
         for d in &e.events {
             let mean_gap_ticks = ticks as f64 / d.events as f64;
             assert!(
@@ -96,11 +113,7 @@ fn case1_event_trigger_meets_every_claim() {
     println!("{r}");
     assert_funnel_held(&r);
     assert_steady_within_bound(&r);
-    assert_zeno_free(
-        &r,
-        v.scenario.time.ticks(),
-        v.scenario.trigger.power.c0.expect("c0"),
-    );
+    assert_zeno_free(&r, v.scenario.time.ticks(), v.scenario.trigger.power.c0);
     // Intermittent: far fewer messages than continuous exchange (one per tick per directed edge).
     for e in &r.estimators {
         assert!(
@@ -178,11 +191,7 @@ fn case4_twelve_batteries_scale() {
     assert_eq!(r.batteries, 12);
     assert_funnel_held(&r);
     assert_steady_within_bound(&r);
-    assert_zeno_free(
-        &r,
-        v.scenario.time.ticks(),
-        v.scenario.trigger.power.c0.expect("c0"),
-    );
+    assert_zeno_free(&r, v.scenario.time.ticks(), v.scenario.trigger.power.c0);
     assert!(r.supply_demand.relative_imbalance_before_knee < 5e-3);
     let spread = r.depletion.floor_time_spread_h.expect("all reach a1");
     let base = no_cooperation_spread("case4-12-bess");

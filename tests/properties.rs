@@ -156,7 +156,9 @@ fn scenario(c: &Case) -> Scenario {
             rule: self_mode.then_some(SelfRule::Stable),
             xi_bar: None,
             leader: None,
-            protocol: None,
+            // The counterexample below is the exchange protocol's; the certified
+            // protocol's twin is in tests/certified.rs.
+            protocol: (c.mode == TriggerMode::Event).then_some(bess_config::Protocol::Exchange),
             power: trig(self_mode.then_some(1000.0)),
             soc: trig(self_mode.then_some(1000.0)),
         },
@@ -311,4 +313,27 @@ fn event_trigger_can_leave_the_funnel_between_events_and_the_report_says_so() {
         "the exceedance is in the report"
     );
     assert_eq!(r.non_finite_values, 0);
+
+    // The same case under the certified protocol (the default of mode = "event"):
+    // the certificate proves the funnel at every tick, with fewer messages.
+    let mut s = scenario(&c);
+    s.trigger.protocol = Some(bess_config::Protocol::Certified);
+    s.trigger.power = Default::default();
+    s.trigger.soc = Default::default();
+    let v = validate(s, "counterexample, certified").expect("valid");
+    let rc = bess_hil::simulate(&v, |_, _| {});
+    for (e, x) in rc.estimators.iter().zip(&r.estimators) {
+        println!(
+            "certified {}: funnel ratio max {:.4}, {} messages (exchange: {:.4}, {})",
+            e.estimator, e.funnel_ratio_max, e.events_total, x.funnel_ratio_max, x.events_total
+        );
+        assert!(e.funnel_ratio_max < 1.0, "{}", e.estimator);
+        let g = &e.guard;
+        assert_eq!(
+            (g.certificate_failures, g.prediction_misses, g.resyncs),
+            (0, 0, 0)
+        );
+        assert!(e.events_total <= x.events_total, "{}", e.estimator);
+    }
+    assert!(rc.to_string().contains("funnel proven on every edge"));
 }

@@ -23,6 +23,13 @@ fn replace(from: &str, to: &str) -> String {
     b.replacen(from, to, 1)
 }
 
+/// [`replace`] on `case1-event`, the event trigger (10) with the exchange protocol.
+fn replace_in_exchange(from: &str, to: &str) -> String {
+    let b = std::fs::read_to_string(common::scenario_path("case1-event")).expect("case1-event");
+    assert!(b.contains(from), "case1-event lacks {from:?}");
+    b.replacen(from, to, 1)
+}
+
 fn assert_mentions(msg: &str, parts: &[&str]) {
     assert!(msg.starts_with("test.toml"), "file not named: {msg}");
     for p in parts {
@@ -116,13 +123,26 @@ fn rho0_not_above_the_initial_disagreement_names_the_edge() {
 
 #[test]
 fn step_above_the_stability_limit() {
-    // Event mode: 2-tick exchange delay ⇒ f = 2·sin(π/10); SoC limit 0.618·ρ∞²/(k·λmax) = 2.41e-4.
-    let msg = error_of(&replace("step = 1e-4", "step = 3e-4"));
+    // Exchange protocol: 2-tick exchange delay ⇒ f = 2·sin(π/10); SoC limit
+    // 0.618·ρ∞²/(k·λmax) = 2.41e-4.
+    let msg = error_of(&replace_in_exchange("step = 1e-4", "step = 3e-4"));
     assert_mentions(
         &msg,
         &["time.step", "0.0003", "stability limit 2.414e-4", "2-tick"],
     );
-    bess_config::from_str(&replace("step = 1e-4", "step = 2.4e-4"), "ok.toml")
+    bess_config::from_str(
+        &replace_in_exchange("step = 1e-4", "step = 2.4e-4"),
+        "ok.toml",
+    )
+    .expect("just below the limit");
+    // Certified (the default): 1-tick delay ⇒ f = 1, on the barrier's narrowest width
+    // (1 − 2σ∞)ρ∞: SoC limit (0.98·0.002)²/(0.003·λmax) = 3.751e-4.
+    let msg = error_of(&replace("step = 1e-4", "step = 4e-4"));
+    assert_mentions(
+        &msg,
+        &["time.step", "0.0004", "stability limit 3.751e-4", "1-tick"],
+    );
+    bess_config::from_str(&replace("step = 1e-4", "step = 3.7e-4"), "ok.toml")
         .expect("just below the limit");
 }
 
@@ -133,7 +153,10 @@ fn period_must_be_whole_steps_and_c0_positive() {
         "mode = \"periodic\"\nperiod = 2.5e-4",
     ));
     assert_mentions(&msg, &["trigger.period", "whole number"]);
-    let msg = error_of(&replace("power = { c0 = 4.0", "power = { c0 = 0.0"));
+    let msg = error_of(&replace_in_exchange(
+        "power = { c0 = 4.0",
+        "power = { c0 = 0.0",
+    ));
     assert_mentions(&msg, &["trigger.power.c0", "Zeno"]);
 }
 

@@ -19,7 +19,8 @@
 //!    which both ends know; then η = σ(t+dt)·max(0, ρ(t+dt) − |m_0 − m_1|);
 //! 5. **send**, at the tail only: an [`Payload::Update`] with the predicted estimate
 //!    x̂_pred(k+1) = z(k+1) + x_pred(k+1) and its rate when
-//!    |x̂_pred(k+1) − m_d(k+1)| + b ≥ η(k+1), or when its direction is not known.
+//!    |x̂_pred(k+1) − m_d(k+1)| + b ≥ η(k+1), and every tick until the pair is
+//!    complete (start, link up, reset).
 //!
 //! Why it holds (assumptions: every update arrives the next tick; the one-tick
 //! prediction error of the local signal is ≤ b; both ends compute bit for bit the
@@ -67,7 +68,12 @@ struct Update {
     value: f64,
     rate: f64,
     sent_tick: u64,
+    seq: u32,
 }
+
+/// A reset whose peer has not answered with its update after this many ticks is
+/// sent again (the reset or the answer was lost).
+pub const RESYNC_RETRY_TICKS: u64 = 3;
 
 /// What the coupling step of a tick found.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -97,6 +103,16 @@ pub struct CertifiedEdge {
     next_seq: u32,
     /// C of the last coupling step (`None` while the pair was incomplete).
     certificate: Option<f64>,
+    /// Lossy links: this end's updates not acknowledged yet, (seq, tick by which
+    /// the acknowledgement must have arrived).
+    unacked: [Option<(u32, u64)>; 2],
+    /// Lossy links: the peer update applied this tick, to acknowledge.
+    ack_to_send: Option<u32>,
+    /// Sent tick of the last peer update taken (a copy or an older one is a
+    /// duplicate, not news).
+    last_peer_update: Option<u64>,
+    /// Tick of the reset that left the edge uncertified, until it pairs again.
+    uncertified_since: Option<u64>,
 }
 
 impl CertifiedEdge {
@@ -112,6 +128,10 @@ impl CertifiedEdge {
             reset_to_send: false,
             next_seq: 0,
             certificate: None,
+            unacked: [None; 2],
+            ack_to_send: None,
+            last_peer_update: None,
+            uncertified_since: None,
         }
     }
 
@@ -171,17 +191,30 @@ impl CertifiedEdge {
         self.me_low = me_low;
     }
 
+    /// A reset at `tick`: cleared, and uncertified from then (kept across a
+    /// second reset before the pair completes).
+    fn clear_for_reset(&mut self, accept_from: u64, tick: u64) {
+        let since = self.uncertified_since.unwrap_or(tick);
+        self.clear(accept_from);
+        self.uncertified_since = Some(since);
+    }
+
     /// Handles the peer's messages of this tick (those of `inbox` from `peer` for
     /// `kind`); resets go before updates, so a reset and the update sent with it
-    /// are taken in that order. Returns whether this end reset the edge (the
-    /// caller drops the funnel).
+    /// are taken in that order. A copy of an update already taken is dropped; a
+    /// late update, a missing acknowledgement (lossy links) or an unanswered reset
+    /// resets the edge. Returns whether this end reset the edge and, when it
+    /// answered the peer's reset, the funnel to adopt from it.
     pub fn receive(
         &mut self,
         inbox: &[EdgeMessage],
         peer: u32,
         kind: Estimator,
         tick: u64,
-    ) -> bool {
+        params: &EstimatorParams,
+        c: &CertifiedParams,
+    ) -> (bool, Option<Option<Funnel>>) {
+        let mut adopt = None;
         let msgs = || {
             inbox
                 .iter()
@@ -189,47 +222,75 @@ impl CertifiedEdge {
         };
         let mut reset = false;
         for msg in msgs() {
-            if let Payload::Reset = msg.payload {
-                if msg.sent_tick < self.accept_from {
+            if let Payload::Reset {
+                funnel_rho0,
+                funnel_start,
+            } = msg.payload
+            {
+                // A crossed reset (both ends reset at the same tick): the low end
+                // stays the initiator, the high end answers it, taking the low
+                // end's update sent with it.
+                let crossed = self.reset_at == Some(msg.sent_tick);
+                if (crossed && self.me_low) || (!crossed && msg.sent_tick < self.accept_from) {
                     continue;
                 }
-                match self.reset_at {
-                    // A crossed reset (both ends reset at the same tick): the low
-                    // end stays the initiator, the high end answers it.
-                    Some(at) if at == msg.sent_tick && self.me_low => continue,
-                    Some(at) if at > msg.sent_tick => continue,
-                    _ => {}
-                }
-                self.clear(msg.sent_tick);
+                self.clear_for_reset(msg.sent_tick, tick);
                 reset = true;
+                adopt = Some((!funnel_rho0.is_nan()).then_some(Funnel {
+                    rho0: funnel_rho0,
+                    rho_inf: params.rho_inf,
+                    lambda: params.lambda,
+                    start: funnel_start,
+                }));
             }
         }
         for msg in msgs() {
-            if let Payload::Update { value, rate } = msg.payload {
-                if msg.sent_tick < self.accept_from {
-                    continue;
-                }
-                if msg.sent_tick + 1 == tick {
-                    if self.incoming.is_none() {
+            if msg.sent_tick < self.accept_from {
+                continue;
+            }
+            match msg.payload {
+                Payload::Update { value, rate } => {
+                    if self.last_peer_update.is_some_and(|l| msg.sent_tick <= l) {
+                        continue; // a duplicate
+                    }
+                    if msg.sent_tick + 1 == tick {
+                        self.last_peer_update = Some(msg.sent_tick);
                         self.incoming = Some(Update {
                             value,
                             rate,
                             sent_tick: msg.sent_tick,
+                            seq: msg.seq,
                         });
+                    } else if msg.sent_tick + 1 < tick {
+                        // Applied by its sender at sent + 1, not here: the models differ.
+                        self.start_reset(tick);
+                        return (true, adopt);
                     }
-                } else if msg.sent_tick + 1 < tick {
-                    // Applied by its sender at sent + 1, not here: the models differ.
-                    self.start_reset(tick);
-                    reset = true;
                 }
+                Payload::Ack => {
+                    for slot in &mut self.unacked {
+                        if slot.is_some_and(|(seq, _)| seq == msg.seq) {
+                            *slot = None;
+                        }
+                    }
+                }
+                _ => {}
             }
         }
-        reset
+        let lost = c.acknowledged && self.unacked.iter().flatten().any(|&(_, due)| due <= tick);
+        let unanswered = self
+            .reset_at
+            .is_some_and(|at| !self.dirs[1 - self.own()].known && tick >= at + RESYNC_RETRY_TICKS);
+        if lost || unanswered {
+            self.start_reset(tick);
+            reset = true;
+        }
+        (reset, adopt)
     }
 
     /// This end resets the edge and tells the peer.
     pub fn start_reset(&mut self, tick: u64) {
-        self.clear(tick + 1);
+        self.clear_for_reset(tick + 1, tick);
         self.reset_at = Some(tick);
         self.reset_to_send = true;
     }
@@ -274,6 +335,9 @@ impl CertifiedEdge {
             let dir = &mut self.dirs[d];
             match u.filter(|u| u.sent_tick + 1 == tick) {
                 Some(u) => {
+                    if d != own && c.acknowledged {
+                        self.ack_to_send = Some(u.seq);
+                    }
                     dir.beta = if dir.known { c.bound } else { c.first_bound };
                     dir.known = true;
                     dir.m = u.value;
@@ -287,6 +351,13 @@ impl CertifiedEdge {
             self.h = 0.0;
             self.certificate = None;
             return Coupled { certificate: None };
+        }
+        if let Some(since) = self.uncertified_since.take() {
+            events.push(AgentEvent::Recertified {
+                peer,
+                estimator: kind,
+                after_ticks: tick - since,
+            });
         }
         let own_dir = self.dirs[own];
         if (own_estimate - own_dir.m).abs() > own_dir.beta {
@@ -365,6 +436,7 @@ impl CertifiedEdge {
         tick: u64,
         predicted: f64,
         rate: f64,
+        funnel: Option<&Funnel>,
         c: &CertifiedParams,
         out: &mut Vec<EdgeMessage>,
     ) {
@@ -379,10 +451,23 @@ impl CertifiedEdge {
             })
         };
         if std::mem::take(&mut self.reset_to_send) {
-            send(Payload::Reset, self.next_seq);
+            let (funnel_rho0, funnel_start) = funnel.map_or((f64::NAN, 0.0), |f| (f.rho0, f.start));
+            send(
+                Payload::Reset {
+                    funnel_rho0,
+                    funnel_start,
+                },
+                self.next_seq,
+            );
         }
+        if let Some(seq) = self.ack_to_send.take() {
+            send(Payload::Ack, seq);
+        }
+        // Until the pair is complete there is no η to keep within: the own model
+        // is renewed every tick, so at pairing both directions hold a fresh update
+        // and a bound b (one extra update per start or reset at most).
         let dir = self.dirs[self.own()];
-        let fire = !dir.known || (self.paired() && (predicted - dir.m).abs() + c.bound >= dir.eta);
+        let fire = !self.paired() || (predicted - dir.m).abs() + c.bound >= dir.eta;
         if fire {
             let seq = self.next_seq;
             self.next_seq = self.next_seq.wrapping_add(1);
@@ -397,7 +482,13 @@ impl CertifiedEdge {
                 value: predicted,
                 rate,
                 sent_tick: tick,
+                seq,
             });
+            if c.acknowledged {
+                // Applied by the peer at tick + 1, acknowledged then, here at + 2.
+                let slot = if self.unacked[0].is_none() { 0 } else { 1 };
+                self.unacked[slot] = Some((seq, tick + 2));
+            }
         }
     }
 }

@@ -174,9 +174,9 @@ impl EdgeLink {
         &self.cem
     }
 
-    /// Drops the funnel (the certified edge restarts it at the next pairing).
-    pub(crate) fn drop_funnel(&mut self) {
-        self.funnel = None;
+    /// Sets the edge's funnel (a certified resync adopts the initiator's).
+    pub(crate) fn set_funnel(&mut self, funnel: Option<Funnel>) {
+        self.funnel = funnel;
     }
 
     /// Certified protocol: steps 1–2 of the tick on this edge (see
@@ -348,7 +348,7 @@ impl EdgeLink {
                 }
             }
             // Certified protocol messages are handled by `CertifiedEdge`.
-            Payload::Update { .. } | Payload::Reset => {}
+            Payload::Update { .. } | Payload::Reset { .. } | Payload::Ack => {}
             Payload::Sample { value } => match sh.mode {
                 TriggerMode::Node => self.peer_broadcast = Some(value),
                 _ => {

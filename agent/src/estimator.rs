@@ -197,14 +197,16 @@ impl AverageEstimator {
             for e in self.edges.iter_mut().filter(|e| e.is_up()) {
                 let peer = e.peer;
                 // Ticks this end did not step are propagations it missed.
-                let reset = if skipped {
+                let (reset, adopt) = if skipped {
                     e.cem.start_reset(tick);
-                    true
+                    (true, None)
                 } else {
-                    e.cem.receive(inbox, peer, cfg.kind, tick)
+                    e.cem.receive(inbox, peer, cfg.kind, tick, &cfg.params, &c)
                 };
+                if let Some(funnel) = adopt {
+                    e.set_funnel(funnel);
+                }
                 if reset {
-                    e.drop_funnel();
                     ctx.events.push(AgentEvent::Guard {
                         peer,
                         estimator: cfg.kind,
@@ -288,8 +290,17 @@ impl AverageEstimator {
             let funnel = e.funnel().copied();
             e.cem
                 .propagate(p.k, sh.dt, time + sh.dt, funnel.as_ref(), &c);
-            e.cem
-                .publish(me, e.peer, self.cfg.kind, tick, predicted, rate, &c, out);
+            e.cem.publish(
+                me,
+                e.peer,
+                self.cfg.kind,
+                tick,
+                predicted,
+                rate,
+                funnel.as_ref(),
+                &c,
+                out,
+            );
         }
         self.stats.messages_sent += (out.len() - before) as u64;
     }

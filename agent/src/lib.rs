@@ -7,17 +7,21 @@
 //! the agent allocates its power by eq. (Pcal).
 //!
 //! Data flow of one tick ([`Agent::step`]): link changes → for each estimator:
-//! x̂ = z + x, handle received [`EdgeMessage`]s (requests are answered, agreed pairs
-//! are switched to at their apply tick), evaluate the triggers and emit messages
-//! → allocate P_i from the estimates → integrate z over the tick (RK4 with the
-//! funnel guard). No I/O, no clocks, no allocation after warm-up: the process
-//! shell wires it to shared memory, and the deterministic runner calls it directly.
+//! x̂ = z + x, handle received [`EdgeMessage`]s (exchange protocol: requests are
+//! answered, agreed pairs are switched to at their apply tick, triggers evaluated;
+//! certified protocol: the tick's updates applied and the certificate computed) →
+//! allocate P_i from the estimates → integrate z over the tick (RK4; the exchange
+//! protocol's funnel guard) → certified protocol: propagate the edge models and
+//! send the updates the own-error rule asks for. No I/O, no clocks, no allocation
+//! after warm-up: the process shell wires it to shared memory, and the
+//! deterministic runner calls it directly.
 //!
 //! Modules, bottom-up: [`funnel`] (ρ, T, J_T, h — eq. 5–7), [`trigger`] (eq. 10,
-//! 19), [`edge`] (the exchange protocol per neighbour), [`estimator`] (eq. 9 and the
-//! guard), [`allocation`] (Pcal), [`agent`] (the step), [`driver`] (what every
-//! runner does around the step: link changes from the plant's mask, lossy-link
-//! delays). The `bess-agent` process is the package in `process/`.
+//! 19), [`certified`] (the certified edge models, the default of event mode),
+//! [`edge`] (the protocols per neighbour), [`estimator`] (eq. 9 and the guard),
+//! [`allocation`] (Pcal), [`agent`] (the step), [`driver`] (what every runner does
+//! around the step: link changes from the plant's mask, lossy-link delays). The
+//! `bess-agent` process is the package in `process/`.
 
 #![forbid(unsafe_code)]
 

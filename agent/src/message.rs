@@ -48,8 +48,12 @@ pub enum Payload {
     /// applied by both ends at the next tick as the model of the sender's estimate.
     Update { value: f64, rate: f64 },
     /// Certified protocol: the two ends' models of this edge differ (a late update,
-    /// a skipped tick): both clear the edge and rejoin through fresh updates.
-    Reset,
+    /// a skipped tick): both clear the edge and rejoin through fresh updates. It
+    /// carries the sender's funnel (ρ0 NaN: none), which the receiver adopts, so
+    /// the edge keeps one funnel across the resync.
+    Reset { funnel_rho0: f64, funnel_start: f64 },
+    /// Certified protocol on lossy links: update `seq` was applied by the receiver.
+    Ack,
 }
 
 /// One message on a directed edge `from → to` for one estimator.
@@ -73,7 +77,8 @@ impl EdgeMessage {
             Payload::Reply { .. } => 1,
             Payload::Sample { .. } => 2,
             Payload::Update { .. } => 3,
-            Payload::Reset => 4,
+            Payload::Reset { .. } => 4,
+            Payload::Ack => 5,
         };
         (self.sent_tick, self.from, self.estimator, self.seq, kind)
     }
@@ -136,6 +141,13 @@ pub enum AgentEvent {
         peer: u32,
         estimator: Estimator,
         certificate: f64,
+    },
+    /// Certified protocol: the edge is certified again after a reset, which left
+    /// it uncertified for `after_ticks` ticks.
+    Recertified {
+        peer: u32,
+        estimator: Estimator,
+        after_ticks: u64,
     },
     Guard {
         peer: u32,

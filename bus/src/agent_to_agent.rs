@@ -21,9 +21,11 @@ pub enum EdgeKind {
     Update = 3,
     /// Certified protocol: the ends' models differ; both clear the edge.
     Reset = 4,
+    /// Certified protocol on lossy links: update `exchange` was applied.
+    Ack = 5,
 }
 
-crate::kind_codes!(EdgeKind: Request, Reply, Sample, Update, Reset);
+crate::kind_codes!(EdgeKind: Request, Reply, Sample, Update, Reset, Ack);
 
 /// The wire code of an estimator: its [`Estimator::index`] (0 power, 1 SoC).
 pub fn estimator_code(e: Estimator) -> u8 {
@@ -79,7 +81,8 @@ impl EdgeMsg {
             } => (EdgeKind::Reply, value, rate, apply_tick),
             Payload::Sample { value } => (EdgeKind::Sample, value, 0.0, 0),
             Payload::Update { value, rate } => (EdgeKind::Update, value, rate, m.sent_tick + 1),
-            Payload::Reset => (EdgeKind::Reset, 0.0, 0.0, 0),
+            Payload::Reset { .. } => (EdgeKind::Reset, 0.0, 0.0, 0),
+            Payload::Ack => (EdgeKind::Ack, 0.0, 0.0, 0),
         };
         EdgeMsg {
             header,
@@ -92,11 +95,15 @@ impl EdgeMsg {
             value,
             rate,
             funnel_rho0: match m.payload {
-                Payload::Reply { funnel_rho0, .. } => funnel_rho0,
+                Payload::Reply { funnel_rho0, .. } | Payload::Reset { funnel_rho0, .. } => {
+                    funnel_rho0
+                }
                 _ => f64::NAN,
             },
             funnel_start: match m.payload {
-                Payload::Reply { funnel_start, .. } => funnel_start,
+                Payload::Reply { funnel_start, .. } | Payload::Reset { funnel_start, .. } => {
+                    funnel_start
+                }
                 _ => 0.0,
             },
             ..Default::default()
@@ -122,7 +129,11 @@ impl EdgeMsg {
                 value: self.value,
                 rate: self.rate,
             },
-            EdgeKind::Reset => Payload::Reset,
+            EdgeKind::Reset => Payload::Reset {
+                funnel_rho0: self.funnel_rho0,
+                funnel_start: self.funnel_start,
+            },
+            EdgeKind::Ack => Payload::Ack,
         };
         Ok(EdgeMessage {
             from: self.header.sender,
@@ -158,7 +169,11 @@ mod tests {
                 value: 0.5,
                 rate: -0.25,
             },
-            Payload::Reset,
+            Payload::Reset {
+                funnel_rho0: 0.3,
+                funnel_start: 1.5,
+            },
+            Payload::Ack,
         ];
         for payload in cases {
             let m = EdgeMessage {
@@ -184,8 +199,8 @@ mod tests {
             ..Default::default()
         };
         assert!(good.to_message().is_ok());
-        let bad_kind = EdgeMsg { kind: 5, ..good };
-        assert_eq!(bad_kind.to_message(), Err(CodeError::new("EdgeKind", 5)));
+        let bad_kind = EdgeMsg { kind: 6, ..good };
+        assert_eq!(bad_kind.to_message(), Err(CodeError::new("EdgeKind", 6)));
         let bad_estimator = EdgeMsg {
             estimator: 2,
             ..good

@@ -70,6 +70,8 @@ pub enum AgentEventKind {
     PredictionMissed = 8,
     /// Guard, certified protocol: the edge was reset (late update, skipped ticks).
     Resync = 9,
+    /// Certified protocol: certified again after a reset (`a` = ticks uncertified).
+    Recertified = 10,
 }
 
 crate::kind_codes!(
@@ -83,6 +85,7 @@ crate::kind_codes!(
     CertificateFailed,
     PredictionMissed,
     Resync,
+    Recertified,
 );
 
 /// Agent → observers: one [`bess_agent::AgentEvent`].
@@ -127,6 +130,9 @@ impl AgentEventMsg {
             CertificateFailed {
                 peer, estimator, ..
             } => (peer, estimator, AgentEventKind::CertificateFailed),
+            Recertified {
+                peer, estimator, ..
+            } => (peer, estimator, AgentEventKind::Recertified),
             Guard {
                 peer,
                 estimator,
@@ -167,6 +173,10 @@ impl AgentEventMsg {
             FunnelViolation { xi, .. } => AgentEventMsg { a: xi, ..base },
             CertificateFailed { certificate, .. } => AgentEventMsg {
                 a: certificate,
+                ..base
+            },
+            Recertified { after_ticks, .. } => AgentEventMsg {
+                a: after_ticks as f64,
                 ..base
             },
             LinkFault {
@@ -215,6 +225,11 @@ impl AgentEventMsg {
             },
             AgentEventKind::PredictionMissed => guard(GuardAction::PredictionMissed),
             AgentEventKind::Resync => guard(GuardAction::Resync),
+            AgentEventKind::Recertified => Recertified {
+                peer,
+                estimator,
+                after_ticks: self.a as u64,
+            },
             AgentEventKind::LinkFault => LinkFault {
                 peer,
                 estimator,
@@ -274,6 +289,11 @@ mod tests {
                 estimator: Estimator::Soc,
                 action: GuardAction::Resync,
             },
+            AgentEvent::Recertified {
+                peer: 4,
+                estimator: Estimator::Soc,
+                after_ticks: 3,
+            },
             AgentEvent::LinkFault {
                 peer: 4,
                 estimator: Estimator::Soc,
@@ -292,9 +312,9 @@ mod tests {
     #[test]
     fn an_unknown_event_code_is_an_error_not_a_retry() {
         let m = AgentEventMsg {
-            kind: 10,
+            kind: 11,
             ..Default::default()
         };
-        assert_eq!(m.to_event(), Err(CodeError::new("AgentEventKind", 10)));
+        assert_eq!(m.to_event(), Err(CodeError::new("AgentEventKind", 11)));
     }
 }

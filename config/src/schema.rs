@@ -362,12 +362,15 @@ pub struct TriggerConfig {
     /// `node` only: the agent fed the network average load (leader-follower).
     #[serde(default)]
     pub leader: Option<u32>,
-    /// `event` only: how an edge event is carried (default `exchange`).
+    /// `event` only: how an edge event is carried (default `certified`).
     #[serde(default)]
     pub protocol: Option<Protocol>,
-    /// Threshold of the power estimator's trigger (`c0, c1, α` of eq. 10a).
+    /// Threshold of the power estimator's trigger (`c0, c1, α` of eq. 10a), or the
+    /// certified protocol's parameters (all optional there).
+    #[serde(default)]
     pub power: TriggerParams,
     /// Threshold of the SoC estimator's trigger (`d0, d1, β` of eq. 10b).
+    #[serde(default)]
     pub soc: TriggerParams,
 }
 
@@ -376,13 +379,14 @@ pub struct TriggerConfig {
 #[serde(rename_all = "snake_case")]
 pub enum Protocol {
     /// Eq. (10) monitored by each end against its model of the peer; an event is a
-    /// two-way exchange (request, reply) that both ends apply at the same tick.
-    #[default]
+    /// two-way exchange (request, reply) that both ends apply at the same tick. Its
+    /// funnel is not proven between events; it tolerates delayed messages.
     Exchange,
-    /// Certified edge models: both ends hold the same models of both estimates,
-    /// couple through a barrier on a certificate C ≥ |δ|/ρ, and each end sends a
-    /// one-way update when its own predicted model error reaches a share σ(t) of the
-    /// funnel margin (`agent/src/certified.rs`).
+    /// Certified edge models (default): both ends hold the same models of both
+    /// estimates, couple through a barrier on a certificate C ≥ |δ|/ρ, and each end
+    /// sends a one-way update when its own predicted model error reaches a share
+    /// σ(t) of the funnel margin (`agent/src/certified.rs`).
+    #[default]
     Certified,
 }
 

@@ -45,6 +45,9 @@ pub struct CertifiedParams {
     /// b_first: the same with a hold prediction, for a direction's first update
     /// (no previous sample of the signal yet).
     pub first_bound: f64,
+    /// Updates are acknowledged (the scenario has lossy links): a sender that has no
+    /// acknowledgement two ticks after an update resets the edge.
+    pub acknowledged: bool,
 }
 
 impl CertifiedParams {
@@ -67,7 +70,7 @@ impl Scenario {
     /// Whether edge events use the certified protocol.
     pub fn certified(&self) -> bool {
         self.trigger.mode == TriggerMode::Event
-            && self.trigger.protocol == Some(Protocol::Certified)
+            && self.trigger.protocol.unwrap_or_default() == Protocol::Certified
     }
 }
 
@@ -172,6 +175,7 @@ pub fn certified_params(s: &Scenario) -> Option<[CertifiedParams; 2]> {
         sigma_decay: 0.0,
         bound: 0.0,
         first_bound: 0.0,
+        acknowledged: false,
     }; 2];
     for (e, (tp, p)) in [
         (&s.trigger.power, &s.estimator.power),
@@ -188,7 +192,9 @@ pub fn certified_params(s: &Scenario) -> Option<[CertifiedParams; 2]> {
             bound,
             first_bound: tp
                 .prediction_bound
-                .map_or(derived[e].1, |b| b.max(derived[e].1)),
+                .map_or(derived[e].1, |b| b.max(derived[e].1))
+                .max(bound),
+            acknowledged: !s.link_faults.is_empty(),
         };
     }
     Some(out)
@@ -556,13 +562,6 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
     if t.protocol.is_some() && t.mode != TriggerMode::Event {
         p.add("trigger.protocol", "set", "only used by mode = \"event\"");
     }
-    if certified && !s.link_faults.is_empty() {
-        p.add(
-            "trigger.protocol",
-            "certified",
-            "the certified protocol assumes every update arrives; [[link_fault]] needs protocol = \"exchange\" (acknowledged updates are not built yet)",
-        );
-    }
     let resolved = certified_params(s);
     for (e, (name, tp)) in [("power", &t.power), ("soc", &t.soc)]
         .into_iter()
@@ -638,43 +637,44 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
                 p.add(f(field), "set", "only used by protocol = \"certified\"");
             }
         }
-        let [c0, c1, alpha] = threshold.map(|(field, v)| {
-            if v.is_none() {
+        // Eq. (10)/(19)'s threshold: needed by the exchange protocol, the self
+        // trigger and the node baseline; the time-triggered modes do not use it.
+        let uses_threshold = matches!(
+            t.mode,
+            TriggerMode::Event | TriggerMode::SelfTriggered | TriggerMode::Node
+        );
+        if uses_threshold {
+            for (field, v) in threshold {
+                if v.is_none() {
+                    p.add(
+                        f(field),
+                        "missing",
+                        "needed by this trigger mode (eq. 10 / 19)",
+                    );
+                }
+            }
+        }
+        if let [(_, Some(c0)), (_, Some(c1)), (_, Some(alpha))] = threshold {
+            p.check(
+                c0.is_finite() && c0 >= 0.0,
+                &f("c0"),
+                c0,
+                "must be finite and ≥ 0",
+            );
+            p.check(
+                c1.is_finite() && c1 >= 0.0,
+                &f("c1"),
+                c1,
+                "must be finite and ≥ 0",
+            );
+            p.finite_positive(&f("alpha"), alpha);
+            if c0 <= 0.0 && uses_threshold {
                 p.add(
-                    f(field),
-                    "missing",
-                    "needed by this trigger mode (eq. 10 / 19)",
+                    f("c0"),
+                    c0,
+                    "must be > 0: with c0 = 0 the threshold decays to 0 and the trigger approaches Zeno behaviour",
                 );
             }
-            v.unwrap_or(f64::NAN)
-        });
-        if c0.is_nan() || c1.is_nan() || alpha.is_nan() {
-            continue;
-        }
-        p.check(
-            c0.is_finite() && c0 >= 0.0,
-            &f("c0"),
-            c0,
-            "must be finite and ≥ 0",
-        );
-        p.check(
-            c1.is_finite() && c1 >= 0.0,
-            &f("c1"),
-            c1,
-            "must be finite and ≥ 0",
-        );
-        p.finite_positive(&f("alpha"), alpha);
-        if c0 <= 0.0
-            && matches!(
-                t.mode,
-                TriggerMode::Event | TriggerMode::SelfTriggered | TriggerMode::Node
-            )
-        {
-            p.add(
-                f("c0"),
-                c0,
-                "must be > 0: with c0 = 0 the threshold decays to 0 and the trigger approaches Zeno behaviour",
-            );
         }
         match (t.mode, tp.h_bar) {
             (TriggerMode::SelfTriggered, None) => p.add(

@@ -80,6 +80,8 @@ struct PerEstimator {
     certificate_failures: u64,
     prediction_misses: u64,
     resyncs: u64,
+    uncertified_ticks: u64,
+    uncertified_max_ticks: u64,
 }
 
 /// Accumulates a run's observations.
@@ -251,14 +253,32 @@ impl Metrics {
                 per.duplicated += (copies > 1) as u64;
                 per.delayed += (copies > 0 && delay_ticks > 0) as u64;
             }
+            AgentEvent::Recertified {
+                estimator,
+                peer,
+                after_ticks,
+            } => {
+                if from < peer {
+                    let per = &mut self.per[estimator.index()];
+                    per.uncertified_ticks += after_ticks;
+                    per.uncertified_max_ticks = per.uncertified_max_ticks.max(after_ticks);
+                }
+            }
             AgentEvent::Guard {
-                estimator, action, ..
+                estimator,
+                action,
+                peer,
             } => match action {
                 GuardAction::ForcedTrigger => self.per[estimator.index()].forced_triggers += 1,
                 GuardAction::MarginExchange => self.per[estimator.index()].margin_exchanges += 1,
                 GuardAction::Retry => self.per[estimator.index()].retries += 1,
                 GuardAction::PredictionMissed => self.per[estimator.index()].prediction_misses += 1,
-                GuardAction::Resync => self.per[estimator.index()].resyncs += 1,
+                GuardAction::Resync => {
+                    // Both ends reset: count the edge's reset once (lower id).
+                    if from < peer {
+                        self.per[estimator.index()].resyncs += 1
+                    }
+                }
             },
         }
     }
@@ -472,6 +492,8 @@ impl Metrics {
                         certificate_failures: p.certificate_failures,
                         prediction_misses: p.prediction_misses,
                         resyncs: p.resyncs,
+                        uncertified_ticks: p.uncertified_ticks,
+                        uncertified_max_ticks: p.uncertified_max_ticks,
                     },
                 }
             })
@@ -582,10 +604,16 @@ pub struct GuardReport {
     /// (the prediction bound did not hold: that tick's certificate is not proven).
     #[serde(default)]
     pub prediction_misses: u64,
-    /// Certified protocol: edge resets seen by either end (late updates, skipped
-    /// ticks): uncertified until the two ends rejoin.
+    /// Certified protocol: edge resets (a late or lost update, skipped ticks),
+    /// per edge once: uncertified until the two ends pair again.
     #[serde(default)]
     pub resyncs: u64,
+    /// Certified protocol: edge-ticks uncertified after resets, in all and the
+    /// longest stretch.
+    #[serde(default)]
+    pub uncertified_ticks: u64,
+    #[serde(default)]
+    pub uncertified_max_ticks: u64,
 }
 
 /// Messages the lossy-link transport dropped, duplicated or delayed.
@@ -864,8 +892,8 @@ impl std::fmt::Display for Report {
                 } else {
                     writeln!(
                         f,
-                        "  certificate           NOT proven everywhere: {} failures (C ≥ 1), {} prediction misses, {} edge resets",
-                        g.certificate_failures, g.prediction_misses, g.resyncs
+                        "  certificate           NOT proven everywhere: {} failures (C ≥ 1), {} prediction misses, {} edge resets ({} edge-ticks uncertified, longest {})",
+                        g.certificate_failures, g.prediction_misses, g.resyncs, g.uncertified_ticks, g.uncertified_max_ticks
                     )?;
                 }
             }
