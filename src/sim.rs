@@ -234,7 +234,7 @@ pub fn messages_csv(messages: &[EdgeMessage], step: f64) -> String {
             bess_agent::Payload::Sample { .. } => "sample",
             bess_agent::Payload::Update { .. } => "update",
             bess_agent::Payload::Reset { .. } => "reset",
-            bess_agent::Payload::Ack => "ack",
+            bess_agent::Payload::Ack { .. } => "ack",
         };
         out.push_str(&format!(
             "{},{},{},{},{},{},{}\n",

@@ -250,6 +250,23 @@ mod tests {
         }
     }
 
+    /// `config` under the certified protocol on a lossy link (acknowledged).
+    fn certified_config(id: u32, peer: u32) -> AgentConfig {
+        let mut c = config(id, peer, TriggerMode::Event);
+        c.shared.protocol = Protocol::Certified;
+        for e in [&mut c.power, &mut c.soc] {
+            e.certified = Some(bess_config::CertifiedParams {
+                sigma_inf: 0.03,
+                sigma0: 0.4,
+                sigma_decay: 2.0,
+                bound: 1e-9,
+                first_bound: 1e-9,
+                acknowledged: true,
+            });
+        }
+        c
+    }
+
     struct Pair {
         a: Agent,
         b: Agent,
@@ -428,5 +445,74 @@ mod tests {
         }
         let (a, b) = p.held(Estimator::Soc);
         assert_eq!(a.map(|x| -x), b);
+    }
+
+    /// A lost update, then a lost reset: the ends find out through the missing
+    /// acknowledgement and the epoch the update carries, reset, and hold the same
+    /// certified state again a few ticks later.
+    #[test]
+    fn a_certified_edge_recovers_from_a_lost_update_and_a_lost_reset() {
+        let mut p = Pair {
+            a: Agent::new(certified_config(1, 2)),
+            b: Agent::new(certified_config(2, 1)),
+            out: Default::default(),
+            in_flight: Vec::new(),
+            tick: 0,
+        };
+        let power = |m: &EdgeMessage| m.estimator == Estimator::Power && m.from == 1;
+        let mut resyncs = 0;
+        let mut recertified = 0;
+        let edge = |a: &Agent| a.estimator(Estimator::Power).edges()[0].clone();
+        let mut back_at = None;
+        for tick in 0..30u64 {
+            // Tick 0: agent 1's first power update is lost. Its reset (sent at
+            // tick 2, when the acknowledgement did not come) is lost too, but the
+            // update sent with it arrives.
+            let keep = |m: &EdgeMessage| {
+                !(power(m)
+                    && ((tick == 1 && matches!(m.payload, Payload::Update { .. }))
+                        || (tick == 3 && matches!(m.payload, Payload::Reset { .. }))))
+            };
+            p.step([&[], &[]], keep);
+            let (ea, eb) = (edge(&p.a), edge(&p.b));
+            if tick >= 3
+                && back_at.is_none()
+                && ea.certified().paired()
+                && eb.certified().paired()
+                && ea.certified().certificate() == eb.certified().certificate()
+            {
+                back_at = Some(tick);
+            }
+            for o in &p.out {
+                for e in &o.events {
+                    match e {
+                        AgentEvent::Guard {
+                            action: GuardAction::Resync,
+                            estimator: Estimator::Power,
+                            ..
+                        } => resyncs += 1,
+                        AgentEvent::Recertified {
+                            estimator: Estimator::Power,
+                            ..
+                        } => recertified += 1,
+                        _ => {}
+                    }
+                }
+            }
+        }
+        // Agent 2 learns of the lost reset from the epoch of the update at tick 3
+        // and resets itself; both are paired again at tick 5 (waiting for agent 1's
+        // retry of its reset, 3 ticks later, would take until tick 7).
+        assert_eq!(back_at, Some(5));
+        let (ea, eb) = (edge(&p.a), edge(&p.b));
+        assert!(ea.certified().paired() && eb.certified().paired());
+        assert_eq!(ea.certified().certificate(), eb.certified().certificate());
+        assert_eq!(ea.coupling(), -eb.coupling());
+        for d in 0..2 {
+            assert_eq!(ea.certified().model(d), eb.certified().model(d));
+            assert_eq!(ea.certified().bound(d), eb.certified().bound(d));
+        }
+        assert!(resyncs >= 2, "{resyncs} resyncs");
+        assert!(recertified >= 1);
     }
 }

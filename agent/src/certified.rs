@@ -36,11 +36,17 @@
 //!   proof rests on); a miss (a prediction bound that did not hold, e.g. a
 //!   realtime plant that applied an older setpoint) is reported as
 //!   [`GuardAction::PredictionMissed`]: that tick's certificate is not proven;
-//! - an update that arrives late, or an agent that skipped ticks, leaves the two
-//!   ends with different models: the end that sees it sends a [`Payload::Reset`],
-//!   both ends clear the edge (H = 0, which keeps H_low = −H_high) and rejoin
-//!   through fresh updates and a funnel restart ([`GuardAction::Resync`]); until
-//!   then the edge is uncertified.
+//! - a lost update or acknowledgement (lossy links: every update is
+//!   acknowledged), an update that arrives late, or an agent that skipped ticks
+//!   leaves the two ends with different models: the end that sees it sends a
+//!   [`Payload::Reset`] carrying its funnel and starts a new epoch; both ends clear
+//!   the edge and rejoin through fresh updates ([`GuardAction::Resync`], then
+//!   [`AgentEvent::Recertified`] with the ticks it took). Every update and
+//!   acknowledgement carries its epoch, so a stale one is dropped and one of a
+//!   newer epoch (its reset lost) resets again. Until the pair is back the edge is
+//!   uncertified, and between the two ends' clears (one or two ticks) H_low ≠
+//!   −H_high: the Σz error this leaves decays with k_r, and the report counts
+//!   these stretches.
 
 use crate::funnel::{coupling_term, Funnel};
 use crate::message::{AgentEvent, EdgeMessage, Estimator, GuardAction, Payload};
@@ -71,6 +77,19 @@ struct Update {
     seq: u32,
 }
 
+/// How the edge's current state began, which decides which peer updates belong to
+/// it: the initiator of a reset sends its first update with the reset, at the
+/// epoch tick; the peer answers from the next tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Origin {
+    /// t = 0 or a link up: both ends start at the epoch and send then.
+    Together,
+    /// This end reset the edge at the epoch.
+    Initiated,
+    /// The peer reset it at the epoch; this end answers.
+    Answered,
+}
+
 /// A reset whose peer has not answered with its update after this many ticks is
 /// sent again (the reset or the answer was lost).
 pub const RESYNC_RETRY_TICKS: u64 = 3;
@@ -92,11 +111,11 @@ pub struct CertifiedEdge {
     h: f64,
     own_sent: Option<Update>,
     incoming: Option<Update>,
-    /// Updates from the peer sent before this tick are not part of this edge's
-    /// current state (it was cleared after they were sent).
-    accept_from: u64,
-    /// Tick of this end's last reset (a crossed reset is resolved by id).
-    reset_at: Option<u64>,
+    /// The tick the edge's current state began (t = 0, a link up, a reset): every
+    /// update and acknowledgement carries it, so one of an older state is stale and
+    /// one of a newer state says the peer reset the edge.
+    epoch: u64,
+    origin: Origin,
     /// This end must send a reset to the peer this tick.
     reset_to_send: bool,
     /// Sequence number of this end's next message on the edge.
@@ -123,8 +142,8 @@ impl CertifiedEdge {
             h: 0.0,
             own_sent: None,
             incoming: None,
-            accept_from: 0,
-            reset_at: None,
+            epoch: 0,
+            origin: Origin::Together,
             reset_to_send: false,
             next_seq: 0,
             certificate: None,
@@ -178,33 +197,49 @@ impl CertifiedEdge {
         self.dirs[d].m
     }
 
-    /// Forgets both models (link down/up, reset); peer updates sent before
-    /// `accept_from` are ignored from now on.
-    pub fn clear(&mut self, accept_from: u64) {
+    /// Forgets both models: the link came up (or went down) at `epoch`, and both
+    /// ends start again together.
+    pub fn clear(&mut self, epoch: u64) {
+        self.clear_to(epoch, Origin::Together);
+    }
+
+    fn clear_to(&mut self, epoch: u64, origin: Origin) {
         let seq = self.next_seq;
         let me_low = self.me_low;
         *self = CertifiedEdge {
-            accept_from,
+            epoch,
+            origin,
             next_seq: seq,
             ..CertifiedEdge::new(0, 0)
         };
         self.me_low = me_low;
     }
 
-    /// A reset at `tick`: cleared, and uncertified from then (kept across a
-    /// second reset before the pair completes).
-    fn clear_for_reset(&mut self, accept_from: u64, tick: u64) {
+    /// A reset with epoch `epoch`, seen at `tick`: cleared, and uncertified from
+    /// then (kept across a second reset before the pair completes).
+    fn clear_for_reset(&mut self, epoch: u64, origin: Origin, tick: u64) {
         let since = self.uncertified_since.unwrap_or(tick);
-        self.clear(accept_from);
+        self.clear_to(epoch, origin);
         self.uncertified_since = Some(since);
+    }
+
+    /// Whether a peer update sent at `sent` with epoch `epoch` belongs to the
+    /// current state.
+    fn current(&self, epoch: u64, sent: u64) -> bool {
+        epoch == self.epoch
+            && match self.origin {
+                Origin::Initiated => sent > epoch,
+                Origin::Together | Origin::Answered => sent >= epoch,
+            }
     }
 
     /// Handles the peer's messages of this tick (those of `inbox` from `peer` for
     /// `kind`); resets go before updates, so a reset and the update sent with it
-    /// are taken in that order. A copy of an update already taken is dropped; a
-    /// late update, a missing acknowledgement (lossy links) or an unanswered reset
-    /// resets the edge. Returns whether this end reset the edge and, when it
-    /// answered the peer's reset, the funnel to adopt from it.
+    /// are taken in that order. A copy of an update already taken and anything of
+    /// an older epoch are dropped. A late update or reset, an update of a newer
+    /// epoch (the peer's reset did not arrive), a missing acknowledgement (lossy
+    /// links) or an unanswered reset resets the edge. Returns whether this end
+    /// reset the edge and, when it answered the peer's reset, the funnel to adopt.
     pub fn receive(
         &mut self,
         inbox: &[EdgeMessage],
@@ -222,38 +257,58 @@ impl CertifiedEdge {
         };
         let mut reset = false;
         for msg in msgs() {
-            if let Payload::Reset {
+            let Payload::Reset {
                 funnel_rho0,
                 funnel_start,
             } = msg.payload
-            {
+            else {
+                continue;
+            };
+            let at = msg.sent_tick;
+            let answer = match at.cmp(&self.epoch) {
+                std::cmp::Ordering::Less => false, // stale
                 // A crossed reset (both ends reset at the same tick): the low end
                 // stays the initiator, the high end answers it, taking the low
-                // end's update sent with it.
-                let crossed = self.reset_at == Some(msg.sent_tick);
-                if (crossed && self.me_low) || (!crossed && msg.sent_tick < self.accept_from) {
-                    continue;
-                }
-                self.clear_for_reset(msg.sent_tick, tick);
-                reset = true;
-                adopt = Some((!funnel_rho0.is_nan()).then_some(Funnel {
-                    rho0: funnel_rho0,
-                    rho_inf: params.rho_inf,
-                    lambda: params.lambda,
-                    start: funnel_start,
-                }));
-            }
-        }
-        for msg in msgs() {
-            if msg.sent_tick < self.accept_from {
+                // end's update sent with it. A second copy of the one answered is
+                // ignored.
+                std::cmp::Ordering::Equal => match self.origin {
+                    Origin::Initiated => !self.me_low,
+                    Origin::Answered => false,
+                    Origin::Together => true,
+                },
+                std::cmp::Ordering::Greater => true,
+            };
+            if !answer {
                 continue;
             }
+            reset = true;
+            if at.saturating_add(1) < tick {
+                // Late: its initiator applied its own update at `at + 1` already.
+                self.start_reset(tick);
+                return (true, None);
+            }
+            self.clear_for_reset(at, Origin::Answered, tick);
+            adopt = Some((!funnel_rho0.is_nan()).then_some(Funnel {
+                rho0: funnel_rho0,
+                rho_inf: params.rho_inf,
+                lambda: params.lambda,
+                start: funnel_start,
+            }));
+        }
+        for msg in msgs() {
             match msg.payload {
-                Payload::Update { value, rate } => {
-                    if self.last_peer_update.is_some_and(|l| msg.sent_tick <= l) {
-                        continue; // a duplicate
+                Payload::Update { value, rate, epoch } => {
+                    if epoch > self.epoch {
+                        // The peer reset the edge and its reset did not get here.
+                        self.start_reset(tick);
+                        return (true, adopt);
                     }
-                    if msg.sent_tick + 1 == tick {
+                    if !self.current(epoch, msg.sent_tick)
+                        || self.last_peer_update.is_some_and(|l| msg.sent_tick <= l)
+                    {
+                        continue; // stale, or a duplicate
+                    }
+                    if msg.sent_tick.saturating_add(1) == tick {
                         self.last_peer_update = Some(msg.sent_tick);
                         self.incoming = Some(Update {
                             value,
@@ -261,13 +316,13 @@ impl CertifiedEdge {
                             sent_tick: msg.sent_tick,
                             seq: msg.seq,
                         });
-                    } else if msg.sent_tick + 1 < tick {
+                    } else if msg.sent_tick.saturating_add(1) < tick {
                         // Applied by its sender at sent + 1, not here: the models differ.
                         self.start_reset(tick);
                         return (true, adopt);
                     }
                 }
-                Payload::Ack => {
+                Payload::Ack { epoch } if epoch == self.epoch => {
                     for slot in &mut self.unacked {
                         if slot.is_some_and(|(seq, _)| seq == msg.seq) {
                             *slot = None;
@@ -278,9 +333,9 @@ impl CertifiedEdge {
             }
         }
         let lost = c.acknowledged && self.unacked.iter().flatten().any(|&(_, due)| due <= tick);
-        let unanswered = self
-            .reset_at
-            .is_some_and(|at| !self.dirs[1 - self.own()].known && tick >= at + RESYNC_RETRY_TICKS);
+        let unanswered = self.origin == Origin::Initiated
+            && !self.dirs[1 - self.own()].known
+            && tick >= self.epoch + RESYNC_RETRY_TICKS;
         if lost || unanswered {
             self.start_reset(tick);
             reset = true;
@@ -288,10 +343,9 @@ impl CertifiedEdge {
         (reset, adopt)
     }
 
-    /// This end resets the edge and tells the peer.
+    /// This end resets the edge (a new epoch, this tick) and tells the peer.
     pub fn start_reset(&mut self, tick: u64) {
-        self.clear_for_reset(tick + 1, tick);
-        self.reset_at = Some(tick);
+        self.clear_for_reset(tick, Origin::Initiated, tick);
         self.reset_to_send = true;
     }
 
@@ -333,7 +387,7 @@ impl CertifiedEdge {
         let updates = [(own, self.own_sent.take()), (1 - own, self.incoming.take())];
         for (d, u) in updates {
             let dir = &mut self.dirs[d];
-            match u.filter(|u| u.sent_tick + 1 == tick) {
+            match u.filter(|u| u.sent_tick.saturating_add(1) == tick) {
                 Some(u) => {
                     if d != own && c.acknowledged {
                         self.ack_to_send = Some(u.seq);
@@ -356,7 +410,7 @@ impl CertifiedEdge {
             events.push(AgentEvent::Recertified {
                 peer,
                 estimator: kind,
-                after_ticks: tick - since,
+                after_ticks: tick.saturating_sub(since),
             });
         }
         let own_dir = self.dirs[own];
@@ -375,7 +429,10 @@ impl CertifiedEdge {
         };
         let certificate = spread / f.rho(time);
         self.certificate = Some(certificate);
-        let f = if certificate < 1.0 {
+        // C < 1 and |μ| < ρ̃ are the same condition up to one rounding: a failure
+        // is either, so H is finite exactly when the certificate holds.
+        let inside = mu.abs() < (f.rho(time) - self.dirs[0].beta) - self.dirs[1].beta;
+        let f = if certificate < 1.0 && inside {
             f
         } else {
             events.push(AgentEvent::CertificateFailed {
@@ -461,7 +518,7 @@ impl CertifiedEdge {
             );
         }
         if let Some(seq) = self.ack_to_send.take() {
-            send(Payload::Ack, seq);
+            send(Payload::Ack { epoch: self.epoch }, seq);
         }
         // Until the pair is complete there is no η to keep within: the own model
         // is renewed every tick, so at pairing both directions hold a fresh update
@@ -475,6 +532,7 @@ impl CertifiedEdge {
                 Payload::Update {
                     value: predicted,
                     rate,
+                    epoch: self.epoch,
                 },
                 seq,
             );
@@ -486,7 +544,10 @@ impl CertifiedEdge {
             });
             if c.acknowledged {
                 // Applied by the peer at tick + 1, acknowledged then, here at + 2.
+                // At most one is outstanding here: an overdue one reset the edge
+                // in this tick's receive.
                 let slot = if self.unacked[0].is_none() { 0 } else { 1 };
+                debug_assert!(self.unacked[slot].is_none(), "two updates outstanding");
                 self.unacked[slot] = Some((seq, tick + 2));
             }
         }

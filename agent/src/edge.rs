@@ -348,7 +348,7 @@ impl EdgeLink {
                 }
             }
             // Certified protocol messages are handled by `CertifiedEdge`.
-            Payload::Update { .. } | Payload::Reset { .. } | Payload::Ack => {}
+            Payload::Update { .. } | Payload::Reset { .. } | Payload::Ack { .. } => {}
             Payload::Sample { value } => match sh.mode {
                 TriggerMode::Node => self.peer_broadcast = Some(value),
                 _ => {

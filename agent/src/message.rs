@@ -45,15 +45,17 @@ pub enum Payload {
     /// switch on receipt. Node mode: a broadcast of the sender's estimate.
     Sample { value: f64 },
     /// Certified protocol: the sender's predicted estimate x̂(k+1) and its rate,
-    /// applied by both ends at the next tick as the model of the sender's estimate.
-    Update { value: f64, rate: f64 },
+    /// applied by both ends at the next tick as the model of the sender's estimate;
+    /// `epoch` is the tick the edge's current state began (t = 0, link up, reset).
+    Update { value: f64, rate: f64, epoch: u64 },
     /// Certified protocol: the two ends' models of this edge differ (a late update,
     /// a skipped tick): both clear the edge and rejoin through fresh updates. It
     /// carries the sender's funnel (ρ0 NaN: none), which the receiver adopts, so
     /// the edge keeps one funnel across the resync.
     Reset { funnel_rho0: f64, funnel_start: f64 },
-    /// Certified protocol on lossy links: update `seq` was applied by the receiver.
-    Ack,
+    /// Certified protocol on lossy links: update `seq` of `epoch` was applied by
+    /// the receiver.
+    Ack { epoch: u64 },
 }
 
 /// One message on a directed edge `from → to` for one estimator.
@@ -78,7 +80,7 @@ impl EdgeMessage {
             Payload::Sample { .. } => 2,
             Payload::Update { .. } => 3,
             Payload::Reset { .. } => 4,
-            Payload::Ack => 5,
+            Payload::Ack { .. } => 5,
         };
         (self.sent_tick, self.from, self.estimator, self.seq, kind)
     }

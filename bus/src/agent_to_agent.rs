@@ -59,6 +59,8 @@ pub struct EdgeMsg {
     #[serde(skip)]
     pub _reserved2: u32,
     pub sent_tick: u64,
+    /// Reply: the tick both ends switch at. Certified update, ack and reset: the
+    /// edge's epoch (the tick its current state began).
     pub apply_tick: u64,
     pub value: f64,
     pub rate: f64,
@@ -80,9 +82,9 @@ impl EdgeMsg {
                 ..
             } => (EdgeKind::Reply, value, rate, apply_tick),
             Payload::Sample { value } => (EdgeKind::Sample, value, 0.0, 0),
-            Payload::Update { value, rate } => (EdgeKind::Update, value, rate, m.sent_tick + 1),
-            Payload::Reset { .. } => (EdgeKind::Reset, 0.0, 0.0, 0),
-            Payload::Ack => (EdgeKind::Ack, 0.0, 0.0, 0),
+            Payload::Update { value, rate, epoch } => (EdgeKind::Update, value, rate, epoch),
+            Payload::Reset { .. } => (EdgeKind::Reset, 0.0, 0.0, m.sent_tick),
+            Payload::Ack { epoch } => (EdgeKind::Ack, 0.0, 0.0, epoch),
         };
         EdgeMsg {
             header,
@@ -128,12 +130,15 @@ impl EdgeMsg {
             EdgeKind::Update => Payload::Update {
                 value: self.value,
                 rate: self.rate,
+                epoch: self.apply_tick,
             },
             EdgeKind::Reset => Payload::Reset {
                 funnel_rho0: self.funnel_rho0,
                 funnel_start: self.funnel_start,
             },
-            EdgeKind::Ack => Payload::Ack,
+            EdgeKind::Ack => Payload::Ack {
+                epoch: self.apply_tick,
+            },
         };
         Ok(EdgeMessage {
             from: self.header.sender,
@@ -168,12 +173,13 @@ mod tests {
             Payload::Update {
                 value: 0.5,
                 rate: -0.25,
+                epoch: 4,
             },
             Payload::Reset {
                 funnel_rho0: 0.3,
                 funnel_start: 1.5,
             },
-            Payload::Ack,
+            Payload::Ack { epoch: 4 },
         ];
         for payload in cases {
             let m = EdgeMessage {
