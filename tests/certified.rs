@@ -134,6 +134,17 @@ fn certified_case1_proves_the_funnel_at_every_tick_with_a_tenth_of_the_messages(
             e.estimator
         );
         assert!(!e.funnel_reached_one);
+        // The report's per-edge bound on C: below 1, and above the true ratio.
+        for x in &e.edges {
+            let c = x.certificate_max.expect("a certificate bound per edge");
+            assert!(
+                c < 1.0 && c >= x.funnel_ratio_max && x.certificate_failures == 0,
+                "{} {:?}: C ≤ {c}, true {}",
+                e.estimator,
+                x.edge,
+                x.funnel_ratio_max
+            );
+        }
         // No Zeno behaviour: the shortest gap on any directed edge is well over a tick.
         let min_ticks = e.min_inter_event_ticks.unwrap_or(0);
         assert!(

@@ -30,6 +30,9 @@ pub struct Observation<'a> {
     pub estimates: &'a [Option<[f64; 2]>],
     /// Per agent, `[power, soc]` max |dh̃/dt| seen this tick.
     pub h_tilde_rates: &'a [[f64; 2]],
+    /// Certified protocol: per agent, `[power, soc]` its largest certificate C over
+    /// its edges this tick (`None`: no telemetry, or another protocol).
+    pub certificates: &'a [Option<[f64; 2]>],
     /// Connected and alive: takes part in the estimation.
     pub participating: &'a [bool],
     /// Bus connected to the network.
@@ -94,6 +97,10 @@ pub struct Metrics {
     params: [bess_config::EstimatorParams; 2],
     funnels: Vec<[Option<Funnel>; 2]>,
     edge_ratio_max: Vec<[f64; 2]>,
+    /// Certified protocol, per edge: the largest min(C_a, C_b) of its two ends'
+    /// largest certificates (≥ the edge's own C), and its certificate failures.
+    edge_certificate_max: Vec<[Option<f64>; 2]>,
+    edge_certificate_failures: Vec<[u64; 2]>,
     directed: std::collections::BTreeMap<(u32, u32, Estimator), DirectedEdge>,
     per: [PerEstimator; 2],
     components: Vec<Component>,
@@ -141,6 +148,8 @@ impl Metrics {
                 })
                 .collect(),
             edge_ratio_max: vec![[0.0; 2]; v.graph.edges().len()],
+            edge_certificate_max: vec![[None; 2]; v.graph.edges().len()],
+            edge_certificate_failures: vec![[0; 2]; v.graph.edges().len()],
             directed: Default::default(),
             per: Default::default(),
             components: Vec::new(),
@@ -240,6 +249,9 @@ impl Metrics {
                 // Both ends see the same certificate: count it once (lower id).
                 if from < peer {
                     self.per[estimator.index()].certificate_failures += 1;
+                    if let Some(l) = self.edge_of(from, peer) {
+                        self.edge_certificate_failures[l][estimator.index()] += 1;
+                    }
                 }
             }
             AgentEvent::LinkFault {
@@ -341,6 +353,23 @@ impl Metrics {
                 }
             }
         }
+        // Certificates: an agent's telemetry carries its largest C over its edges,
+        // so min over the two ends bounds the edge's own C from above (exact when
+        // an end has no other edge).
+        for (l, &(a, b)) in self.edges.iter().enumerate() {
+            if !o.links_up[l] {
+                continue;
+            }
+            let (Some(Some(ca)), Some(Some(cb))) = (o.certificates.get(a), o.certificates.get(b))
+            else {
+                continue;
+            };
+            for k in 0..2 {
+                let c = ca[k].min(cb[k]);
+                let m = &mut self.edge_certificate_max[l][k];
+                *m = Some(m.map_or(c, |m| m.max(c)));
+            }
+        }
         for rates in o.h_tilde_rates {
             for (per, &rate) in self.per.iter_mut().zip(rates) {
                 per.h_tilde_rate_max = per.h_tilde_rate_max.max(rate);
@@ -438,6 +467,8 @@ impl Metrics {
                     .map(|(l, &(a, b))| EdgeFunnel {
                         edge: [self.ids[a], self.ids[b]],
                         funnel_ratio_max: self.edge_ratio_max[l][k],
+                        certificate_max: self.edge_certificate_max[l][k],
+                        certificate_failures: self.edge_certificate_failures[l][k],
                     })
                     .collect();
                 let events: Vec<DirectedEvents> = self
@@ -572,6 +603,15 @@ fn rel(a: f64, b: f64) -> f64 {
 pub struct EdgeFunnel {
     pub edge: [u32; 2],
     pub funnel_ratio_max: f64,
+    /// Certified protocol: an upper bound on the edge's largest certificate C, the
+    /// largest over ticks of min(C_a, C_b), where C_a is end a's largest C over its
+    /// edges (exact when an end has no other edge); < 1 proves the funnel on the
+    /// edge wherever its premises held (see the estimator's guard).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub certificate_max: Option<f64>,
+    /// Certified protocol: ticks with C ≥ 1 on this edge.
+    #[serde(default)]
+    pub certificate_failures: u64,
 }
 
 /// Messages on one directed edge.
@@ -884,6 +924,23 @@ impl std::fmt::Display for Report {
             )?;
             if self.certified {
                 let g = &e.guard;
+                let bounds: Vec<String> = e
+                    .edges
+                    .iter()
+                    .filter_map(|x| {
+                        x.certificate_max
+                            .map(|c| format!("{}–{} {c:.3}", x.edge[0], x.edge[1]))
+                    })
+                    .collect();
+                writeln!(
+                    f,
+                    "  max C per edge (≤)    {}",
+                    if bounds.is_empty() {
+                        "—".to_string()
+                    } else {
+                        bounds.join(", ")
+                    }
+                )?;
                 if g.certificate_failures + g.prediction_misses + g.resyncs == 0 {
                     writeln!(
                         f,
