@@ -45,14 +45,8 @@ fn sim_checking_the_proof(v: &bess_config::ValidScenario, lossless: bool) -> Che
                 continue;
             };
             for e in Estimator::BOTH {
-                let link = |agent: &bess_agent::Agent, peer: u32| {
-                    agent
-                        .estimator(e)
-                        .edges()
-                        .iter()
-                        .find(|l| l.peer == peer)
-                        .cloned()
-                };
+                let link =
+                    |agent: &bess_agent::Agent, peer: u32| agent.estimator(e).edge(peer).cloned();
                 let (Some(lx), Some(ly)) = (link(x, v.ids[b]), link(y, v.ids[a])) else {
                     continue;
                 };
@@ -334,32 +328,13 @@ fn lockstep_certified_case1_is_bit_identical_to_sim() {
         text(&out.stderr)
     );
     assert!(text(&out.stdout).contains("funnel proven on every edge"));
-    let v = common::load("case1-certified");
-    let mut sim = Sim::new(&v);
-    sim.setpoint_log = Some(Vec::new());
-    while !sim.done() {
-        sim.step();
-    }
-    let expected: Vec<(u64, u32, u64)> = sim
-        .setpoint_log
-        .take()
-        .unwrap_or_default()
-        .into_iter()
-        .map(|(k, i, p)| (k, v.ids[i], p.to_bits()))
-        .collect();
     let (log, _) = bess_hil::replay::load(&[dir.join("run.mcap")]).expect("a readable log");
-    let mut got: Vec<(u64, u32, u64)> =
-        bess_bus::schema::messages::<bess_bus::SetpointMsg>(&log, bess_bus::Channel::Setpoint)
-            .expect("setpoints decode")
-            .into_iter()
-            .filter(|s| s.ready == 0)
-            .map(|s| (s.header.tick, s.header.sender, s.power.to_bits()))
-            .collect();
-    got.sort_unstable();
-    let mut expected_sorted = expected;
-    expected_sorted.sort_unstable();
+    let got = common::logged_setpoints(&log);
     assert_eq!(got.len(), 4 * 90_000);
-    assert!(got == expected_sorted, "setpoints differ from sim");
+    common::assert_setpoints_identical(
+        &got,
+        &common::sim_setpoints(&common::load("case1-certified")),
+    );
     // The recorded run re-executes bit for bit from its log (updates included).
     let verify = common::bess_hil(&[
         "replay",

@@ -93,9 +93,7 @@ fn under_ten_percent_drops_the_ends_of_an_edge_disagree_only_briefly() {
                 let held = |agent: &bess_agent::Agent, peer: u32| {
                     agent
                         .estimator(e)
-                        .edges()
-                        .iter()
-                        .find(|l| l.peer == peer)
+                        .edge(peer)
                         .and_then(|l| l.held().map(|h| h.h))
                 };
                 let (hx, hy) = (held(x, v.ids[b]), held(y, v.ids[a]));

@@ -81,37 +81,12 @@ fn lockstep_case1_is_bit_identical_to_sim() {
     while !sim.done() {
         sim.step();
     }
-    let mut expected = String::from("tick,battery,power\n");
-    for (k, i, p) in sim.setpoint_log.take().unwrap_or_default() {
-        expected.push_str(&format!("{k},{},{p:?}\n", v.ids[i]));
-    }
+    let expected = common::setpoint_log_of(&mut sim);
     // The run's setpoints as the recorder logged them, in (tick, battery) order.
     let (log, files) = bess_hil::replay::load(&[dir.join("run.mcap")]).expect("a readable log");
-    let mut logged: Vec<(u64, usize, f64)> =
-        bess_bus::schema::messages::<bess_bus::SetpointMsg>(&log, bess_bus::Channel::Setpoint)
-            .expect("setpoints decode")
-            .into_iter()
-            .filter(|s| s.ready == 0)
-            .map(|s| {
-                let i = v.index_of(s.header.sender).expect("a battery of the run");
-                (s.header.tick, i, s.power)
-            })
-            .collect();
-    logged.sort_by_key(|&(k, i, _)| (k, i));
-    let mut got = String::from("tick,battery,power\n");
-    for (k, i, p) in logged {
-        got.push_str(&format!("{k},{},{p:?}\n", v.ids[i]));
-    }
-    assert_eq!(got.lines().count(), 4 * 90_000 + 1);
-    if got != expected {
-        let (line, (a, b)) = got
-            .lines()
-            .zip(expected.lines())
-            .enumerate()
-            .find(|(_, (a, b))| a != b)
-            .unwrap_or((0, ("", "")));
-        panic!("first divergence at line {line}: run {a:?} vs sim {b:?}");
-    }
+    let got = common::logged_setpoints(&log);
+    assert_eq!(got.len(), 4 * 90_000);
+    common::assert_setpoints_identical(&got, &expected);
     // And the run's report (the launcher's, from the log) equals sim's.
     let mut sim_r = serde_json::to_value(sim.report()).expect("json");
     sim_r["scenario"] = serde_json::json!("case1-event");

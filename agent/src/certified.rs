@@ -52,10 +52,6 @@ use crate::funnel::{coupling_term, Funnel};
 use crate::message::{AgentEvent, EdgeMessage, Estimator, GuardAction, Payload};
 use bess_config::{CertifiedParams, EstimatorParams};
 
-/// A rejoining edge's funnel restarts with ρ0 ≥ this factor times the certified
-/// disagreement |μ| + β_0 + β_1, so the first certificate is ≤ 1/1.5.
-pub const RESTART_MARGIN: f64 = 1.5;
-
 /// One direction's model of its tail's estimate.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 struct Model {
@@ -93,13 +89,6 @@ enum Origin {
 /// A reset whose peer has not answered with its update after this many ticks is
 /// sent again (the reset or the answer was lost).
 pub const RESYNC_RETRY_TICKS: u64 = 3;
-
-/// What the coupling step of a tick found.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Coupled {
-    /// C of this tick (before a restart); `None` while the pair is incomplete.
-    pub certificate: Option<f64>,
-}
 
 /// The certified state of one edge for one estimator, identical at both ends.
 #[derive(Debug, Clone, PartialEq)]
@@ -288,12 +277,9 @@ impl CertifiedEdge {
                 return (true, None);
             }
             self.clear_for_reset(at, Origin::Answered, tick);
-            adopt = Some((!funnel_rho0.is_nan()).then_some(Funnel {
-                rho0: funnel_rho0,
-                rho_inf: params.rho_inf,
-                lambda: params.lambda,
-                start: funnel_start,
-            }));
+            adopt = Some(
+                (!funnel_rho0.is_nan()).then(|| Funnel::with(params, funnel_rho0, funnel_start)),
+            );
         }
         for msg in msgs() {
             match msg.payload {
@@ -350,7 +336,7 @@ impl CertifiedEdge {
     }
 
     /// Steps 1–2: applies this tick's updates and evaluates the coupling and the
-    /// certificate against `funnel` (restarted here, around the certified spread,
+    /// certificate C (returned; `None` while the pair is incomplete) against `funnel` (restarted here, around the certified spread,
     /// on a failure or when the edge has none). `own_estimate` is this end's x̂(k),
     /// for the own-error check of the proof's lemma.
     #[allow(clippy::too_many_arguments)]
@@ -365,22 +351,19 @@ impl CertifiedEdge {
         params: &EstimatorParams,
         c: &CertifiedParams,
         events: &mut Vec<AgentEvent>,
-    ) -> Coupled {
+    ) -> Option<f64> {
+        // Around the certified spread |μ| + β_0 + β_1, so the first certificate
+        // after a restart is ≤ 1/RESTART_MARGIN.
         let restart = |spread: f64, events: &mut Vec<AgentEvent>| {
-            let rho0 = params.rho0.max(RESTART_MARGIN * spread);
+            let f = Funnel::restarted(params, spread, time);
             events.push(AgentEvent::FunnelStarted {
                 peer,
                 estimator: kind,
-                rho0,
+                rho0: f.rho0,
                 start: time,
                 restart: true,
             });
-            Funnel {
-                rho0,
-                rho_inf: params.rho_inf,
-                lambda: params.lambda,
-                start: time,
-            }
+            f
         };
         let h_last = self.h;
         let own = self.own();
@@ -404,7 +387,7 @@ impl CertifiedEdge {
         if !self.paired() {
             self.h = 0.0;
             self.certificate = None;
-            return Coupled { certificate: None };
+            return None;
         }
         if let Some(since) = self.uncertified_since.take() {
             events.push(AgentEvent::Recertified {
@@ -450,9 +433,7 @@ impl CertifiedEdge {
         } else {
             0.0 // unreachable after the restart above (ρ0 ≥ 1.5·spread)
         };
-        Coupled {
-            certificate: Some(certificate),
-        }
+        Some(certificate)
     }
 
     /// Step 4: propagates both models over the tick and sets η for the next one.

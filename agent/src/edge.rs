@@ -21,10 +21,6 @@ use crate::message::{AgentEvent, EdgeMessage, Estimator, GuardAction, Payload};
 use crate::trigger::{self_trigger_interval, stable_hold_limit, EdgeTrigger};
 use bess_config::{PeerModel, SelfRule, TriggerMode};
 
-/// A rejoining edge's funnel restarts with ρ0 ≥ this factor times the disagreement
-/// measured in the handshake (plug-and-play).
-pub const RESTART_MARGIN: f64 = 1.5;
-
 /// The pair both ends agreed on and the coupling term computed from it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Held {
@@ -128,12 +124,7 @@ impl EdgeLink {
         EdgeLink {
             peer,
             up: true,
-            funnel: Some(Funnel {
-                rho0: cfg.params.rho0,
-                rho_inf: cfg.params.rho_inf,
-                lambda: cfg.params.lambda,
-                start: 0.0,
-            }),
+            funnel: Some(Funnel::with(&cfg.params, cfg.params.rho0, 0.0)),
             held: None,
             outstanding: None,
             pending: None,
@@ -191,7 +182,7 @@ impl EdgeLink {
         params: &bess_config::EstimatorParams,
         c: &bess_config::CertifiedParams,
         events: &mut Vec<AgentEvent>,
-    ) -> crate::certified::Coupled {
+    ) -> Option<f64> {
         self.cem.couple(
             self.peer,
             kind,
@@ -331,12 +322,8 @@ impl EdgeLink {
             } => {
                 if let Some(o) = self.outstanding.filter(|o| o.seq == msg.seq) {
                     self.outstanding = None;
-                    let replier_funnel = (!funnel_rho0.is_nan()).then_some(Funnel {
-                        rho0: funnel_rho0,
-                        rho_inf: cfg.params.rho_inf,
-                        lambda: cfg.params.lambda,
-                        start: funnel_start,
-                    });
+                    let replier_funnel = (!funnel_rho0.is_nan())
+                        .then(|| Funnel::with(&cfg.params, funnel_rho0, funnel_start));
                     self.pending = Some(Pending {
                         apply_tick,
                         own: o.own,
@@ -389,20 +376,15 @@ impl EdgeLink {
         // to settle it: a late reply then still gives exactly opposite terms.
         let t = pair.apply_tick as f64 * sh.dt;
         let restart_funnel = |ctx: &mut Tick| {
-            let rho0 = cfg.params.rho0.max(RESTART_MARGIN * delta.abs());
+            let f = Funnel::restarted(&cfg.params, delta.abs(), t);
             ctx.events.push(AgentEvent::FunnelStarted {
                 peer: self.peer,
                 estimator: cfg.kind,
-                rho0,
+                rho0: f.rho0,
                 start: t,
                 restart: true,
             });
-            Funnel {
-                rho0,
-                rho_inf: cfg.params.rho_inf,
-                lambda: cfg.params.lambda,
-                start: t,
-            }
+            f
         };
         let mut funnel = match self.funnel {
             Some(f) => f,

@@ -107,6 +107,11 @@ impl AverageEstimator {
         &self.edges
     }
 
+    /// The link to `peer`, if it is a neighbour.
+    pub fn edge(&self, peer: u32) -> Option<&EdgeLink> {
+        self.edges.iter().find(|e| e.peer == peer)
+    }
+
     /// x̂_i of the last tick stepped.
     pub fn last_estimate(&self) -> Option<f64> {
         self.last_estimate.map(|(_, x)| x)
@@ -182,9 +187,12 @@ impl AverageEstimator {
             out,
             events,
         };
-        for msg in inbox.iter().filter(|m| m.estimator == cfg.kind) {
-            if let Some(e) = self.edges.iter_mut().find(|e| e.peer == msg.from) {
-                e.receive(msg, &mut ctx, &cfg, sh);
+        // The exchange protocol's messages (the certified edge reads its own below).
+        if cfg.certified.is_none() {
+            for msg in inbox.iter().filter(|m| m.estimator == cfg.kind) {
+                if let Some(e) = self.edges.iter_mut().find(|e| e.peer == msg.from) {
+                    e.receive(msg, &mut ctx, &cfg, sh);
+                }
             }
         }
         let mut telemetry = EstimatorTelemetry {
@@ -213,9 +221,9 @@ impl AverageEstimator {
                         action: GuardAction::Resync,
                     });
                 }
-                let coupled =
+                let certificate =
                     e.certified_couple(cfg.kind, tick, time, estimate, &cfg.params, &c, ctx.events);
-                if let Some(cert) = coupled.certificate {
+                if let Some(cert) = certificate {
                     telemetry.local_funnel_ratio = telemetry.local_funnel_ratio.max(cert);
                 }
             }

@@ -56,7 +56,29 @@ pub struct Funnel {
     pub start: f64,
 }
 
+/// A rejoining edge's funnel, or one restarted after a violation or a failed
+/// certificate, starts with ρ0 ≥ this factor times the disagreement it restarts
+/// around (plug-and-play).
+pub const RESTART_MARGIN: f64 = 1.5;
+
 impl Funnel {
+    /// The funnel of an estimator's parameters with initial width `rho0`, started
+    /// at `start`.
+    pub fn with(params: &bess_config::EstimatorParams, rho0: f64, start: f64) -> Funnel {
+        Funnel {
+            rho0,
+            rho_inf: params.rho_inf,
+            lambda: params.lambda,
+            start,
+        }
+    }
+
+    /// Restarted at `start` around a disagreement of `spread`:
+    /// ρ0 = max(configured ρ0, [`RESTART_MARGIN`]·spread).
+    pub fn restarted(params: &bess_config::EstimatorParams, spread: f64, start: f64) -> Funnel {
+        Funnel::with(params, params.rho0.max(RESTART_MARGIN * spread), start)
+    }
+
     /// ρ_l(t); before `start` the funnel is at ρ0.
     pub fn rho(&self, t: f64) -> f64 {
         performance_bound(

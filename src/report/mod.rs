@@ -136,14 +136,7 @@ impl Metrics {
                 .edges()
                 .iter()
                 .map(|_| {
-                    let f = |p: &bess_config::EstimatorParams| {
-                        Some(Funnel {
-                            rho0: p.rho0,
-                            rho_inf: p.rho_inf,
-                            lambda: p.lambda,
-                            start: 0.0,
-                        })
-                    };
+                    let f = |p: &bess_config::EstimatorParams| Some(Funnel::with(p, p.rho0, 0.0));
                     [f(&s.estimator.power), f(&s.estimator.soc)]
                 })
                 .collect(),
@@ -219,12 +212,7 @@ impl Metrics {
             } => {
                 if let Some(l) = self.edge_of(from, peer) {
                     let p = self.params[estimator.index()];
-                    self.funnels[l][estimator.index()] = Some(Funnel {
-                        rho0,
-                        rho_inf: p.rho_inf,
-                        lambda: p.lambda,
-                        start,
-                    });
+                    self.funnels[l][estimator.index()] = Some(Funnel::with(&p, rho0, start));
                     // Both ends report the same restart; count it once (lower id).
                     if restart && from < peer {
                         self.per[estimator.index()].funnel_restarts += 1;

@@ -92,6 +92,68 @@ pub fn setpoints_of(log: &bess_recorder::Log, id: u32) -> Vec<bess_bus::Setpoint
         .collect()
 }
 
+/// Every setpoint `sim` computes for `v`, as (tick, battery id, P_i), in (tick,
+/// battery) order.
+pub fn sim_setpoints(v: &ValidScenario) -> Vec<(u64, u32, f64)> {
+    let mut sim = bess_hil::Sim::new(v);
+    sim.setpoint_log = Some(Vec::new());
+    while !sim.done() {
+        sim.step();
+    }
+    setpoint_log_of(&mut sim)
+}
+
+/// The setpoints a finished `sim` logged (its `setpoint_log` was set before it
+/// ran), as [`sim_setpoints`] gives them.
+pub fn setpoint_log_of(sim: &mut bess_hil::Sim) -> Vec<(u64, u32, f64)> {
+    let v = sim.scenario;
+    let mut all: Vec<(u64, u32, f64)> = sim
+        .setpoint_log
+        .take()
+        .unwrap_or_default()
+        .into_iter()
+        .map(|(k, i, p)| (k, v.ids[i], p))
+        .collect();
+    all.sort_by_key(|&(k, id, _)| (k, id));
+    all
+}
+
+/// Every setpoint answer in a log, as (tick, battery id, P_i), in (tick, battery)
+/// order: what [`sim_setpoints`] gives for a bit-identical run.
+pub fn logged_setpoints(log: &bess_recorder::Log) -> Vec<(u64, u32, f64)> {
+    let mut all: Vec<(u64, u32, f64)> =
+        bess_bus::schema::messages::<bess_bus::SetpointMsg>(log, bess_bus::Channel::Setpoint)
+            .expect("setpoints decode")
+            .into_iter()
+            .filter(|s| s.ready == 0)
+            .map(|s| (s.header.tick, s.header.sender, s.power))
+            .collect();
+    all.sort_by_key(|&(k, id, _)| (k, id));
+    all
+}
+
+/// Panics at the first setpoint where a run and `sim` differ in any bit.
+pub fn assert_setpoints_identical(run: &[(u64, u32, f64)], sim: &[(u64, u32, f64)]) {
+    let bits = |s: &[(u64, u32, f64)]| -> Vec<(u64, u32, u64)> {
+        s.iter().map(|&(k, id, p)| (k, id, p.to_bits())).collect()
+    };
+    if bits(run) != bits(sim) {
+        let (line, (a, b)) = run
+            .iter()
+            .zip(sim)
+            .enumerate()
+            .find(|(_, (a, b))| a.0 != b.0 || a.1 != b.1 || a.2.to_bits() != b.2.to_bits())
+            .map_or((run.len().min(sim.len()), (None, None)), |(i, (a, b))| {
+                (i, (Some(*a), Some(*b)))
+            });
+        panic!(
+            "first divergence at setpoint {line} of {} / {}: run {a:?} vs sim {b:?}",
+            run.len(),
+            sim.len()
+        );
+    }
+}
+
 /// Battery `id`'s measurements in a log, by tick.
 pub fn measurements_of(
     log: &bess_recorder::Log,
