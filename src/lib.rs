@@ -20,6 +20,7 @@
 //! applied by its receiver at tick k + 1, so results never depend on scheduling.
 
 pub mod baseline;
+pub mod compare;
 pub mod conformance;
 pub mod launch;
 pub mod replay;

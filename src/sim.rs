@@ -235,9 +235,9 @@ pub fn simulate_logged(
     (sim.report(), sim.message_log.take().unwrap_or_default())
 }
 
-/// Every message as CSV: `sent_tick,time_h,from,to,estimator,kind,seq`.
+/// Every message as CSV: `sent_tick,time_h,from,to,estimator,kind,seq,cause`.
 pub fn messages_csv(messages: &[EdgeMessage], step: f64) -> String {
-    let mut out = String::from("sent_tick,time_h,from,to,estimator,kind,seq\n");
+    let mut out = String::from("sent_tick,time_h,from,to,estimator,kind,seq,cause\n");
     for m in messages {
         let kind = match m.payload {
             bess_agent::Payload::Request { .. } => "request",
@@ -248,14 +248,15 @@ pub fn messages_csv(messages: &[EdgeMessage], step: f64) -> String {
             bess_agent::Payload::Ack { .. } => "ack",
         };
         out.push_str(&format!(
-            "{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{}\n",
             m.sent_tick,
             m.sent_tick as f64 * step,
             m.from,
             m.to,
             m.estimator.name(),
             kind,
-            m.seq
+            m.seq,
+            m.cause.name()
         ));
     }
     out

@@ -5,103 +5,8 @@
 
 mod common;
 
-use bess_agent::Estimator;
-use bess_hil::Sim;
+use common::proof::{sim_checking_the_proof, Checked};
 use common::{text, Scratch};
-
-/// What [`sim_checking_the_proof`] saw.
-struct Checked {
-    report: bess_hil::Report,
-    /// Largest certificate, largest true |δ|/ρ, over the edge-ticks where both
-    /// ends held the same certified state.
-    c_max: f64,
-    ratio_max: f64,
-    checked: u64,
-    /// Edge-ticks where the two ends' states differed, and the longest run of them
-    /// on one edge and estimator.
-    mismatched: u64,
-    longest_mismatch: u64,
-}
-
-/// Runs `sim` on `v`, checking at every tick and on every edge and estimator the
-/// facts the proof rests on: both ends computed the same certificate and
-/// opposite terms (common knowledge; with `lossless`, at every tick, otherwise
-/// the stretches where they differ are counted), and where they agree the
-/// certificate bounds the true disagreement of the two estimates, |δ|/ρ ≤ C.
-fn sim_checking_the_proof(v: &bess_config::ValidScenario, lossless: bool) -> Checked {
-    let mut sim = Sim::new(v);
-    let (mut c_max, mut ratio_max, mut checked) = (0.0f64, 0.0f64, 0u64);
-    let (mut mismatched, mut longest) = (0u64, 0u64);
-    let mut runs = std::collections::HashMap::new();
-    let mut tick = 0u64;
-    while !sim.done() {
-        sim.step();
-        let time = tick as f64 * v.scenario.time.step;
-        for &(a, b) in v.graph.edges() {
-            let (Some(x), Some(y)) = (
-                sim.agents[a].as_ref().map(|d| d.agent()),
-                sim.agents[b].as_ref().map(|d| d.agent()),
-            ) else {
-                continue;
-            };
-            for e in Estimator::BOTH {
-                let link =
-                    |agent: &bess_agent::Agent, peer: u32| agent.estimator(e).edge(peer).cloned();
-                let (Some(lx), Some(ly)) = (link(x, v.ids[b]), link(y, v.ids[a])) else {
-                    continue;
-                };
-                let (cx, cy) = (lx.certified(), ly.certified());
-                let same = cx.certificate().map(f64::to_bits) == cy.certificate().map(f64::to_bits)
-                    && lx.coupling() == -ly.coupling();
-                let run = runs.entry((a, b, e)).or_insert(0u64);
-                if !same {
-                    assert!(
-                        !lossless,
-                        "tick {tick}, edge {}–{}, {e:?}: the two ends differ: C {:?} vs {:?}, H {} vs {}",
-                        v.ids[a],
-                        v.ids[b],
-                        cx.certificate(),
-                        cy.certificate(),
-                        lx.coupling(),
-                        -ly.coupling()
-                    );
-                    *run += 1;
-                    mismatched += 1;
-                    longest = longest.max(*run);
-                    continue;
-                }
-                *run = 0;
-                let Some(c) = cx.certificate() else { continue };
-                let (Some(f), Some(xa), Some(xb)) = (
-                    lx.funnel(),
-                    x.estimator(e).last_estimate(),
-                    y.estimator(e).last_estimate(),
-                ) else {
-                    continue;
-                };
-                let ratio = (xa - xb).abs() / f.rho(time);
-                assert!(
-                    ratio <= c * (1.0 + 1e-12),
-                    "tick {tick}, edge {}–{}, {e:?}: true |δ|/ρ = {ratio} > C = {c}",
-                    v.ids[a],
-                    v.ids[b]
-                );
-                c_max = c_max.max(c);
-                ratio_max = ratio_max.max(ratio);
-                checked += 1;
-            }
-        }
-        tick += 1;
-    }
-    Checked {
-        report: sim.report(),
-        c_max,
-        ratio_max,
-        checked,
-        mismatched,
-        longest_mismatch: longest,
-    }
-}
 
 #[test]
 fn certified_case1_proves_the_funnel_at_every_tick_with_a_tenth_of_the_messages() {
@@ -164,16 +69,16 @@ fn certified_case1_proves_the_funnel_at_every_tick_with_a_tenth_of_the_messages(
         .zip(&exchange.estimators)
         .zip(&continuous.estimators)
     {
-        let share = c.events_total as f64 / x.events_total as f64;
+        let share = c.messages_on_wire as f64 / x.messages_on_wire as f64;
         let steady = c.steady_error.unwrap_or(f64::NAN) / k.steady_error.unwrap_or(f64::NAN);
         println!(
             "{}: certified {} messages vs exchange {} ({share:.3}×); steady error {steady:.3}× the continuous law's",
-            c.estimator, c.events_total, x.events_total
+            c.estimator, c.messages_on_wire, x.messages_on_wire
         );
         assert!(share < 0.25, "{}: {share}", c.estimator);
         assert!(steady < 1.1, "{}: {steady}", c.estimator);
     }
-    let total = |r: &bess_hil::Report| r.estimators.iter().map(|e| e.events_total).sum::<u64>();
+    let total = |r: &bess_hil::Report| r.estimators.iter().map(|e| e.messages_on_wire).sum::<u64>();
     let share = total(&r) as f64 / total(&exchange) as f64;
     assert!(
         share < 0.15,
@@ -251,9 +156,9 @@ fn a_lost_update_makes_the_edge_uncertified_briefly_and_it_recovers() {
         println!(
             "{}: certified with acknowledgements {} messages vs exchange {} ({:.2}×)",
             e.estimator,
-            e.events_total,
-            x.events_total,
-            e.events_total as f64 / x.events_total as f64
+            e.messages_on_wire,
+            x.messages_on_wire,
+            e.messages_on_wire as f64 / x.messages_on_wire as f64
         );
     }
     assert!(c.report.to_string().contains("edge-ticks uncertified"));
@@ -347,4 +252,75 @@ fn lockstep_certified_case1_is_bit_identical_to_sim() {
         text(&verify.stdout),
         text(&verify.stderr)
     );
+}
+
+/// The issue's goals, measured by `bess-hil compare` on Cases 1 and 4 (in process,
+/// deterministic: message counts, not timings): the certified protocol sends at
+/// most 0.3× the ideal trigger's events, its shortest inter-event time is at
+/// least 2 s, the true funnel ratio and the certificate stay below 1, and its
+/// steady error is within 1.1× of the continuous law's. The ideal trigger itself
+/// fires on both directions of an edge at the same ticks (each end sees the same
+/// |h̃|) and holds the funnel.
+#[test]
+fn compare_meets_the_goals_on_case1_and_case4() {
+    use bess_hil::compare::Variant;
+    for name in ["case1-event", "case4-12-bess"] {
+        let v = common::load(name);
+        let c = bess_hil::compare::compare(&v, &|_| {}).expect("compare runs");
+        println!("{c}");
+        assert!(c.skipped.is_empty(), "{:?}", c.skipped);
+        let row = |x: Variant| c.row(x).expect("a row per variant");
+        let (cert, ideal, cont) = (
+            row(Variant::Certified),
+            row(Variant::Ideal),
+            row(Variant::Continuous),
+        );
+        let share = cert.cost as f64 / ideal.cost as f64;
+        assert!(share <= 0.3, "{name}: {share:.3}× the ideal's events");
+        for k in 0..2 {
+            let gap = cert.min_inter_event_time_s[k].unwrap_or(0.0);
+            assert!(gap >= 2.0, "{name} [{k}]: shortest gap {gap} s");
+            assert!(cert.funnel_ratio_max[k] < 1.0 && ideal.funnel_ratio_max[k] < 1.0);
+            assert!(cert.certificate_max[k].is_some_and(|x| x < 1.0));
+            let steady =
+                cert.steady_error[k].unwrap_or(f64::NAN) / cont.steady_error[k].unwrap_or(f64::NAN);
+            assert!(steady <= 1.1, "{name} [{k}]: steady error {steady:.3}×");
+            // The ideal's knowledge is a sample per tick and edge; its events are
+            // far fewer.
+            assert_eq!(ideal.messages_on_wire[k], cont.messages_on_wire[k]);
+            assert!(ideal.events[k] * 10 < ideal.messages_on_wire[k]);
+        }
+        assert_eq!(cert.certificate_held, Some(true));
+    }
+    // Case 1 as the issue states it: at most 9 500 messages, power and SoC together.
+    let v = common::load("case1-event");
+    let c = bess_hil::compare::compare(&v, &|_| {}).expect("compare runs");
+    let cert = c.row(Variant::Certified).expect("certified row");
+    assert!(cert.cost <= 9_500, "{} messages", cert.cost);
+}
+
+#[test]
+fn the_ideal_trigger_fires_on_both_directions_of_an_edge_at_once() {
+    let v = common::load_with("case1-event", |s| {
+        s.trigger.protocol = Some(bess_config::Protocol::Ideal);
+    });
+    let r = bess_hil::simulate(&v, |_, _| {});
+    for e in &r.estimators {
+        for d in &e.events {
+            let back = e
+                .events
+                .iter()
+                .find(|x| x.from == d.to && x.to == d.from)
+                .expect("both directions");
+            assert_eq!(d.events, back.events, "{} {}→{}", e.estimator, d.from, d.to);
+        }
+        assert_eq!(
+            e.messages_by_cause.knowledge
+                + e.messages_by_cause.trigger
+                + e.messages_by_cause.startup
+                + e.messages_by_cause.guard,
+            e.messages_on_wire
+        );
+    }
+    common::assert_funnel_held(&r);
 }

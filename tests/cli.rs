@@ -102,26 +102,70 @@ fn every_message_is_logged_with_its_time_and_matches_the_report() {
     let mut rows = log.lines();
     assert_eq!(
         rows.next(),
-        Some("sent_tick,time_h,from,to,estimator,kind,seq")
+        Some("sent_tick,time_h,from,to,estimator,kind,seq,cause")
     );
     let rows: Vec<Vec<&str>> = rows.map(|l| l.split(',').collect()).collect();
     for est in report["estimators"].as_array().expect("estimators") {
         for d in est["events"].as_array().expect("events") {
             let (from, to) = (d["from"].to_string(), d["to"].to_string());
-            let n = rows
+            let edge: Vec<&Vec<&str>> = rows
                 .iter()
                 .filter(|r| {
                     r[2] == from && r[3] == to && r[4] == est["estimator"].as_str().unwrap_or("")
                 })
+                .collect();
+            assert_eq!(
+                edge.len() as u64,
+                d["messages_on_wire"].as_u64().unwrap_or(u64::MAX),
+                "{}→{}",
+                d["from"],
+                d["to"]
+            );
+            // Events are the trigger's (and the guard's) decisions, not start-up,
+            // answers or retries.
+            let decisions = edge
+                .iter()
+                .filter(|r| matches!(r[7], "trigger" | "guard"))
                 .count();
             assert_eq!(
-                n as u64,
+                decisions as u64,
                 d["events"].as_u64().unwrap_or(u64::MAX),
                 "{}→{}",
                 d["from"],
                 d["to"]
             );
         }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn compare_prints_one_table_and_draws_one_figure() {
+    let dir = std::env::temp_dir().join(format!("bess-compare-{}", std::process::id()));
+    let out = bess_hil(&[
+        "compare",
+        "default",
+        "--quiet",
+        "--out",
+        dir.to_str().expect("utf-8"),
+    ]);
+    let s = text(&out.stdout);
+    assert!(out.status.success(), "{s}{}", text(&out.stderr));
+    for variant in ["continuous", "ideal", "certified", "exchange", "node"] {
+        assert!(
+            s.lines().any(|l| l.starts_with(variant)),
+            "no row for {variant}: {s}"
+        );
+    }
+    assert!(s.contains("certificate C < 1 and its premises held"), "{s}");
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("compare.json")).expect("compare.json"),
+    )
+    .expect("json");
+    assert_eq!(json["rows"].as_array().map(Vec::len), Some(5));
+    for f in ["compare.png", "compare.svg"] {
+        let len = std::fs::metadata(dir.join(f)).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 10_000, "{f}: {len} bytes");
     }
     std::fs::remove_dir_all(&dir).ok();
 }

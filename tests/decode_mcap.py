@@ -15,6 +15,7 @@ report = json.load(open(f"{out}/report.json"))
 ticks = report["ticks"]
 n = report["batteries"]
 counts = Counter()
+causes = Counter()
 first_setpoint = None
 late_ticks = 0
 with open(f"{out}/run.mcap", "rb") as f:
@@ -34,6 +35,8 @@ with open(f"{out}/run.mcap", "rb") as f:
             first_setpoint = m
         if channel.topic == "bess/plant_tick" and m.overrun_periods > 0:
             late_ticks += 1
+        if channel.topic.startswith("bess/edge/"):
+            causes[m.cause] += 1
         if channel.topic == "bess/plant_tick":
             assert len(m.in_force_age) == 32 and len(m.in_force_age_hi) == 32, m
 
@@ -48,7 +51,11 @@ assert counts["bess/recorder_status"] > 0, counts
 # Field values: the first setpoint is tick 0's, and every edge sample is an event.
 assert first_setpoint.header.tick == 0 and 0.0 < first_setpoint.power < 1.0, first_setpoint
 edges = sum(v for k, v in counts.items() if k.startswith("bess/edge/"))
-events = sum(e["events_total"] for e in report["estimators"])
-assert edges == events, f"edge samples {edges} vs events in the report {events}"
+on_wire = sum(e["messages_on_wire"] for e in report["estimators"])
+assert edges == on_wire, f"edge samples {edges} vs messages on the wire in the report {on_wire}"
+# Each sample's cause byte (1 = trigger, see bus/src/agent_to_agent.rs) as the report counts it.
+triggers = sum(e["messages_by_cause"]["trigger"] for e in report["estimators"])
+assert causes[1] == triggers, f"trigger-caused samples {causes[1]} vs the report's {triggers}"
+assert set(causes) <= set(range(8)), causes
 print(f"decoded {sum(counts.values())} messages on {len(counts)} channels with the Python mcap reader; "
-      f"{edges} edge samples = report events; no losses")
+      f"{edges} edge samples = report's messages on the wire ({triggers} by triggers); no losses")

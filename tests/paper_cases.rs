@@ -117,10 +117,10 @@ fn case1_event_trigger_meets_every_claim() {
     // Intermittent: far fewer messages than continuous exchange (one per tick per directed edge).
     for e in &r.estimators {
         assert!(
-            e.events_total * 4 < 6 * v.scenario.time.ticks(),
-            "{}: {} events",
+            e.messages_on_wire * 4 < 6 * v.scenario.time.ticks(),
+            "{}: {} messages",
             e.estimator,
-            e.events_total
+            e.messages_on_wire
         );
     }
     // Supply–demand balance before the knee (Proposition 1).
@@ -257,9 +257,16 @@ fn time_triggered_modes_hold_the_funnel_and_send_on_schedule() {
     let ticks = cont.scenario.time.ticks();
     for e in &r.estimators {
         assert!(
-            e.events.iter().all(|d| d.events == ticks),
+            e.events
+                .iter()
+                .all(|d| d.events == ticks && d.messages_on_wire == ticks),
             "{}: one sample per tick per directed edge",
             e.estimator
+        );
+        assert_eq!(
+            e.bytes_on_wire,
+            e.messages_on_wire * 104,
+            "104-byte samples"
         );
     }
     let per = load_with("default", |s| {

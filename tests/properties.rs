@@ -1,12 +1,26 @@
 //! Property tests over random connected graphs (up to 12 batteries) and random
-//! load terms, with the reference parameters: no NaN ever, a funnel exceedance is
-//! never silent, and the average tracking stays exact (Σ_i z_i = 0, which holds
-//! only if both ends of every edge always apply exactly opposite terms).
+//! load terms with steps, with the reference parameters. Every protocol: no NaN
+//! ever, a funnel exceedance is never silent, and the average tracking stays exact
+//! (Σ_i z_i = 0, which holds only if both ends of every edge always apply exactly
+//! opposite terms). The certified protocol: at every tick and edge the
+//! certificate both ends compute bounds the true |δ|/ρ, and no true exceedance
+//! goes without a reported certificate failure.
+
+mod common;
 
 use bess_agent::Estimator;
 use bess_config::*;
 use bess_hil::Sim;
 use proptest::prelude::*;
+
+/// Random cases per property: 256 (about 15 s for all three here), or
+/// `BESS_PROPERTY_CASES=N cargo test --test properties` for more or fewer.
+fn cases() -> u32 {
+    std::env::var("BESS_PROPERTY_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(256)
+}
 
 #[derive(Debug, Clone)]
 struct Case {
@@ -15,6 +29,8 @@ struct Case {
     soc0: Vec<f64>,
     loads: Vec<Vec<LoadTerm>>,
     mode: TriggerMode,
+    /// `mode = "event"`: exchange or the ideal trigger.
+    protocol: Option<Protocol>,
 }
 
 fn load_terms() -> impl Strategy<Value = Vec<LoadTerm>> {
@@ -62,13 +78,14 @@ fn case() -> impl Strategy<Value = Case> {
                 proptest::collection::vec(0.6f64..0.95, n),
                 proptest::collection::vec(load_terms(), n),
                 prop_oneof![
-                    Just(TriggerMode::Event),
-                    Just(TriggerMode::SelfTriggered),
-                    Just(TriggerMode::Continuous)
+                    Just((TriggerMode::Event, Some(Protocol::Exchange))),
+                    Just((TriggerMode::Event, Some(Protocol::Ideal))),
+                    Just((TriggerMode::SelfTriggered, None)),
+                    Just((TriggerMode::Continuous, None))
                 ],
             )
         })
-        .prop_map(|(n, parents, extra, soc0, loads, mode)| {
+        .prop_map(|(n, parents, extra, soc0, loads, (mode, protocol))| {
             let mut edges: Vec<(usize, usize)> = parents
                 .iter()
                 .enumerate()
@@ -86,6 +103,7 @@ fn case() -> impl Strategy<Value = Case> {
                 soc0,
                 loads,
                 mode,
+                protocol,
             }
         })
 }
@@ -157,8 +175,8 @@ fn scenario(c: &Case) -> Scenario {
             xi_bar: None,
             leader: None,
             // The counterexample below is the exchange protocol's; the certified
-            // protocol's twin is in tests/certified.rs.
-            protocol: (c.mode == TriggerMode::Event).then_some(bess_config::Protocol::Exchange),
+            // protocol's properties are below.
+            protocol: c.protocol,
             power: trig(self_mode.then_some(1000.0)),
             soc: trig(self_mode.then_some(1000.0)),
         },
@@ -174,8 +192,51 @@ fn scenario(c: &Case) -> Scenario {
     s
 }
 
+/// The case under the certified protocol (its parameters derived or defaulted).
+fn certified(c: &Case) -> Scenario {
+    let mut s = scenario(c);
+    s.trigger = TriggerConfig {
+        mode: TriggerMode::Event,
+        period: None,
+        peer_model: None,
+        rule: None,
+        xi_bar: None,
+        leader: None,
+        protocol: Some(Protocol::Certified),
+        power: TriggerParams::default(),
+        soc: TriggerParams::default(),
+    };
+    s
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(32))]
+    #![proptest_config(ProptestConfig::with_cases(cases()))]
+    /// The certified protocol's claims over random graphs and loads: at every tick,
+    /// on every edge and estimator, both ends hold the same certificate C and
+    /// opposite terms, and the true |δ|/ρ ≤ C (so C < 1 proves |δ| < ρ); a true
+    /// exceedance never goes without a reported certificate failure (or a missed
+    /// premise).
+    #[test]
+    fn certified_certificate_bounds_the_true_ratio_at_every_tick(c in case()) {
+        let v = validate(certified(&c), "property, certified").map_err(|e| TestCaseError::fail(e.to_string()))?;
+        // Panics (fails the case) on a tick where the ends differ or |δ|/ρ > C.
+        let checked = common::proof::sim_checking_the_proof(&v, true);
+        let r = &checked.report;
+        prop_assert_eq!(r.non_finite_values, 0);
+        prop_assert!(checked.checked > 0);
+        for e in &r.estimators {
+            let g = &e.guard;
+            let unproven = g.certificate_failures + g.prediction_misses + g.resyncs;
+            prop_assert!(
+                e.funnel_exceeded_ticks == 0 || unproven > 0,
+                "{}: {} edge-ticks outside the funnel and no certificate failure reported",
+                e.estimator,
+                e.funnel_exceeded_ticks
+            );
+            prop_assert!(unproven > 0 || checked.c_max < 1.0);
+        }
+    }
+
     #[test]
     fn no_nan_exceedances_reported_and_tracking_stays_exact(c in case()) {
         let v = validate(scenario(&c), "property").map_err(|e| TestCaseError::fail(e.to_string()))?;
@@ -296,6 +357,7 @@ fn event_trigger_can_leave_the_funnel_between_events_and_the_report_says_so() {
         soc0: vec![0.6; 6],
         loads,
         mode: TriggerMode::Event,
+        protocol: Some(Protocol::Exchange),
     };
     let v = validate(scenario(&c), "counterexample").expect("valid");
     let r = bess_hil::simulate(&v, |_, _| {});
@@ -325,7 +387,11 @@ fn event_trigger_can_leave_the_funnel_between_events_and_the_report_says_so() {
     for (e, x) in rc.estimators.iter().zip(&r.estimators) {
         println!(
             "certified {}: funnel ratio max {:.4}, {} messages (exchange: {:.4}, {})",
-            e.estimator, e.funnel_ratio_max, e.events_total, x.funnel_ratio_max, x.events_total
+            e.estimator,
+            e.funnel_ratio_max,
+            e.messages_on_wire,
+            x.funnel_ratio_max,
+            x.messages_on_wire
         );
         assert!(e.funnel_ratio_max < 1.0, "{}", e.estimator);
         let g = &e.guard;
@@ -333,7 +399,7 @@ fn event_trigger_can_leave_the_funnel_between_events_and_the_report_says_so() {
             (g.certificate_failures, g.prediction_misses, g.resyncs),
             (0, 0, 0)
         );
-        assert!(e.events_total <= x.events_total, "{}", e.estimator);
+        assert!(e.messages_on_wire <= x.messages_on_wire, "{}", e.estimator);
     }
     assert!(rc.to_string().contains("funnel proven on every edge"));
 }

@@ -49,7 +49,7 @@
 //!   these stretches.
 
 use crate::funnel::{coupling_term, Funnel};
-use crate::message::{AgentEvent, EdgeMessage, Estimator, GuardAction, Payload};
+use crate::message::{AgentEvent, Cause, EdgeMessage, Estimator, GuardAction, Payload};
 use bess_config::{CertifiedParams, EstimatorParams};
 
 /// One direction's model of its tail's estimate.
@@ -478,7 +478,7 @@ impl CertifiedEdge {
         c: &CertifiedParams,
         out: &mut Vec<EdgeMessage>,
     ) {
-        let mut send = |payload, seq| {
+        let mut send = |payload, seq, cause| {
             out.push(EdgeMessage {
                 from: me,
                 to: peer,
@@ -486,6 +486,7 @@ impl CertifiedEdge {
                 seq,
                 sent_tick: tick,
                 payload,
+                cause,
             })
         };
         if std::mem::take(&mut self.reset_to_send) {
@@ -496,16 +497,18 @@ impl CertifiedEdge {
                     funnel_start,
                 },
                 self.next_seq,
+                Cause::Resync,
             );
         }
         if let Some(seq) = self.ack_to_send.take() {
-            send(Payload::Ack { epoch: self.epoch }, seq);
+            send(Payload::Ack { epoch: self.epoch }, seq, Cause::Answer);
         }
         // Until the pair is complete there is no η to keep within: the own model
         // is renewed every tick, so at pairing both directions hold a fresh update
         // and a bound b (one extra update per start or reset at most).
         let dir = self.dirs[self.own()];
-        let fire = !self.paired() || (predicted - dir.m).abs() + c.bound >= dir.eta;
+        let startup = !self.paired();
+        let fire = startup || (predicted - dir.m).abs() + c.bound >= dir.eta;
         if fire {
             let seq = self.next_seq;
             self.next_seq = self.next_seq.wrapping_add(1);
@@ -516,6 +519,11 @@ impl CertifiedEdge {
                     epoch: self.epoch,
                 },
                 seq,
+                if startup {
+                    Cause::Startup
+                } else {
+                    Cause::Trigger
+                },
             );
             self.own_sent = Some(Update {
                 value: predicted,

@@ -121,11 +121,7 @@ impl AgentConfig {
             neighbours,
             shared: Shared {
                 mode: s.trigger.mode,
-                protocol: if s.certified() {
-                    Protocol::Certified
-                } else {
-                    Protocol::Exchange
-                },
+                protocol: s.protocol().unwrap_or(Protocol::Exchange),
                 peer_model: s.trigger.peer_model.unwrap_or_default(),
                 period_ticks,
                 self_rule: s.trigger.rule.unwrap_or_default(),

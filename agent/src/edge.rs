@@ -17,9 +17,9 @@
 use crate::certified::CertifiedEdge;
 use crate::config::{EstimatorConfig, Shared};
 use crate::funnel::{coupling_term, inside_funnel, Funnel};
-use crate::message::{AgentEvent, EdgeMessage, Estimator, GuardAction, Payload};
+use crate::message::{AgentEvent, Cause, EdgeMessage, Estimator, GuardAction, Payload};
 use crate::trigger::{self_trigger_interval, stable_hold_limit, EdgeTrigger};
-use bess_config::{PeerModel, SelfRule, TriggerMode};
+use bess_config::{PeerModel, Protocol, SelfRule, TriggerMode};
 
 /// The pair both ends agreed on and the coupling term computed from it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,7 +77,7 @@ pub struct Tick<'a> {
 }
 
 impl Tick<'_> {
-    fn send(&mut self, to: u32, estimator: Estimator, seq: u32, payload: Payload) {
+    fn send(&mut self, to: u32, estimator: Estimator, seq: u32, payload: Payload, cause: Cause) {
         self.out.push(EdgeMessage {
             from: self.me,
             to,
@@ -85,6 +85,7 @@ impl Tick<'_> {
             seq,
             sent_tick: self.tick,
             payload,
+            cause,
         });
     }
 }
@@ -115,6 +116,8 @@ pub struct EdgeLink {
     pub(crate) needs_greeting: bool,
     /// Certified protocol: the edge models both ends hold.
     pub(crate) cem: CertifiedEdge,
+    /// Ideal trigger: why this tick's sample goes out (its event, or knowledge).
+    ideal_cause: Cause,
 }
 
 impl EdgeLink {
@@ -137,6 +140,7 @@ impl EdgeLink {
             force_exchange: false,
             needs_greeting: false,
             cem: CertifiedEdge::new(me, peer),
+            ideal_cause: Cause::Knowledge,
         }
     }
 
@@ -231,11 +235,12 @@ impl EdgeLink {
         self.last_monitored = None;
         self.force_exchange = false;
         self.needs_greeting = false;
+        self.ideal_cause = Cause::Knowledge;
         self.cem.clear(self.since);
     }
 
     /// Opens an exchange: sends this end's estimate and waits for the reply.
-    fn request(&mut self, ctx: &mut Tick, cfg: &EstimatorConfig) {
+    fn request(&mut self, ctx: &mut Tick, cfg: &EstimatorConfig, cause: Cause) {
         let seq = self.next_seq;
         self.next_seq = self.next_seq.wrapping_add(1);
         self.outstanding = Some(Outstanding {
@@ -252,6 +257,7 @@ impl EdgeLink {
                 value: ctx.estimate,
                 rate: ctx.rate,
             },
+            cause,
         );
     }
 
@@ -303,7 +309,7 @@ impl EdgeLink {
                     funnel_rho0,
                     funnel_start,
                 };
-                ctx.send(self.peer, cfg.kind, msg.seq, reply);
+                ctx.send(self.peer, cfg.kind, msg.seq, reply, Cause::Answer);
                 self.pending = Some(Pending {
                     apply_tick,
                     own: ctx.estimate,
@@ -349,11 +355,39 @@ impl EdgeLink {
                             peer_time: ctx.time,
                             adopt: None,
                         };
-                        self.settle(pair, ctx, cfg, sh);
+                        if sh.protocol != Protocol::Ideal || self.ideal_fires(&pair, ctx, cfg) {
+                            self.settle(pair, ctx, cfg, sh);
+                        }
                     }
                 }
             },
         }
+    }
+
+    /// Ideal trigger: whether eq. (10) fires on this edge for the pair of the two
+    /// current estimates (the first pair, a non-finite term and a pair outside the
+    /// funnel always switch); records the cause of this tick's sample.
+    fn ideal_fires(&mut self, pair: &Pending, ctx: &Tick, cfg: &EstimatorConfig) -> bool {
+        let cause = match (self.held, self.funnel) {
+            (Some(held), Some(funnel)) => {
+                let delta = pair.own - pair.peer;
+                let rho = funnel.rho(ctx.time);
+                let now = coupling_term(delta, rho);
+                let trigger = EdgeTrigger {
+                    threshold: cfg.threshold,
+                };
+                if !now.is_finite() || !inside_funnel(delta / rho) {
+                    Cause::Guard
+                } else if trigger.fires(held.h, now, ctx.time - funnel.start) {
+                    Cause::Trigger
+                } else {
+                    Cause::Knowledge
+                }
+            }
+            _ => Cause::Startup,
+        };
+        self.ideal_cause = cause;
+        cause != Cause::Knowledge
     }
 
     /// Switches to an agreed pair whose apply tick has come.
@@ -443,16 +477,25 @@ impl EdgeLink {
             return 0.0;
         }
         match sh.mode {
+            TriggerMode::Event if sh.protocol == Protocol::Ideal => {
+                // Knowledge of the peer at every tick; this tick's sample is the
+                // event when the trigger fired on receiving the last one.
+                let cause = std::mem::replace(&mut self.ideal_cause, Cause::Knowledge);
+                self.own_sample = Some((ctx.tick, ctx.estimate));
+                let value = ctx.estimate;
+                ctx.send(self.peer, cfg.kind, 0, Payload::Sample { value }, cause);
+                0.0
+            }
             TriggerMode::Continuous | TriggerMode::Periodic => {
                 if ctx.tick % sh.period_ticks == 0 {
                     self.own_sample = Some((ctx.tick, ctx.estimate));
+                    let value = ctx.estimate;
                     ctx.send(
                         self.peer,
                         cfg.kind,
                         0,
-                        Payload::Sample {
-                            value: ctx.estimate,
-                        },
+                        Payload::Sample { value },
+                        Cause::Trigger,
                     );
                 }
                 0.0
@@ -474,7 +517,7 @@ impl EdgeLink {
                     action: GuardAction::Retry,
                 });
                 self.outstanding = None;
-                self.request(ctx, cfg);
+                self.request(ctx, cfg, Cause::Retry);
             }
             return 0.0;
         }
@@ -482,6 +525,7 @@ impl EdgeLink {
             return 0.0;
         }
         let mut rate = 0.0;
+        let mut cause = Cause::Trigger;
         let fire = match (self.held, self.funnel) {
             (Some(held), Some(funnel)) => {
                 let rho = funnel.rho(ctx.time);
@@ -505,6 +549,7 @@ impl EdgeLink {
                         estimator: cfg.kind,
                         action,
                     });
+                    cause = Cause::Guard;
                     true
                 } else if sh.mode == TriggerMode::Event {
                     EdgeTrigger {
@@ -516,10 +561,13 @@ impl EdgeLink {
                 }
             }
             // No pair yet (start or rejoin): the lower id opens the exchange.
-            _ => self.initiator(ctx.me),
+            _ => {
+                cause = Cause::Startup;
+                self.initiator(ctx.me)
+            }
         };
         if fire {
-            self.request(ctx, cfg);
+            self.request(ctx, cfg, cause);
         }
         if rate.is_finite() {
             rate

@@ -18,7 +18,7 @@
 use crate::config::{EstimatorConfig, Shared};
 use crate::edge::{EdgeLink, Tick};
 use crate::funnel::inside_funnel;
-use crate::message::{AgentEvent, EdgeMessage, GuardAction, LinkChange, Payload};
+use crate::message::{AgentEvent, Cause, EdgeMessage, GuardAction, LinkChange, Payload};
 use crate::trigger::node_fires;
 use bess_config::TriggerMode;
 
@@ -335,11 +335,11 @@ impl AverageEstimator {
             // A broadcast carries the new estimate; a greeting repeats the current
             // broadcast value to a peer that just (re)joined.
             let value = match (fire, greeting, self.own_broadcast) {
-                (true, _, _) => Some(ctx.estimate),
-                (false, true, current) => current,
+                (true, _, _) => Some((ctx.estimate, Cause::Trigger)),
+                (false, true, current) => current.map(|c| (c, Cause::Startup)),
                 _ => None,
             };
-            if let Some(value) = value {
+            if let Some((value, cause)) = value {
                 ctx.out.push(EdgeMessage {
                     from: ctx.me,
                     to: e.peer,
@@ -347,6 +347,7 @@ impl AverageEstimator {
                     seq: 0,
                     sent_tick: ctx.tick,
                     payload: Payload::Sample { value },
+                    cause,
                 });
             }
         }

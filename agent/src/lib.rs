@@ -40,5 +40,5 @@ pub mod trigger;
 pub use agent::{Agent, Measurement, Setpoint, StepInput, StepOutput};
 pub use config::{AgentConfig, AgentConfigError};
 pub use driver::StepDriver;
-pub use message::{AgentEvent, EdgeMessage, Estimator, GuardAction, LinkChange, Payload};
+pub use message::{AgentEvent, Cause, EdgeMessage, Estimator, GuardAction, LinkChange, Payload};
 pub use transport::{Transport, Verdict};

@@ -58,6 +58,69 @@ pub enum Payload {
     Ack { epoch: u64 },
 }
 
+/// Why a message went on the wire. The report counts trigger decisions apart from
+/// the rest of a protocol's traffic: inter-event times (the Zeno check) are of
+/// trigger decisions only, so a retry, an answer or a duplicate never shortens them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
+pub enum Cause {
+    /// Not stated by the sender (an external agent that leaves the byte 0, or a log
+    /// written before causes were recorded): counted as a trigger decision, as
+    /// every message was before.
+    #[default]
+    Unstated,
+    /// The trigger rule fired: eq. (10) (exchange, ideal), the certified own-error
+    /// rule, the node trigger, or a time-triggered schedule (continuous, periodic,
+    /// self).
+    Trigger,
+    /// The funnel guard forced an exchange (exchange protocol).
+    Guard,
+    /// Start-up or rejoin: the first exchange of an edge, a certified update while
+    /// the pair is incomplete, a node greeting.
+    Startup,
+    /// The protocol's answer to the peer: an exchange reply, a certified
+    /// acknowledgement.
+    Answer,
+    /// An exchange request sent again after going unanswered.
+    Retry,
+    /// A certified reset (a late or lost message, skipped ticks).
+    Resync,
+    /// The ideal trigger's continuous knowledge of the peer's estimate: a sample
+    /// every tick, which the yardstick assumes for free (it is what makes it not
+    /// implementable as an intermittent protocol).
+    Knowledge,
+}
+
+impl Cause {
+    pub const ALL: [Cause; 8] = [
+        Cause::Unstated,
+        Cause::Trigger,
+        Cause::Guard,
+        Cause::Startup,
+        Cause::Answer,
+        Cause::Retry,
+        Cause::Resync,
+        Cause::Knowledge,
+    ];
+    /// The one spelling used in reports and CSV files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Cause::Unstated => "unstated",
+            Cause::Trigger => "trigger",
+            Cause::Guard => "guard",
+            Cause::Startup => "startup",
+            Cause::Answer => "answer",
+            Cause::Retry => "retry",
+            Cause::Resync => "resync",
+            Cause::Knowledge => "knowledge",
+        }
+    }
+    /// Whether the sender's trigger rules decided it (what inter-event times and
+    /// event counts are of).
+    pub fn is_decision(self) -> bool {
+        matches!(self, Cause::Trigger | Cause::Guard | Cause::Unstated)
+    }
+}
+
 /// One message on a directed edge `from → to` for one estimator.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EdgeMessage {
@@ -69,6 +132,8 @@ pub struct EdgeMessage {
     /// Tick at which the sender produced it (delivered and applied at a later tick).
     pub sent_tick: u64,
     pub payload: Payload,
+    /// Why it was sent (reporting only: no receiver looks at it).
+    pub cause: Cause,
 }
 
 impl EdgeMessage {

@@ -108,6 +108,7 @@ mod tests {
             seq,
             sent_tick: tick,
             payload: Payload::Sample { value: 0.0 },
+            cause: crate::message::Cause::Trigger,
         }
     }
 

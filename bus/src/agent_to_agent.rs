@@ -3,7 +3,7 @@
 
 use crate::header::{has_header, HasHeader, Header};
 use crate::CodeError;
-use bess_agent::{EdgeMessage, Estimator, Payload};
+use bess_agent::{Cause, EdgeMessage, Estimator, Payload};
 use iceoryx2::prelude::*;
 
 /// What an [`EdgeMsg`] carries (its `kind` byte).
@@ -26,6 +26,30 @@ pub enum EdgeKind {
 }
 
 crate::kind_codes!(EdgeKind: Request, Reply, Sample, Update, Reset, Ack);
+
+/// The wire code of a [`Cause`] (its `cause` byte). 0 is "not stated", which is
+/// what a sender that leaves the byte zeroed means, and what a log written before
+/// causes were recorded decodes to (the byte was CDR padding there, written 0).
+pub fn cause_code(c: Cause) -> u8 {
+    match c {
+        Cause::Unstated => 0,
+        Cause::Trigger => 1,
+        Cause::Guard => 2,
+        Cause::Startup => 3,
+        Cause::Answer => 4,
+        Cause::Retry => 5,
+        Cause::Resync => 6,
+        Cause::Knowledge => 7,
+    }
+}
+
+/// The cause of a wire code; any other code is an error.
+pub fn cause_of(code: u8) -> Result<Cause, CodeError> {
+    Cause::ALL
+        .into_iter()
+        .find(|c| cause_code(*c) == code)
+        .ok_or(CodeError::new("Cause", code))
+}
 
 /// The wire code of an estimator: its [`Estimator::index`] (0 power, 1 SoC).
 pub fn estimator_code(e: Estimator) -> u8 {
@@ -53,8 +77,10 @@ pub struct EdgeMsg {
     pub estimator: u8,
     /// An [`EdgeKind`].
     pub kind: u8,
+    /// Why it was sent: [`cause_code`] (reporting only; 0 = not stated).
+    pub cause: u8,
     #[serde(skip)]
-    pub _reserved: [u8; 2],
+    pub _reserved: u8,
     pub exchange: u32,
     #[serde(skip)]
     pub _reserved2: u32,
@@ -91,6 +117,7 @@ impl EdgeMsg {
             to: m.to,
             estimator: estimator_code(m.estimator),
             kind: kind as u8,
+            cause: cause_code(m.cause),
             exchange: m.seq,
             sent_tick: m.sent_tick,
             apply_tick,
@@ -147,6 +174,7 @@ impl EdgeMsg {
             seq: self.exchange,
             sent_tick: self.sent_tick,
             payload,
+            cause: cause_of(self.cause)?,
         })
     }
 }
@@ -181,7 +209,10 @@ mod tests {
             },
             Payload::Ack { epoch: 4 },
         ];
-        for payload in cases {
+        for (payload, cause) in cases
+            .into_iter()
+            .zip(Cause::ALL.into_iter().cycle().skip(1))
+        {
             let m = EdgeMessage {
                 from: 3,
                 to: 4,
@@ -189,6 +220,7 @@ mod tests {
                 seq: 7,
                 sent_tick: 8,
                 payload,
+                cause,
             };
             let h = Header {
                 sender: 3,
@@ -207,6 +239,8 @@ mod tests {
         assert!(good.to_message().is_ok());
         let bad_kind = EdgeMsg { kind: 6, ..good };
         assert_eq!(bad_kind.to_message(), Err(CodeError::new("EdgeKind", 6)));
+        let bad_cause = EdgeMsg { cause: 8, ..good };
+        assert_eq!(bad_cause.to_message(), Err(CodeError::new("Cause", 8)));
         let bad_estimator = EdgeMsg {
             estimator: 2,
             ..good

@@ -62,7 +62,7 @@ pub fn layouts() -> Vec<Layout> {
             controls_requested: u8, controls_granted: u8, _reserved: [u8; 5],
         }),
         layout!(EdgeMsg, "bess_hil::EdgeSample" {
-            header: Header, to: u32, estimator: u8, kind: u8, _reserved: [u8; 2],
+            header: Header, to: u32, estimator: u8, kind: u8, cause: u8, _reserved: u8,
             exchange: u32, _reserved2: u32, sent_tick: u64, apply_tick: u64, value: f64,
             rate: f64, funnel_rho0: f64, funnel_start: f64,
         }),

@@ -104,6 +104,7 @@ impl Ros2Message for EdgeMsg {
             f("to", U32),
             f("estimator", U8),
             f("kind", U8),
+            f("cause", U8),
             f("exchange", U32),
             f("sent_tick", U64),
             f("apply_tick", U64),
@@ -295,6 +296,7 @@ mod tests {
             to: 4,
             estimator: 1,
             kind: 2,
+            cause: 3,
             exchange: 13,
             sent_tick: 14,
             apply_tick: 15,
@@ -396,5 +398,49 @@ mod tests {
             "{s}"
         );
         assert!(TelemetryMsg::schema().contains("bess_hil/AppliedRef[16] applied"));
+    }
+
+    /// A log written before the `cause` byte existed decodes with cause "not
+    /// stated": the byte sits where CDR wrote alignment padding (zeros) before.
+    #[test]
+    fn an_edge_sample_of_the_layout_before_causes_decodes_with_cause_unstated() {
+        #[derive(serde::Serialize)]
+        struct Before {
+            header: Header,
+            to: u32,
+            estimator: u8,
+            kind: u8,
+            exchange: u32,
+            sent_tick: u64,
+            apply_tick: u64,
+            value: f64,
+            rate: f64,
+            funnel_rho0: f64,
+            funnel_start: f64,
+        }
+        let old = Before {
+            header: Header {
+                sender: 3,
+                seq: 9,
+                tick: 10,
+                ..Default::default()
+            },
+            to: 4,
+            estimator: 1,
+            kind: 3,
+            exchange: 13,
+            sent_tick: 14,
+            apply_tick: 15,
+            value: 0.5,
+            rate: -0.25,
+            funnel_rho0: 0.6,
+            funnel_start: 3.0,
+        };
+        let data = encode(&old).expect("encodes");
+        let e: EdgeMsg = decode(&data, "bess/edge/3").expect("decodes");
+        assert_eq!((e.to, e.kind, e.exchange, e.sent_tick), (4, 3, 13, 14));
+        assert_eq!((e.value, e.funnel_start), (0.5, 3.0));
+        let m = e.to_message().expect("valid codes");
+        assert_eq!(m.cause, bess_agent::Cause::Unstated);
     }
 }

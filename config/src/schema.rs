@@ -388,6 +388,14 @@ pub enum Protocol {
     /// σ(t) of the funnel margin (`agent/src/certified.rs`).
     #[default]
     Certified,
+    /// The yardstick, not a protocol: eq. (10) monitored per directed edge with the
+    /// true h_ij(t), i.e. with continuous knowledge of both estimates, as the
+    /// paper's Theorem 1 assumes. That knowledge is realised by a sample of each
+    /// estimate to each neighbour at every tick (counted apart, as `knowledge`);
+    /// each end switches its held term when its trigger fires, and the tick's
+    /// sample is then its event. Its event count is what the paper's trigger would
+    /// send if knowing the peer were free.
+    Ideal,
 }
 
 /// `c0 + c1·e^{−α t}` of eq. (10) / (19), and `h̄` of eq. (19); for the certified

@@ -67,10 +67,14 @@ pub const SIGMA_INF: [f64; 2] = [0.03, 0.01];
 pub const SIGMA0: f64 = 0.4;
 
 impl Scenario {
+    /// How edge events are carried: the protocol of `mode = "event"` (default
+    /// certified); `None` in every other mode.
+    pub fn protocol(&self) -> Option<Protocol> {
+        (self.trigger.mode == TriggerMode::Event).then(|| self.trigger.protocol.unwrap_or_default())
+    }
     /// Whether edge events use the certified protocol.
     pub fn certified(&self) -> bool {
-        self.trigger.mode == TriggerMode::Event
-            && self.trigger.protocol.unwrap_or_default() == Protocol::Certified
+        self.protocol() == Some(Protocol::Certified)
     }
 }
 
@@ -734,6 +738,13 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
             "trigger.peer_model",
             "set",
             "not used by protocol = \"certified\" (both ends hold the same models)",
+        );
+    }
+    if s.protocol() == Some(Protocol::Ideal) && t.peer_model.is_some() {
+        p.add(
+            "trigger.peer_model",
+            "set",
+            "not used by protocol = \"ideal\" (it knows the peer's estimate at every tick)",
         );
     }
     if t.mode == TriggerMode::SelfTriggered {

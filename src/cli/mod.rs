@@ -4,6 +4,7 @@
 
 pub mod baseline;
 pub mod check;
+pub mod compare;
 pub mod conformance;
 pub mod figures;
 pub mod gates;
@@ -80,6 +81,11 @@ pub enum Command {
     },
     /// Play a scenario deterministically in one process and print its report.
     Sim(sim::Args),
+    /// Play a scenario in process under five ways to communicate (continuous, the
+    /// ideal trigger, certified, exchange, the node stand-in) and print one table:
+    /// messages, events, shortest inter-event time, funnel ratio, certificate,
+    /// steady error, supply-demand imbalance, depletion spread; draw one figure.
+    Compare(compare::Args),
     /// Check that a program keeps the agent contract (agent/CONTRACT.md): runs it as
     /// one battery of a short lockstep and realtime run, then alone, and reports
     /// item by item (exit 1 if any item fails).
@@ -328,6 +334,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Timing(a) => timing::run(a)?,
         Command::Replay { what } => replay::replay(what)?,
         Command::Sim(a) => sim::run(a)?,
+        Command::Compare(a) => compare::run(a)?,
         Command::Conformance(a) => conformance::run(a)?,
     }
     Ok(())

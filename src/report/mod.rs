@@ -8,6 +8,7 @@
 
 pub mod schedulability;
 pub mod trace;
+pub mod wire;
 
 pub use bess_bus::run_dir::{ChannelCount, RecordingReport};
 pub use bess_bus::timing::{ProcessCpu, TimingReport};
@@ -47,13 +48,6 @@ const STEADY_RHO_FACTOR: f64 = 2.0;
 /// ... and this many tracking time constants 1/k_r have passed since the last
 /// topology change.
 const STEADY_TRACKING_CONSTANTS: f64 = 5.0;
-
-#[derive(Debug, Clone, Default)]
-struct DirectedEdge {
-    count: u64,
-    last: Option<f64>,
-    min_gap: Option<f64>,
-}
 
 struct Component {
     members: Vec<usize>,
@@ -101,7 +95,7 @@ pub struct Metrics {
     /// largest certificates (≥ the edge's own C), and its certificate failures.
     edge_certificate_max: Vec<[Option<f64>; 2]>,
     edge_certificate_failures: Vec<[u64; 2]>,
-    directed: std::collections::BTreeMap<(u32, u32, Estimator), DirectedEdge>,
+    directed: std::collections::BTreeMap<(u32, u32, Estimator), wire::DirectedWire>,
     per: [PerEstimator; 2],
     components: Vec<Component>,
     last_change: f64,
@@ -167,18 +161,13 @@ impl Metrics {
         bess_config::graph::edge_between(&self.edges, ia, ib)
     }
 
-    /// A message was sent at time `t` (its sent tick's time).
+    /// A message went on the wire; `t` is its sent tick's time.
     pub fn on_message(&mut self, m: &EdgeMessage, t: f64) {
-        let d = self
-            .directed
+        let dt = self.dt;
+        self.directed
             .entry((m.from, m.to, m.estimator))
-            .or_default();
-        d.count += 1;
-        if let Some(last) = d.last {
-            let gap = t - last;
-            d.min_gap = Some(d.min_gap.map_or(gap, |g: f64| g.min(gap)));
-        }
-        d.last = Some(t);
+            .or_insert_with(|| wire::DirectedWire::new(dt))
+            .on_message(m);
         if let Some(tr) = &mut self.trace {
             tr.events.push((t, m.from, m.to, m.estimator.index() as u8));
         }
@@ -459,23 +448,24 @@ impl Metrics {
                         certificate_failures: self.edge_certificate_failures[l][k],
                     })
                     .collect();
-                let events: Vec<DirectedEvents> = self
+                let settled: Vec<((u32, u32), wire::DirectedWire)> = self
                     .directed
                     .iter()
                     .filter(|((_, _, est), _)| *est == e)
-                    .map(|(&(from, to, _), d)| DirectedEvents {
+                    .map(|(&(from, to, _), d)| ((from, to), d.settled()))
+                    .collect();
+                let seconds = |ticks: u64| ticks as f64 * self.dt * 3600.0;
+                let events: Vec<DirectedEvents> = settled
+                    .iter()
+                    .map(|&((from, to), ref d)| DirectedEvents {
                         from,
                         to,
-                        events: d.count,
-                        min_inter_event_time_s: d.min_gap.map(|g| g * 3600.0),
+                        events: d.decisions,
+                        messages_on_wire: d.messages,
+                        min_inter_event_time_s: d.min_gap_ticks.map(seconds),
                     })
                     .collect();
-                let min_gap = self
-                    .directed
-                    .iter()
-                    .filter(|((_, _, est), _)| *est == e)
-                    .filter_map(|(_, d)| d.min_gap)
-                    .fold(None, |m: Option<f64>, g| Some(m.map_or(g, |m| m.min(g))));
+                let w = wire::EstimatorWire::of(settled.iter().map(|(_, d)| d));
                 EstimatorReport {
                     estimator: e.name().to_string(),
                     funnel_ratio_max: p.funnel_ratio_max,
@@ -492,10 +482,14 @@ impl Metrics {
                     steady_error_over_bound_exact: (p.steady_ticks > 0)
                         .then_some(p.steady_ratio_exact),
                     tracking_error_max: p.tracking_error_max,
-                    events_total: events.iter().map(|d| d.events).sum(),
+                    events_total: w.decisions,
                     events,
-                    min_inter_event_time_s: min_gap.map(|g| g * 3600.0),
-                    min_inter_event_ticks: min_gap.map(|g| (g / self.dt).round() as u64),
+                    messages_on_wire: w.messages,
+                    bytes_on_wire: w.messages * wire::BYTES_PER_MESSAGE,
+                    messages_by_cause: w.by_cause,
+                    inter_event_histogram: w.histogram,
+                    min_inter_event_time_s: w.min_gap_ticks.map(seconds),
+                    min_inter_event_ticks: w.min_gap_ticks,
                     h_tilde_rate_max: p.h_tilde_rate_max,
                     link_faults: LinkFaultReport {
                         dropped: p.dropped,
@@ -602,12 +596,17 @@ pub struct EdgeFunnel {
     pub certificate_failures: u64,
 }
 
-/// Messages on one directed edge.
+/// Trigger decisions and messages on one directed edge.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct DirectedEvents {
     pub from: u32,
     pub to: u32,
+    /// Trigger decisions (distinct sent ticks) that reached the wire.
     pub events: u64,
+    /// Every message on the wire, duplicates included.
+    #[serde(default)]
+    pub messages_on_wire: u64,
+    /// Smallest gap between two trigger decisions.
     pub min_inter_event_time_s: Option<f64>,
 }
 
@@ -676,9 +675,23 @@ pub struct EstimatorReport {
     pub steady_error_over_bound_exact: Option<f64>,
     /// max_i |x̂_i − true average| over the whole run (transients included).
     pub tracking_error_max: f64,
+    /// Trigger decisions over all directed edges (the trigger rule or the funnel
+    /// guard sent a message; see `messages_by_cause` for the rest of the traffic).
     pub events_total: u64,
     pub events: Vec<DirectedEvents>,
-    /// Zeno check: smallest gap between two messages on one directed edge.
+    /// Every message that went on the wire (duplicate copies included; dropped
+    /// ones are not on the wire, see `link_faults`), and their bytes
+    /// ([`wire::BYTES_PER_MESSAGE`] each).
+    #[serde(default)]
+    pub messages_on_wire: u64,
+    #[serde(default)]
+    pub bytes_on_wire: u64,
+    #[serde(default)]
+    pub messages_by_cause: wire::ByCause,
+    /// Inter-event times of trigger decisions per directed edge, bucketed.
+    #[serde(default)]
+    pub inter_event_histogram: Vec<wire::InterEventBucket>,
+    /// Zeno check: smallest gap between two trigger decisions on one directed edge.
     pub min_inter_event_time_s: Option<f64>,
     pub min_inter_event_ticks: Option<u64>,
     /// Largest observed |dh̃/dt| (per hour): the h̄ of eq. (16)-(17) actually seen.
@@ -897,10 +910,35 @@ impl std::fmt::Display for Report {
             )?;
             writeln!(
                 f,
-                "  events                {} total; min inter-event {} s",
+                "  events                {} trigger decisions; min inter-event {} s",
                 e.events_total,
                 opt(e.min_inter_event_time_s, 2)
             )?;
+            let causes: Vec<String> = e
+                .messages_by_cause
+                .nonzero()
+                .into_iter()
+                .map(|(name, n)| format!("{n} {name}"))
+                .collect();
+            writeln!(
+                f,
+                "  on the wire           {} messages, {:.1} kB ({})",
+                e.messages_on_wire,
+                e.bytes_on_wire as f64 / 1e3,
+                causes.join(", ")
+            )?;
+            let hist: Vec<String> = e
+                .inter_event_histogram
+                .iter()
+                .filter(|b| b.count > 0)
+                .map(|b| match b.below_s {
+                    Some(s) => format!("<{s} s: {}", b.count),
+                    None => format!("longer: {}", b.count),
+                })
+                .collect();
+            if !hist.is_empty() {
+                writeln!(f, "  inter-event times     {}", hist.join(", "))?;
+            }
             for d in &e.events {
                 write!(f, "    {}→{}: {}", d.from, d.to, d.events)?;
             }

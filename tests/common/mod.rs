@@ -2,6 +2,8 @@
 //! changed in code, and play it with the deterministic runner.
 #![allow(dead_code)]
 
+pub mod proof;
+
 use bess_config::{Scenario, ValidScenario};
 use bess_hil::Report;
 use std::path::{Path, PathBuf};
