@@ -36,6 +36,7 @@ pub const BUILTIN: &[Builtin] = &[
     builtin!("case5-self-trigger-paper"),
     builtin!("default"),
     builtin!("fault-kill-restart"),
+    builtin!("fault-lossy-certified"),
     builtin!("fault-lossy-links"),
     builtin!("fault-plant-spike"),
     builtin!("scale-16"),

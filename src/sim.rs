@@ -90,8 +90,6 @@ impl<'a> Sim<'a> {
         let mut setpoints = vec![None; v.len()];
         let mut estimates = vec![None; v.len()];
         let mut rates = vec![[0.0; 2]; v.len()];
-        let mut certificates = vec![None; v.len()];
-        let certified = v.scenario.certified();
         for i in 0..v.len() {
             let Some(agent) = &mut self.agents[i] else {
                 continue;
@@ -111,12 +109,6 @@ impl<'a> Sim<'a> {
             setpoints[i] = Some(out.setpoint.power);
             estimates[i] = Some([out.setpoint.power_estimate, out.setpoint.soc_estimate]);
             rates[i] = [out.telemetry[0].h_tilde_rate, out.telemetry[1].h_tilde_rate];
-            if certified {
-                certificates[i] = Some([
-                    out.telemetry[0].local_funnel_ratio,
-                    out.telemetry[1].local_funnel_ratio,
-                ]);
-            }
             if let Some(log) = &mut self.message_log {
                 log.extend_from_slice(&out.messages);
             }
@@ -155,7 +147,6 @@ impl<'a> Sim<'a> {
             &setpoints,
             &estimates,
             &rates,
-            &certificates,
             changed,
         );
         self.tick += 1;
@@ -182,7 +173,6 @@ pub fn advance_and_observe(
     setpoints: &[Option<f64>],
     estimates: &[Option<[f64; 2]>],
     rates: &[[f64; 2]],
-    certificates: &[Option<[f64; 2]>],
     topology_changed: bool,
 ) {
     let n = plant.batteries.len();
@@ -200,7 +190,6 @@ pub fn advance_and_observe(
         setpoints,
         estimates,
         h_tilde_rates: rates,
-        certificates,
         participating: &participating,
         connected: &connected,
         links_up: &links_up,

@@ -16,6 +16,7 @@ fn certified_case1_proves_the_funnel_at_every_tick_with_a_tenth_of_the_messages(
         c_max,
         ratio_max,
         checked,
+        edge_c_max,
         ..
     } = sim_checking_the_proof(&v, true);
     println!("{r}");
@@ -24,6 +25,18 @@ fn certified_case1_proves_the_funnel_at_every_tick_with_a_tenth_of_the_messages(
     assert_eq!(checked, 6 * 89_999);
     assert!(c_max < 1.0 && ratio_max <= c_max);
     assert!(r.certified);
+    // Exact, not a bound: each edge's C in the report is the largest the checker
+    // saw on that edge at any tick.
+    for (e, est) in r.estimators.iter().zip(bess_agent::Estimator::BOTH) {
+        for x in &e.edges {
+            let seen = edge_c_max[&(x.edge[0], x.edge[1], est)];
+            assert_eq!(
+                x.certificate_max.map(f64::to_bits),
+                Some(seen.to_bits()),
+                "{x:?}"
+            );
+        }
+    }
     for e in &r.estimators {
         let g = &e.guard;
         assert_eq!(
@@ -33,9 +46,10 @@ fn certified_case1_proves_the_funnel_at_every_tick_with_a_tenth_of_the_messages(
             e.estimator
         );
         assert!(!e.funnel_reached_one);
-        // The report's per-edge bound on C: below 1, and above the true ratio.
+        // The report's per-edge C (from the agents' records): below 1, and above
+        // the true ratio.
         for x in &e.edges {
-            let c = x.certificate_max.expect("a certificate bound per edge");
+            let c = x.certificate_max.expect("a certificate per edge");
             assert!(
                 c < 1.0 && c >= x.funnel_ratio_max && x.certificate_failures == 0,
                 "{} {:?}: C ≤ {c}, true {}",
@@ -117,21 +131,15 @@ fn a_certificate_that_fails_is_reported_by_both_ends_at_once() {
 /// recovers: the funnel holds and the steady error stays within its bound.
 #[test]
 fn a_lost_update_makes_the_edge_uncertified_briefly_and_it_recovers() {
-    let lossy = |protocol| {
-        common::load_with("fault-lossy-links", |s| {
-            s.trigger.protocol = Some(protocol);
-            if protocol == bess_config::Protocol::Certified {
-                s.trigger.power = Default::default();
-                s.trigger.soc = Default::default();
-            }
-            for f in &mut s.link_faults {
-                f.jitter_ticks = 0;
-            }
-        })
-    };
-    let v = lossy(bess_config::Protocol::Certified);
+    let v = common::load("fault-lossy-certified");
     let c = sim_checking_the_proof(&v, false);
-    let exchange = bess_hil::sim::simulate(&lossy(bess_config::Protocol::Exchange), |_, _| {});
+    // The exchange protocol on the same links (fault-lossy-links without its jitter).
+    let exchange = common::load_with("fault-lossy-links", |s| {
+        for f in &mut s.link_faults {
+            f.jitter_ticks = 0;
+        }
+    });
+    let exchange = bess_hil::sim::simulate(&exchange, |_, _| {});
     println!("{}", c.report);
     println!(
         "mismatched edge-ticks {} of {}, longest {}",
@@ -323,4 +331,167 @@ fn the_ideal_trigger_fires_on_both_directions_of_an_edge_at_once() {
         );
     }
     common::assert_funnel_held(&r);
+}
+
+/// `fault-lossy-certified` (10 % dropped, 2 % duplicated, certified protocol), the
+/// bounds the README documents, checked per loss and per stretch: a message lost
+/// on an edge makes both of its ends reset it within 3 ticks, plus
+/// RESYNC_RETRY_TICKS per further message of the edge lost meanwhile (a lost
+/// update or acknowledgement shows as a missing acknowledgement two ticks after
+/// the update; the reset reaches the peer the tick after, and is sent again
+/// until answered); every uncertified
+/// stretch is reported by both ends and lasts at most 2 ticks plus
+/// RESYNC_RETRY_TICKS per message of the edge lost while it lasted; the funnel
+/// holds.
+#[test]
+fn every_lost_message_is_known_to_both_ends_and_each_stretch_is_bounded_by_the_losses() {
+    use bess_agent::certified::RESYNC_RETRY_TICKS;
+    use bess_agent::{AgentEvent, Estimator, GuardAction};
+    use std::collections::HashMap;
+    let v = common::load("fault-lossy-certified");
+    let mut sim = bess_hil::Sim::new(&v);
+    type Key = (u32, u32, Estimator);
+    let key = |a: u32, b: u32, e: Estimator| (a.min(b), a.max(b), e);
+    let mut drops: HashMap<Key, Vec<u64>> = HashMap::new();
+    // Per end (agent, key): ticks of its resets, and its stretches (end tick, length).
+    let mut resets: HashMap<(u32, Key), Vec<u64>> = HashMap::new();
+    let mut stretches: Vec<(u32, Key, u64, u64)> = Vec::new();
+    let mut tick = 0u64;
+    while !sim.done() {
+        sim.step();
+        for (i, d) in sim.agents.iter().enumerate() {
+            let Some(d) = d else { continue };
+            let me = v.ids[i];
+            for (m, verdict) in d.out.messages.iter().zip(&d.out.verdicts) {
+                if verdict.copies == 0 {
+                    drops
+                        .entry(key(m.from, m.to, m.estimator))
+                        .or_default()
+                        .push(tick);
+                }
+            }
+            for e in &d.out.events {
+                match *e {
+                    AgentEvent::Guard {
+                        peer,
+                        estimator,
+                        action: GuardAction::Resync,
+                    } => resets
+                        .entry((me, key(me, peer, estimator)))
+                        .or_default()
+                        .push(tick),
+                    AgentEvent::Recertified {
+                        peer,
+                        estimator,
+                        after_ticks,
+                    } => stretches.push((me, key(me, peer, estimator), tick, after_ticks)),
+                    _ => {}
+                }
+            }
+        }
+        tick += 1;
+    }
+    let r = sim.report();
+    println!("{r}");
+    common::assert_funnel_held(&r);
+    let (mut lost, mut longest_to_know) = (0, 0u64);
+    for (k, ticks) in &drops {
+        for &s in ticks {
+            lost += 1;
+            for end in [k.0, k.1] {
+                let first = resets
+                    .get(&(end, *k))
+                    .and_then(|r| r.iter().find(|&&t| t >= s))
+                    .copied()
+                    .unwrap_or(u64::MAX);
+                let after = first.saturating_sub(s);
+                longest_to_know = longest_to_know.max(after.min(tick - s));
+                let further = ticks.iter().filter(|&&x| x > s && x <= first).count() as u64;
+                // The last ticks of the run may end before the reset.
+                assert!(
+                    after <= 3 + RESYNC_RETRY_TICKS * further
+                        || first == u64::MAX && s + 3 + RESYNC_RETRY_TICKS * further >= tick,
+                    "{k:?}: lost at tick {s}, end {end} reset {after} ticks later, {further} lost meanwhile"
+                );
+            }
+        }
+    }
+    let mut longest = 0;
+    for &(end, k, at, len) in &stretches {
+        let start = at - len;
+        let losses = drops[&k]
+            .iter()
+            .filter(|&&s| s + 2 >= start && s <= at)
+            .count() as u64;
+        longest = longest.max(len);
+        assert!(
+            len <= 2 + RESYNC_RETRY_TICKS * losses,
+            "{k:?} end {end}: {len} ticks uncertified until tick {at} with {losses} messages lost"
+        );
+    }
+    println!(
+        "{lost} messages lost; both ends reset within {longest_to_know} ticks of a loss; {} stretches reported, the longest {longest} ticks",
+        stretches.len()
+    );
+    // Both ends report every stretch, and the report counts each edge's once.
+    let reported: u64 = r.estimators.iter().map(|e| e.guard.resyncs).sum();
+    assert!(reported > 0 && stretches.len() as u64 >= reported);
+}
+
+/// Delayed messages: on `fault-lossy-links`' own links (10 % dropped, 2 %
+/// duplicated, every message 0–2 ticks late) the certified protocol applies each
+/// update D = 3 ticks after it was sent at both ends, so a late message no longer
+/// resets the edge; the models stay common knowledge outside resets, the funnel
+/// holds, and what the delay costs the proof (ticks whose own-error premise
+/// failed: the model in force cannot be replaced for D ticks) is reported, not
+/// hidden. σ∞ = 0.05 gives the models the margin the delay needs.
+#[test]
+fn delayed_updates_apply_d_ticks_after_sending_and_keep_both_ends_equal() {
+    let v = common::load_with("fault-lossy-links", |s| {
+        s.trigger.protocol = Some(bess_config::Protocol::Certified);
+        let share = bess_config::TriggerParams {
+            sigma_inf: Some(0.05),
+            ..Default::default()
+        };
+        s.trigger.power = share;
+        s.trigger.soc = share;
+    });
+    assert_eq!(v.certified.map(|c| c[0].apply_delay), Some(3));
+    let c = sim_checking_the_proof(&v, false);
+    let exchange = bess_hil::sim::simulate(&common::load("fault-lossy-links"), |_, _| {});
+    println!("{}", c.report);
+    println!(
+        "mismatched edge-ticks {} of {}, longest {}",
+        c.mismatched,
+        c.mismatched + c.checked,
+        c.longest_mismatch
+    );
+    common::assert_funnel_held(&c.report);
+    assert!(c.ratio_max <= c.c_max);
+    assert!((c.mismatched as f64) < 0.02 * c.checked as f64);
+    for (e, x) in c.report.estimators.iter().zip(&exchange.estimators) {
+        let g = &e.guard;
+        let edge_ticks = 6 * v.scenario.time.ticks();
+        println!(
+            "{}: {} messages (exchange {}, {:.2}×); {} prediction misses ({:.3} % of edge-end-ticks), {} resets, longest {} ticks uncertified",
+            e.estimator,
+            e.messages_on_wire,
+            x.messages_on_wire,
+            e.messages_on_wire as f64 / x.messages_on_wire as f64,
+            g.prediction_misses,
+            100.0 * g.prediction_misses as f64 / edge_ticks as f64,
+            g.resyncs,
+            g.uncertified_max_ticks
+        );
+        assert!(e.link_faults.delayed > 0 && e.link_faults.dropped > 0);
+        // Resets come from losses, not from the delays: at most one per loss.
+        assert!(g.resyncs <= e.link_faults.dropped, "{g:?}");
+        assert!(
+            (g.prediction_misses as f64) < 0.001 * edge_ticks as f64,
+            "{g:?}"
+        );
+        assert!(e.messages_on_wire < 2 * x.messages_on_wire);
+    }
+    // Not proven at every tick, and the report says so.
+    assert!(c.report.to_string().contains("NOT proven everywhere"));
 }

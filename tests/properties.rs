@@ -215,7 +215,7 @@ proptest! {
     /// on every edge and estimator, both ends hold the same certificate C and
     /// opposite terms, and the true |δ|/ρ ≤ C (so C < 1 proves |δ| < ρ); a true
     /// exceedance never goes without a reported certificate failure (or a missed
-    /// premise).
+    /// premise); the report's largest C per edge is the one computed there.
     #[test]
     fn certified_certificate_bounds_the_true_ratio_at_every_tick(c in case()) {
         let v = validate(certified(&c), "property, certified").map_err(|e| TestCaseError::fail(e.to_string()))?;
@@ -224,6 +224,13 @@ proptest! {
         let r = &checked.report;
         prop_assert_eq!(r.non_finite_values, 0);
         prop_assert!(checked.checked > 0);
+        // The report's per-edge C is exact: the largest the checker saw there.
+        for (e, est) in r.estimators.iter().zip(Estimator::BOTH) {
+            for x in &e.edges {
+                let seen = checked.edge_c_max.get(&(x.edge[0], x.edge[1], est)).copied();
+                prop_assert_eq!(x.certificate_max.map(f64::to_bits), seen.map(f64::to_bits));
+            }
+        }
         for e in &r.estimators {
             let g = &e.guard;
             let unproven = g.certificate_failures + g.prediction_misses + g.resyncs;

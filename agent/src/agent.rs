@@ -262,6 +262,7 @@ mod tests {
                 bound: 1e-9,
                 first_bound: 1e-9,
                 acknowledged: true,
+                apply_delay: 1,
             });
         }
         c
@@ -450,6 +451,69 @@ mod tests {
     /// A lost update, then a lost reset: the ends find out through the missing
     /// acknowledgement and the epoch the update carries, reset, and hold the same
     /// certified state again a few ticks later.
+    #[test]
+    fn with_an_apply_delay_a_late_update_keeps_both_ends_equal_without_a_reset() {
+        let delayed = |id, peer| {
+            let mut c = certified_config(id, peer);
+            for e in [&mut c.power, &mut c.soc] {
+                if let Some(p) = e.certified.as_mut() {
+                    p.apply_delay = 2;
+                }
+            }
+            c
+        };
+        let mut p = Pair {
+            a: Agent::new(delayed(1, 2)),
+            b: Agent::new(delayed(2, 1)),
+            out: Default::default(),
+            in_flight: Vec::new(),
+            tick: 0,
+        };
+        let edge = |a: &Agent, e| a.estimator(e).edges()[0].clone();
+        let mut late: Vec<EdgeMessage> = Vec::new();
+        let mut paired_ticks = 0;
+        for tick in 0..40u64 {
+            // Every other message of agent 1 arrives a tick late (at sent + 2,
+            // the tick both ends apply it).
+            let due: Vec<EdgeMessage> = std::mem::take(&mut late);
+            let (now, later): (Vec<_>, Vec<_>) = p
+                .in_flight
+                .drain(..)
+                .partition(|m| m.from == 2 || m.sent_tick % 2 == 1);
+            late = later;
+            p.in_flight = now.into_iter().chain(due).collect();
+            p.step([&[], &[]], |_| true);
+            for o in &p.out {
+                assert!(
+                    !o.events.iter().any(|e| matches!(
+                        e,
+                        AgentEvent::Guard {
+                            action: GuardAction::Resync,
+                            ..
+                        }
+                    )),
+                    "tick {tick}: a reset: {:?}",
+                    o.events
+                );
+            }
+            for e in Estimator::BOTH {
+                let (ea, eb) = (edge(&p.a, e), edge(&p.b, e));
+                assert_eq!(ea.certified().paired(), eb.certified().paired());
+                if !ea.certified().paired() {
+                    continue;
+                }
+                paired_ticks += 1;
+                assert_eq!(ea.certified().certificate(), eb.certified().certificate());
+                assert_eq!(ea.coupling(), -eb.coupling(), "tick {tick} {e:?}");
+                for d in 0..2 {
+                    assert_eq!(ea.certified().model(d), eb.certified().model(d));
+                    assert_eq!(ea.certified().bound(d), eb.certified().bound(d));
+                }
+            }
+        }
+        assert!(paired_ticks > 60, "{paired_ticks}");
+    }
+
     #[test]
     fn a_certified_edge_recovers_from_a_lost_update_and_a_lost_reset() {
         let mut p = Pair {

@@ -6,9 +6,10 @@
 //! models x̂_high, each with a value m, a rate r, a base term H0 and a bound β on
 //! its error. Each tick k, at both ends:
 //!
-//! 1. **apply** the updates sent at k − 1: m ← v, r ← r, H0 ← the edge's term in the
-//!    tail's S at k − 1, β ← b (the prediction bound); a direction without an
-//!    update takes β ← η, the threshold computed at k − 1;
+//! 1. **apply** the updates sent at k − D (D = 1 unless the links delay messages,
+//!    see below): m ← v, r ← r, H0 ← the edge's term in the tail's S at k − D,
+//!    β ← b (the prediction bound); a direction without an update takes β ← η, the
+//!    threshold computed at k − 1;
 //! 2. **couple**: μ = m_0 − m_1, ρ̃ = ρ(t) − β_0 − β_1, and the certificate
 //!    `C = (|μ| + β_0 + β_1)/ρ(t)`. If C < 1 the term is H = h(μ; ρ̃) (low adds +H
 //!    to its S, high adds −H); C ≥ 1 is a certificate failure, reported, and the
@@ -21,6 +22,18 @@
 //!    x̂_pred(k+1) = z(k+1) + x_pred(k+1) and its rate when
 //!    |x̂_pred(k+1) − m_d(k+1)| + b ≥ η(k+1), and every tick until the pair is
 //!    complete (start, link up, reset).
+//!
+//! **Delayed links** (D > 1: the scenario's link faults delay messages by up to
+//! D − 1 ticks): both ends apply an update D ticks after it was sent, as if it had
+//! been applied at sent + 1 and propagated since over the edge's terms of those
+//! ticks (which both hold), so a message that is late by less than D keeps the
+//! two ends' models equal instead of resetting the edge. A tail keeps one update
+//! in flight at a time and sends when its model's error, extrapolated over the
+//! D − 1 ticks beyond the next, reaches η; a fresh model's β is the margin share a
+//! continuing one has (at least D²·b). This is not proven: the tail cannot see the
+//! updates still in flight to it from its other neighbours, which move its
+//! estimate meanwhile. Its own-error check below reports every tick where the
+//! premise failed, so the certificate is claimed only where it held.
 //!
 //! Why it holds (assumptions: every update arrives the next tick; the one-tick
 //! prediction error of the local signal is ≤ b; both ends compute bit for bit the
@@ -121,6 +134,14 @@ pub struct CertifiedEdge {
     last_peer_update: Option<u64>,
     /// Tick of the reset that left the edge uncertified, until it pairs again.
     uncertified_since: Option<u64>,
+    /// H of the last D ticks, oldest first (H(k − D) … H(k − 1) at tick k): an
+    /// update applied D ticks after it was sent is propagated over them.
+    h_hist: std::collections::VecDeque<f64>,
+    /// This end's own model error x̂(k) − m(k) at the last coupling step.
+    own_error: f64,
+    /// The largest C computed on this edge so far (kept across resets): a larger
+    /// one is reported as a [`AgentEvent::CertificateRecord`].
+    record: f64,
 }
 
 impl CertifiedEdge {
@@ -140,6 +161,9 @@ impl CertifiedEdge {
             ack_to_send: None,
             last_peer_update: None,
             uncertified_since: None,
+            h_hist: std::collections::VecDeque::new(),
+            own_error: 0.0,
+            record: 0.0,
         }
     }
 
@@ -193,12 +217,13 @@ impl CertifiedEdge {
     }
 
     fn clear_to(&mut self, epoch: u64, origin: Origin) {
-        let seq = self.next_seq;
+        let (seq, record) = (self.next_seq, self.record);
         let me_low = self.me_low;
         *self = CertifiedEdge {
             epoch,
             origin,
             next_seq: seq,
+            record,
             ..CertifiedEdge::new(0, 0)
         };
         self.me_low = me_low;
@@ -271,8 +296,8 @@ impl CertifiedEdge {
                 continue;
             }
             reset = true;
-            if at.saturating_add(1) < tick {
-                // Late: its initiator applied its own update at `at + 1` already.
+            if at.saturating_add(c.apply_delay.max(1)) < tick {
+                // Late: its initiator applied its own update at `at + D` already.
                 self.start_reset(tick);
                 return (true, None);
             }
@@ -294,7 +319,13 @@ impl CertifiedEdge {
                     {
                         continue; // stale, or a duplicate
                     }
-                    if msg.sent_tick.saturating_add(1) == tick {
+                    let due = msg.sent_tick.saturating_add(c.apply_delay.max(1));
+                    if due >= tick && self.incoming.is_some() {
+                        // A second update in flight: its sender keeps one at a time.
+                        self.start_reset(tick);
+                        return (true, adopt);
+                    }
+                    if due >= tick {
                         self.last_peer_update = Some(msg.sent_tick);
                         self.incoming = Some(Update {
                             value,
@@ -302,8 +333,8 @@ impl CertifiedEdge {
                             sent_tick: msg.sent_tick,
                             seq: msg.seq,
                         });
-                    } else if msg.sent_tick.saturating_add(1) < tick {
-                        // Applied by its sender at sent + 1, not here: the models differ.
+                    } else {
+                        // Applied by its sender at sent + D, not here: the models differ.
                         self.start_reset(tick);
                         return (true, adopt);
                     }
@@ -321,7 +352,7 @@ impl CertifiedEdge {
         let lost = c.acknowledged && self.unacked.iter().flatten().any(|&(_, due)| due <= tick);
         let unanswered = self.origin == Origin::Initiated
             && !self.dirs[1 - self.own()].known
-            && tick >= self.epoch + RESYNC_RETRY_TICKS;
+            && tick >= self.epoch + RESYNC_RETRY_TICKS + 2 * (c.apply_delay.max(1) - 1);
         if lost || unanswered {
             self.start_reset(tick);
             reset = true;
@@ -346,6 +377,7 @@ impl CertifiedEdge {
         kind: Estimator,
         tick: u64,
         time: f64,
+        dt: f64,
         own_estimate: f64,
         funnel: &mut Option<Funnel>,
         params: &EstimatorParams,
@@ -365,23 +397,64 @@ impl CertifiedEdge {
             });
             f
         };
-        let h_last = self.h;
+        let delay = c.apply_delay.max(1);
+        self.h_hist.push_back(self.h);
+        while self.h_hist.len() > delay as usize {
+            self.h_hist.pop_front();
+        }
+        while self.h_hist.len() < delay as usize {
+            self.h_hist.push_front(0.0);
+        }
         let own = self.own();
-        let updates = [(own, self.own_sent.take()), (1 - own, self.incoming.take())];
+        let due = |u: &mut Update| u.sent_tick.saturating_add(delay) == tick;
+        let updates = [
+            (own, self.own_sent.take_if(due)),
+            (1 - own, self.incoming.take_if(due)),
+        ];
+        let was_paired = self.paired();
+        let mut applied = [false; 2];
         for (d, u) in updates {
             let dir = &mut self.dirs[d];
-            match u.filter(|u| u.sent_tick.saturating_add(1) == tick) {
+            applied[d] = u.is_some();
+            match u {
                 Some(u) => {
                     if d != own && c.acknowledged {
                         self.ack_to_send = Some(u.seq);
                     }
-                    dir.beta = if dir.known { c.bound } else { c.first_bound };
+                    let fresh = if dir.known { c.bound } else { c.first_bound };
+                    // Sent D ticks ago: its bound grows with D² (a linear
+                    // prediction's error), and is never tighter than η.
+                    dir.beta = if delay == 1 {
+                        fresh
+                    } else {
+                        (fresh * (delay * delay) as f64).max(dir.eta)
+                    };
                     dir.known = true;
-                    dir.m = u.value;
+                    // As if applied at sent + 1 and propagated since (step 4 over
+                    // the edge's terms of those ticks, which both ends hold).
+                    let sign = Self::sign(d);
+                    let h0 = sign * self.h_hist[0];
+                    let mut m = u.value;
+                    for &h in self.h_hist.iter().skip(1) {
+                        m += dt * (u.rate - params.k * (sign * h - h0));
+                    }
+                    dir.m = m;
                     dir.r = u.rate;
-                    dir.h0 = Self::sign(d) * h_last;
+                    dir.h0 = h0;
                 }
                 None => dir.beta = dir.eta,
+            }
+        }
+        // D > 1: a fresh model has drifted over D − 1 ticks before it applies, and
+        // one applied before the pair completed has had no η yet: each gets the
+        // margin share a continuing model has (both ends compute it).
+        if let (true, Some(f)) = (delay > 1 && self.paired(), funnel.as_ref()) {
+            let margin = f.rho(time) - (self.dirs[0].m - self.dirs[1].m).abs();
+            let budget = c.sigma(time - f.start) * margin.max(0.0);
+            for (dir, fresh) in self.dirs.iter_mut().zip(applied) {
+                if fresh || !was_paired {
+                    dir.beta = dir.beta.max(budget);
+                }
             }
         }
         if !self.paired() {
@@ -397,6 +470,7 @@ impl CertifiedEdge {
             });
         }
         let own_dir = self.dirs[own];
+        self.own_error = own_estimate - own_dir.m;
         if (own_estimate - own_dir.m).abs() > own_dir.beta {
             events.push(AgentEvent::Guard {
                 peer,
@@ -412,6 +486,14 @@ impl CertifiedEdge {
         };
         let certificate = spread / f.rho(time);
         self.certificate = Some(certificate);
+        if certificate > self.record {
+            self.record = certificate;
+            events.push(AgentEvent::CertificateRecord {
+                peer,
+                estimator: kind,
+                certificate,
+            });
+        }
         // C < 1 and |μ| < ρ̃ are the same condition up to one rounding: a failure
         // is either, so H is finite exactly when the certificate holds.
         let inside = mu.abs() < (f.rho(time) - self.dirs[0].beta) - self.dirs[1].beta;
@@ -508,7 +590,14 @@ impl CertifiedEdge {
         // and a bound b (one extra update per start or reset at most).
         let dir = self.dirs[self.own()];
         let startup = !self.paired();
-        let fire = startup || (predicted - dir.m).abs() + c.bound >= dir.eta;
+        // An update applies D ticks after it is sent, and one is in flight at a
+        // time: the model in force must last until then, so its error's growth
+        // over the last tick is extrapolated over the D − 1 ticks beyond the next.
+        let delay = c.apply_delay.max(1);
+        let error = predicted - dir.m;
+        let growth = (delay - 1) as f64 * (error - self.own_error).abs();
+        let fire =
+            self.own_sent.is_none() && (startup || error.abs() + c.bound + growth >= dir.eta);
         if fire {
             let seq = self.next_seq;
             self.next_seq = self.next_seq.wrapping_add(1);
@@ -532,12 +621,12 @@ impl CertifiedEdge {
                 seq,
             });
             if c.acknowledged {
-                // Applied by the peer at tick + 1, acknowledged then, here at + 2.
+                // Applied by the peer at tick + D, acknowledged then, here by + 2D.
                 // At most one is outstanding here: an overdue one reset the edge
                 // in this tick's receive.
                 let slot = if self.unacked[0].is_none() { 0 } else { 1 };
                 debug_assert!(self.unacked[slot].is_none(), "two updates outstanding");
-                self.unacked[slot] = Some((seq, tick + 2));
+                self.unacked[slot] = Some((seq, tick + 2 * delay));
             }
         }
     }

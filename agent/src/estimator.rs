@@ -221,8 +221,15 @@ impl AverageEstimator {
                         action: GuardAction::Resync,
                     });
                 }
-                let certificate =
-                    e.certified_couple(cfg.kind, tick, time, estimate, &cfg.params, &c, ctx.events);
+                let certificate = e.certified_couple(
+                    cfg.kind,
+                    tick,
+                    (time, sh.dt),
+                    estimate,
+                    &cfg.params,
+                    &c,
+                    ctx.events,
+                );
                 if let Some(cert) = certificate {
                     telemetry.local_funnel_ratio = telemetry.local_funnel_ratio.max(cert);
                 }

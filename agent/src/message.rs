@@ -209,6 +209,14 @@ pub enum AgentEvent {
         estimator: Estimator,
         certificate: f64,
     },
+    /// Certified protocol: the largest certificate this end has computed on the
+    /// edge rose to `certificate` (a new record; rare: a dozen per edge on Case 1),
+    /// so the report has every edge's exact largest C from events alone.
+    CertificateRecord {
+        peer: u32,
+        estimator: Estimator,
+        certificate: f64,
+    },
     /// Certified protocol: the edge is certified again after a reset, which left
     /// it uncertified for `after_ticks` ticks.
     Recertified {

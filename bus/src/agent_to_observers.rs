@@ -72,6 +72,8 @@ pub enum AgentEventKind {
     Resync = 9,
     /// Certified protocol: certified again after a reset (`a` = ticks uncertified).
     Recertified = 10,
+    /// Certified protocol: the edge's largest C so far rose (`a` = C).
+    CertificateRecord = 11,
 }
 
 crate::kind_codes!(
@@ -86,6 +88,7 @@ crate::kind_codes!(
     PredictionMissed,
     Resync,
     Recertified,
+    CertificateRecord,
 );
 
 /// Agent → observers: one [`bess_agent::AgentEvent`].
@@ -133,6 +136,9 @@ impl AgentEventMsg {
             Recertified {
                 peer, estimator, ..
             } => (peer, estimator, AgentEventKind::Recertified),
+            CertificateRecord {
+                peer, estimator, ..
+            } => (peer, estimator, AgentEventKind::CertificateRecord),
             Guard {
                 peer,
                 estimator,
@@ -171,10 +177,12 @@ impl AgentEventMsg {
                 ..base
             },
             FunnelViolation { xi, .. } => AgentEventMsg { a: xi, ..base },
-            CertificateFailed { certificate, .. } => AgentEventMsg {
-                a: certificate,
-                ..base
-            },
+            CertificateFailed { certificate, .. } | CertificateRecord { certificate, .. } => {
+                AgentEventMsg {
+                    a: certificate,
+                    ..base
+                }
+            }
             Recertified { after_ticks, .. } => AgentEventMsg {
                 a: after_ticks as f64,
                 ..base
@@ -225,6 +233,11 @@ impl AgentEventMsg {
             },
             AgentEventKind::PredictionMissed => guard(GuardAction::PredictionMissed),
             AgentEventKind::Resync => guard(GuardAction::Resync),
+            AgentEventKind::CertificateRecord => CertificateRecord {
+                peer,
+                estimator,
+                certificate: self.a,
+            },
             AgentEventKind::Recertified => Recertified {
                 peer,
                 estimator,
@@ -294,6 +307,11 @@ mod tests {
                 estimator: Estimator::Soc,
                 after_ticks: 3,
             },
+            AgentEvent::CertificateRecord {
+                peer: 2,
+                estimator: Estimator::Power,
+                certificate: 0.875,
+            },
             AgentEvent::LinkFault {
                 peer: 4,
                 estimator: Estimator::Soc,
@@ -312,9 +330,9 @@ mod tests {
     #[test]
     fn an_unknown_event_code_is_an_error_not_a_retry() {
         let m = AgentEventMsg {
-            kind: 11,
+            kind: 12,
             ..Default::default()
         };
-        assert_eq!(m.to_event(), Err(CodeError::new("AgentEventKind", 11)));
+        assert_eq!(m.to_event(), Err(CodeError::new("AgentEventKind", 12)));
     }
 }

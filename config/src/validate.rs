@@ -46,8 +46,12 @@ pub struct CertifiedParams {
     /// (no previous sample of the signal yet).
     pub first_bound: f64,
     /// Updates are acknowledged (the scenario has lossy links): a sender that has no
-    /// acknowledgement two ticks after an update resets the edge.
+    /// acknowledgement 2·D ticks after an update resets the edge.
     pub acknowledged: bool,
+    /// D: both ends apply an update D ticks after it was sent, so a message up to
+    /// D − 1 ticks late still keeps their models equal; 1 + the longest extra delay
+    /// the scenario's link faults can add (1 without delays).
+    pub apply_delay: u64,
 }
 
 impl CertifiedParams {
@@ -105,7 +109,10 @@ pub fn delay_factor(delay_ticks: u32) -> f64 {
 /// answered at k + 1 and applied at k + 2 (event and self modes).
 pub fn exchange_delay_ticks(scenario: &Scenario) -> u32 {
     if scenario.certified() {
-        return 1; // a one-way update sent at k is applied at k + 1
+        // A one-way update sent at k is applied at k + D.
+        return certified_apply_delay(scenario)
+            .try_into()
+            .unwrap_or(u32::MAX);
     }
     match scenario.trigger.mode {
         TriggerMode::Event | TriggerMode::SelfTriggered => 2,
@@ -150,6 +157,17 @@ fn narrowest_certified_width(p: &EstimatorParams, c: &CertifiedParams, horizon: 
         .fold((1.0 - 2.0 * c.sigma_inf) * p.rho_inf, f64::min)
 }
 
+/// The certified protocol's D: 1 + the longest extra delay (fixed plus jitter) any
+/// of the scenario's link faults can add to a message.
+pub fn certified_apply_delay(s: &Scenario) -> u64 {
+    1 + s
+        .link_faults
+        .iter()
+        .map(|f| f.delay_ticks.saturating_add(f.jitter_ticks))
+        .max()
+        .unwrap_or(0)
+}
+
 /// The certified parameters with defaults and derived bounds, or `None` if the
 /// scenario does not use the certified protocol. Power: b = dt²·sup|D̈_i| and
 /// b_first = dt·sup|D′_i| over every battery; SoC: 0, since the agent predicts its
@@ -180,6 +198,7 @@ pub fn certified_params(s: &Scenario) -> Option<[CertifiedParams; 2]> {
         bound: 0.0,
         first_bound: 0.0,
         acknowledged: false,
+        apply_delay: 1,
     }; 2];
     for (e, (tp, p)) in [
         (&s.trigger.power, &s.estimator.power),
@@ -199,6 +218,7 @@ pub fn certified_params(s: &Scenario) -> Option<[CertifiedParams; 2]> {
                 .map_or(derived[e].1, |b| b.max(derived[e].1))
                 .max(bound),
             acknowledged: !s.link_faults.is_empty(),
+            apply_delay: certified_apply_delay(s),
         };
     }
     Some(out)

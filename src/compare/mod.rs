@@ -183,7 +183,7 @@ pub struct Row {
     pub cost: u64,
     pub min_inter_event_time_s: [Option<f64>; 2],
     pub funnel_ratio_max: [f64; 2],
-    /// Certified only: the largest per-edge bound on C.
+    /// Certified only: the largest C on any edge.
     pub certificate_max: [Option<f64>; 2],
     /// Certified only: C < 1 and its premises held at every tick.
     pub certificate_held: Option<bool>,
@@ -357,7 +357,7 @@ impl std::fmt::Display for Comparison {
         }
         writeln!(
             f,
-            "  ×ideal: messages on the wire over the ideal trigger's events (the ideal's own: its events);\n  events: trigger decisions (retries, answers, start-up and duplicates apart), min gap between two on one directed edge;\n  max |δ|/ρ: true funnel ratio, both ends' estimates (≥ 1: funnel left); max C: largest per-edge bound on the certificate;\n  steady ×cont: steady error over the continuous law's; imbal.: ∫|ΣP−ΣD| before the knee, % of demand; spread: depletion times"
+            "  ×ideal: messages on the wire over the ideal trigger's events (the ideal's own: its events);\n  events: trigger decisions (retries, answers, start-up and duplicates apart), min gap between two on one directed edge;\n  max |δ|/ρ: true funnel ratio, both ends' estimates (≥ 1: funnel left); max C: the largest certificate on any edge;\n  steady ×cont: steady error over the continuous law's; imbal.: ∫|ΣP−ΣD| before the knee, % of demand; spread: depletion times"
         )?;
         for r in &self.rows {
             match r.certificate_held {

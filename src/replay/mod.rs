@@ -20,7 +20,7 @@ use anyhow::{anyhow, Context, Result};
 use bess_bus::run_dir::{ChannelCount, RecordingReport};
 use bess_bus::{
     AgentEventMsg, Channel, EdgeMsg, PlantTickMsg, SetpointMsg, SupervisionKind, SupervisionMsg,
-    TelemetryMsg, LAUNCHER_ID, NO_SETPOINT, PLANT_ID,
+    LAUNCHER_ID, NO_SETPOINT, PLANT_ID,
 };
 use bess_config::ValidScenario;
 use bess_plant::Plant;
@@ -159,8 +159,6 @@ struct Inputs {
     /// Setpoints by (sender, tick): a restarted agent continues the tick order.
     setpoints: BTreeMap<(u32, u64), SetpointMsg>,
     edges: BTreeMap<u64, Vec<EdgeMsg>>,
-    /// Each agent's largest certificate C per estimator, by (sender, tick).
-    certificates: BTreeMap<(u32, u64), [f64; 2]>,
     events: BTreeMap<u64, Vec<AgentEventMsg>>,
     ticks: BTreeMap<u64, PlantTickMsg>,
     /// The plant's departures and rejoins by tick; the launcher's give-ups.
@@ -211,13 +209,6 @@ impl Inputs {
                     let e: EdgeMsg = decode(&m.data, &m.topic)?;
                     note(family, &e.header, m.sequence, &mut x.gaps);
                     x.edges.entry(e.header.tick).or_default().push(e);
-                }
-                Channel::Telemetry => {
-                    let t: TelemetryMsg = decode(&m.data, &m.topic)?;
-                    if t.part == 0 {
-                        x.certificates
-                            .insert((t.header.sender, t.header.tick), t.local_funnel_ratio);
-                    }
                 }
                 Channel::AgentEvent => {
                     let e: AgentEventMsg = decode(&m.data, &m.topic)?;
@@ -369,7 +360,6 @@ pub fn replay(
         metrics = metrics.with_trace(cov.ticks_covered, samples);
     }
     let mut latest: Vec<Option<SetpointMsg>> = vec![None; n];
-    let certified = v.scenario.certified();
     let (mut changes, mut restarted) = (Vec::new(), Vec::new());
     // What the supervisor did, as the plant applied it.
     let mut sup = SupervisionReport {
@@ -443,15 +433,6 @@ pub fn replay(
             }
         }
         let (powers, estimates, rates) = bess_bus::setpoint_columns(&latest);
-        let certificates: Vec<Option<[f64; 2]>> = v
-            .ids
-            .iter()
-            .map(|&id| {
-                certified
-                    .then(|| x.certificates.get(&(id, k)).copied())
-                    .flatten()
-            })
-            .collect();
         advance_and_observe(
             &mut plant,
             &mut metrics,
@@ -461,7 +442,6 @@ pub fn replay(
             &powers,
             &estimates,
             &rates,
-            &certificates,
             !changes.is_empty() || k == 0,
         );
     }

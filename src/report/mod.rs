@@ -31,9 +31,6 @@ pub struct Observation<'a> {
     pub estimates: &'a [Option<[f64; 2]>],
     /// Per agent, `[power, soc]` max |dh̃/dt| seen this tick.
     pub h_tilde_rates: &'a [[f64; 2]],
-    /// Certified protocol: per agent, `[power, soc]` its largest certificate C over
-    /// its edges this tick (`None`: no telemetry, or another protocol).
-    pub certificates: &'a [Option<[f64; 2]>],
     /// Connected and alive: takes part in the estimation.
     pub participating: &'a [bool],
     /// Bus connected to the network.
@@ -91,8 +88,8 @@ pub struct Metrics {
     params: [bess_config::EstimatorParams; 2],
     funnels: Vec<[Option<Funnel>; 2]>,
     edge_ratio_max: Vec<[f64; 2]>,
-    /// Certified protocol, per edge: the largest min(C_a, C_b) of its two ends'
-    /// largest certificates (≥ the edge's own C), and its certificate failures.
+    /// Certified protocol, per edge: its largest certificate C (from both ends'
+    /// records), and its certificate failures.
     edge_certificate_max: Vec<[Option<f64>; 2]>,
     edge_certificate_failures: Vec<[u64; 2]>,
     directed: std::collections::BTreeMap<(u32, u32, Estimator), wire::DirectedWire>,
@@ -220,6 +217,18 @@ impl Metrics {
                     self.per[estimator.index()].agent_funnel_violations += 1;
                 }
             }
+            AgentEvent::CertificateRecord {
+                peer,
+                estimator,
+                certificate,
+            } => {
+                // Both ends compute the same C (they differ only while an edge is
+                // being reset): the edge's largest is the larger of their records.
+                if let Some(l) = self.edge_of(from, peer) {
+                    let m = &mut self.edge_certificate_max[l][estimator.index()];
+                    *m = Some(m.map_or(certificate, |m| m.max(certificate)));
+                }
+            }
             AgentEvent::CertificateFailed {
                 estimator, peer, ..
             } => {
@@ -328,23 +337,6 @@ impl Metrics {
                         self.per[k].funnel_exceeded_ticks += 1;
                     }
                 }
-            }
-        }
-        // Certificates: an agent's telemetry carries its largest C over its edges,
-        // so min over the two ends bounds the edge's own C from above (exact when
-        // an end has no other edge).
-        for (l, &(a, b)) in self.edges.iter().enumerate() {
-            if !o.links_up[l] {
-                continue;
-            }
-            let (Some(Some(ca)), Some(Some(cb))) = (o.certificates.get(a), o.certificates.get(b))
-            else {
-                continue;
-            };
-            for k in 0..2 {
-                let c = ca[k].min(cb[k]);
-                let m = &mut self.edge_certificate_max[l][k];
-                *m = Some(m.map_or(c, |m| m.max(c)));
             }
         }
         for rates in o.h_tilde_rates {
@@ -585,10 +577,9 @@ fn rel(a: f64, b: f64) -> f64 {
 pub struct EdgeFunnel {
     pub edge: [u32; 2],
     pub funnel_ratio_max: f64,
-    /// Certified protocol: an upper bound on the edge's largest certificate C, the
-    /// largest over ticks of min(C_a, C_b), where C_a is end a's largest C over its
-    /// edges (exact when an end has no other edge); < 1 proves the funnel on the
-    /// edge wherever its premises held (see the estimator's guard).
+    /// Certified protocol: the edge's largest certificate C over the run, as its
+    /// ends computed it (their `CertificateRecord` events); < 1 proves the funnel on
+    /// the edge wherever its premises held (see the estimator's guard).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub certificate_max: Option<f64>,
     /// Certified protocol: ticks with C ≥ 1 on this edge.
@@ -960,7 +951,7 @@ impl std::fmt::Display for Report {
                     .collect();
                 writeln!(
                     f,
-                    "  max C per edge (≤)    {}",
+                    "  max C per edge        {}",
                     if bounds.is_empty() {
                         "—".to_string()
                     } else {

@@ -11,6 +11,8 @@ pub struct Checked {
     /// ends held the same certified state.
     pub c_max: f64,
     pub ratio_max: f64,
+    /// Largest certificate per edge (battery ids, low first) and estimator.
+    pub edge_c_max: std::collections::HashMap<(u32, u32, Estimator), f64>,
     pub checked: u64,
     /// Edge-ticks where the two ends' states differed, and the longest run of them
     /// on one edge and estimator.
@@ -28,6 +30,7 @@ pub fn sim_checking_the_proof(v: &bess_config::ValidScenario, lossless: bool) ->
     let (mut c_max, mut ratio_max, mut checked) = (0.0f64, 0.0f64, 0u64);
     let (mut mismatched, mut longest) = (0u64, 0u64);
     let mut runs = std::collections::HashMap::new();
+    let mut edge_c_max = std::collections::HashMap::new();
     let mut tick = 0u64;
     while !sim.done() {
         sim.step();
@@ -82,6 +85,8 @@ pub fn sim_checking_the_proof(v: &bess_config::ValidScenario, lossless: bool) ->
                     v.ids[b]
                 );
                 c_max = c_max.max(c);
+                let m = edge_c_max.entry((v.ids[a], v.ids[b], e)).or_insert(0.0f64);
+                *m = m.max(c);
                 ratio_max = ratio_max.max(ratio);
                 checked += 1;
             }
@@ -92,6 +97,7 @@ pub fn sim_checking_the_proof(v: &bess_config::ValidScenario, lossless: bool) ->
         report: sim.report(),
         c_max,
         ratio_max,
+        edge_c_max,
         checked,
         mismatched,
         longest_mismatch: longest,
