@@ -218,6 +218,56 @@ fn certified_validation_names_the_field_the_value_and_why() {
         "{msg}"
     );
     assert!(bad(&|_| {}).is_empty());
+    // The ideal yardstick needs the peer at every tick: not on lossy links.
+    let lossy = bess_config::LinkFault {
+        link: None,
+        drop: 0.1,
+        duplicate: 0.0,
+        delay_ticks: 0,
+        jitter_ticks: 0,
+        from: None,
+        until: None,
+    };
+    let msg = bad(&|s| {
+        s.trigger.protocol = Some(bess_config::Protocol::Ideal);
+        s.trigger.power = common::load("case1-event").scenario.trigger.power;
+        s.trigger.soc = common::load("case1-event").scenario.trigger.soc;
+        s.link_faults.push(lossy.clone());
+    });
+    assert!(
+        msg.contains("trigger.protocol") && msg.contains("lossless links only"),
+        "{msg}"
+    );
+}
+
+/// D is 1 + the longest delay a message can get, and the transport adds up the
+/// faults on a link: a fault on every link and one on link 1–2 add.
+#[test]
+fn the_apply_delay_sums_the_faults_that_can_delay_one_link() {
+    let fault = |link, delay_ticks, jitter_ticks| bess_config::LinkFault {
+        link,
+        drop: 0.0,
+        duplicate: 0.0,
+        delay_ticks,
+        jitter_ticks,
+        from: None,
+        until: None,
+    };
+    let delay = |faults: Vec<bess_config::LinkFault>| {
+        common::load_with("case1-certified", |s| s.link_faults = faults)
+            .certified
+            .map(|c| c[0].apply_delay)
+    };
+    assert_eq!(delay(vec![]), Some(1));
+    assert_eq!(delay(vec![fault(None, 0, 2)]), Some(3));
+    assert_eq!(
+        delay(vec![fault(None, 0, 2), fault(Some([2, 1]), 1, 0)]),
+        Some(4)
+    );
+    assert_eq!(
+        delay(vec![fault(Some([1, 2]), 2, 0), fault(Some([3, 4]), 1, 1)]),
+        Some(3)
+    );
 }
 
 #[test]

@@ -448,9 +448,9 @@ mod tests {
         assert_eq!(a.map(|x| -x), b);
     }
 
-    /// A lost update, then a lost reset: the ends find out through the missing
-    /// acknowledgement and the epoch the update carries, reset, and hold the same
-    /// certified state again a few ticks later.
+    /// With an apply delay D = 2, an update that arrives a tick late (at the tick
+    /// both ends apply it) keeps the two ends' models, bounds, certificates and
+    /// terms bit-equal, with no reset.
     #[test]
     fn with_an_apply_delay_a_late_update_keeps_both_ends_equal_without_a_reset() {
         let delayed = |id, peer| {
@@ -514,6 +514,9 @@ mod tests {
         assert!(paired_ticks > 60, "{paired_ticks}");
     }
 
+    /// A lost update, then a lost reset: the ends find out through the missing
+    /// acknowledgement and the epoch the update carries, reset, and hold the same
+    /// certified state again a few ticks later.
     #[test]
     fn a_certified_edge_recovers_from_a_lost_update_and_a_lost_reset() {
         let mut p = Pair {

@@ -21,7 +21,8 @@
 //! 5. **send**, at the tail only: an [`Payload::Update`] with the predicted estimate
 //!    x̂_pred(k+1) = z(k+1) + x_pred(k+1) and its rate when
 //!    |x̂_pred(k+1) − m_d(k+1)| + b ≥ η(k+1), and every tick until the pair is
-//!    complete (start, link up, reset).
+//!    complete (start, link up, reset; with D > 1, whenever the last one has
+//!    applied).
 //!
 //! **Delayed links** (D > 1: the scenario's link faults delay messages by up to
 //! D − 1 ticks): both ends apply an update D ticks after it was sent, as if it had
@@ -57,7 +58,8 @@
 //!   [`AgentEvent::Recertified`] with the ticks it took). Every update and
 //!   acknowledgement carries its epoch, so a stale one is dropped and one of a
 //!   newer epoch (its reset lost) resets again. Until the pair is back the edge is
-//!   uncertified, and between the two ends' clears (one or two ticks) H_low ≠
+//!   uncertified, and between the two ends' clears (one or two ticks, about D
+//!   with an apply delay) H_low ≠
 //!   −H_high: the Σz error this leaves decays with k_r, and the report counts
 //!   these stretches.
 
@@ -296,7 +298,7 @@ impl CertifiedEdge {
                 continue;
             }
             reset = true;
-            if at.saturating_add(c.apply_delay.max(1)) < tick {
+            if at.saturating_add(c.delay()) < tick {
                 // Late: its initiator applied its own update at `at + D` already.
                 self.start_reset(tick);
                 return (true, None);
@@ -319,7 +321,7 @@ impl CertifiedEdge {
                     {
                         continue; // stale, or a duplicate
                     }
-                    let due = msg.sent_tick.saturating_add(c.apply_delay.max(1));
+                    let due = msg.sent_tick.saturating_add(c.delay());
                     if due >= tick && self.incoming.is_some() {
                         // A second update in flight: its sender keeps one at a time.
                         self.start_reset(tick);
@@ -352,7 +354,7 @@ impl CertifiedEdge {
         let lost = c.acknowledged && self.unacked.iter().flatten().any(|&(_, due)| due <= tick);
         let unanswered = self.origin == Origin::Initiated
             && !self.dirs[1 - self.own()].known
-            && tick >= self.epoch + RESYNC_RETRY_TICKS + 2 * (c.apply_delay.max(1) - 1);
+            && tick >= self.epoch + RESYNC_RETRY_TICKS + 2 * (c.delay() - 1);
         if lost || unanswered {
             self.start_reset(tick);
             reset = true;
@@ -397,7 +399,7 @@ impl CertifiedEdge {
             });
             f
         };
-        let delay = c.apply_delay.max(1);
+        let delay = c.delay();
         self.h_hist.push_back(self.h);
         while self.h_hist.len() > delay as usize {
             self.h_hist.pop_front();
@@ -471,7 +473,7 @@ impl CertifiedEdge {
         }
         let own_dir = self.dirs[own];
         self.own_error = own_estimate - own_dir.m;
-        if (own_estimate - own_dir.m).abs() > own_dir.beta {
+        if self.own_error.abs() > own_dir.beta {
             events.push(AgentEvent::Guard {
                 peer,
                 estimator: kind,
@@ -593,9 +595,13 @@ impl CertifiedEdge {
         // An update applies D ticks after it is sent, and one is in flight at a
         // time: the model in force must last until then, so its error's growth
         // over the last tick is extrapolated over the D − 1 ticks beyond the next.
-        let delay = c.apply_delay.max(1);
+        let delay = c.delay();
         let error = predicted - dir.m;
-        let growth = (delay - 1) as f64 * (error - self.own_error).abs();
+        let growth = if delay > 1 {
+            (delay - 1) as f64 * (error - self.own_error).abs()
+        } else {
+            0.0
+        };
         let fire =
             self.own_sent.is_none() && (startup || error.abs() + c.bound + growth >= dir.eta);
         if fire {

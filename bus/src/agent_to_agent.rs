@@ -17,7 +17,7 @@ pub enum EdgeKind {
     /// A one-way sample (node broadcast, self trigger).
     Sample = 2,
     /// Certified protocol: the sender's predicted estimate (`value`) and its rate,
-    /// applied by both ends at `sent_tick + 1`.
+    /// applied by both ends at `sent_tick + D` (D = 1 without link delays).
     Update = 3,
     /// Certified protocol: the ends' models differ; both clear the edge.
     Reset = 4,

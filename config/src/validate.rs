@@ -55,6 +55,10 @@ pub struct CertifiedParams {
 }
 
 impl CertifiedParams {
+    /// D, at least 1.
+    pub fn delay(&self) -> u64 {
+        self.apply_delay.max(1)
+    }
     /// σ(s) = σ∞ + (σ0 − σ∞)·e^{−decay·s}, s = time since the edge's funnel start.
     pub fn sigma(&self, s: f64) -> f64 {
         self.sigma_inf + (self.sigma0 - self.sigma_inf) * (-self.sigma_decay * s.max(0.0)).exp()
@@ -157,13 +161,26 @@ fn narrowest_certified_width(p: &EstimatorParams, c: &CertifiedParams, horizon: 
         .fold((1.0 - 2.0 * c.sigma_inf) * p.rho_inf, f64::min)
 }
 
-/// The certified protocol's D: 1 + the longest extra delay (fixed plus jitter) any
-/// of the scenario's link faults can add to a message.
+/// The certified protocol's D: 1 + the longest extra delay a message can get. The
+/// transport adds the delays of every fault on a link, so per graph edge this sums
+/// fixed delay plus jitter over the faults that name it or every link (their time
+/// windows ignored: they may overlap), and takes the largest edge.
 pub fn certified_apply_delay(s: &Scenario) -> u64 {
+    let on = |f: &LinkFault, [a, b]: [u32; 2]| {
+        f.link
+            .is_none_or(|[x, y]| (x == a && y == b) || (x == b && y == a))
+    };
     1 + s
-        .link_faults
+        .graph
+        .edges
         .iter()
-        .map(|f| f.delay_ticks.saturating_add(f.jitter_ticks))
+        .map(|&e| {
+            s.link_faults
+                .iter()
+                .filter(|f| on(f, e))
+                .map(|f| f.delay_ticks.saturating_add(f.jitter_ticks))
+                .fold(0u64, u64::saturating_add)
+        })
         .max()
         .unwrap_or(0)
 }
@@ -758,6 +775,13 @@ pub fn validate(scenario: Scenario, file: &str) -> Result<ValidScenario, ConfigE
             "trigger.peer_model",
             "set",
             "not used by protocol = \"certified\" (both ends hold the same models)",
+        );
+    }
+    if s.protocol() == Some(Protocol::Ideal) && !s.link_faults.is_empty() {
+        p.add(
+            "trigger.protocol",
+            "\"ideal\"",
+            "assumes the peer's estimate known at every tick, which [[link_fault]] takes away: the yardstick runs on lossless links only",
         );
     }
     if s.protocol() == Some(Protocol::Ideal) && t.peer_model.is_some() {

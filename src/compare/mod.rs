@@ -50,7 +50,7 @@ impl Variant {
     pub fn legend(self) -> &'static str {
         match self {
             Variant::Continuous => "every estimate to every neighbour at every tick (mode = \"continuous\")",
-            Variant::Ideal => "eq. (10) with the true h_ij(t): its events; knowing the peer is free (yardstick, not implementable intermittently)",
+            Variant::Ideal => "eq. (10) with the true h_ij(t): its events; knowing the peer is free (yardstick, not implementable intermittently; on lossless links)",
             Variant::Certified => "certified edge models (mode = \"event\", the default protocol)",
             Variant::Exchange => "eq. (10) against a model of the peer, request/reply (protocol = \"exchange\")",
             Variant::Node => "node-triggered broadcast, leader-fed power estimator (Case 2's Qian2023 stand-in)",
@@ -167,6 +167,10 @@ fn variant_scenario(base: &Scenario, variant: Variant, r: &Reference) -> Scenari
             }
         }
     };
+    if variant == Variant::Ideal {
+        // Its knowledge of the peer is free: no lossy links for the yardstick.
+        s.link_faults.clear();
+    }
     s.name = format!("{} [{}]", base.name, variant.name());
     s
 }

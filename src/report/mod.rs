@@ -158,7 +158,7 @@ impl Metrics {
         bess_config::graph::edge_between(&self.edges, ia, ib)
     }
 
-    /// A message went on the wire; `t` is its sent tick's time.
+    /// A message went on the wire at time `t` (the tick it went on the wire).
     pub fn on_message(&mut self, m: &EdgeMessage, t: f64) {
         let dt = self.dt;
         self.directed
@@ -454,6 +454,7 @@ impl Metrics {
                         to,
                         events: d.decisions,
                         messages_on_wire: d.messages,
+                        bytes_on_wire: d.messages * wire::BYTES_PER_MESSAGE,
                         min_inter_event_time_s: d.min_gap_ticks.map(seconds),
                     })
                     .collect();
@@ -594,9 +595,11 @@ pub struct DirectedEvents {
     pub to: u32,
     /// Trigger decisions (distinct sent ticks) that reached the wire.
     pub events: u64,
-    /// Every message on the wire, duplicates included.
+    /// Every message on the wire, duplicates included, and their bytes.
     #[serde(default)]
     pub messages_on_wire: u64,
+    #[serde(default)]
+    pub bytes_on_wire: u64,
     /// Smallest gap between two trigger decisions.
     pub min_inter_event_time_s: Option<f64>,
 }

@@ -17,8 +17,9 @@ pub const BYTES_PER_MESSAGE: u64 = std::mem::size_of::<bess_bus::EdgeMsg>() as u
 pub const INTER_EVENT_BUCKETS_S: [f64; 8] = [1.0, 2.0, 5.0, 10.0, 30.0, 60.0, 300.0, 3600.0];
 
 /// A delayed message goes on the wire after later ones: decisions are ordered in
-/// a window of this many before their gaps are taken (jitter is a few ticks).
-const REORDER_WINDOW: usize = 64;
+/// a window of this many before their gaps are taken. A decision delayed past
+/// this many later ones on its edge is not counted (jitter is a few ticks).
+const REORDER_WINDOW: usize = 1024;
 
 /// Messages on the wire by why they were sent.
 #[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq)]
