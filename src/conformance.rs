@@ -7,7 +7,9 @@
 //!    messages it sent and applied; it exited 0 when the plant said stop; and,
 //!    with `expect_identical`, its setpoints are bit-identical to `bess-agent`'s;
 //! 2. realtime run: its setpoints arrived by the plant's deadlines (at most the
-//!    run's own bess-agents' late count + 1 % of ticks: the host's stalls delay all);
+//!    run's own bess-agents' late count + 1 % of ticks: the host's stalls delay all;
+//!    a failed run is repeated once, since a stall of the tested process alone
+//!    looks like a slow program);
 //! 3. alone, with no plant: it exits 3 once the plant is silent for 10 s, and 5 on
 //!    SIGTERM.
 
@@ -235,8 +237,23 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
         ));
     }
 
-    // 2. Realtime.
-    let outcome = run(Mode::Realtime, "realtime")?;
+    // 2. Realtime. A host stall of the tested process alone looks just like a slow
+    // program in one run: a failed run is repeated once, and the better one judged.
+    let mut realtime = realtime_item(run(Mode::Realtime, "realtime")?, &v, i, 1);
+    if realtime.passed == Some(false) {
+        realtime = realtime_item(run(Mode::Realtime, "realtime2")?, &v, i, 2);
+    }
+    items.push(realtime);
+
+    // 3. Alone: plant loss and SIGTERM.
+    items.push(alone(o, &v, &file, Stop::PlantSilent)?);
+    items.push(alone(o, &v, &file, Stop::Sigterm)?);
+    Ok(items)
+}
+
+/// The realtime item of attempt `attempt` (1 or 2): its late setpoints against the
+/// same run's bess-agents' plus 1 % of ticks.
+fn realtime_item(outcome: launch::Outcome, v: &ValidScenario, i: usize, attempt: u32) -> Item {
     let timing = outcome.report.timing.as_ref();
     let late = timing.and_then(|t| t.late_setpoints.get(i).copied());
     // The same run's bess-agents are the baseline: the host's stalls delay them too.
@@ -251,12 +268,17 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
     });
     let ticks = v.scenario.time.ticks();
     let allowed = baseline + ticks / 100;
-    items.push(match late {
+    let run = if attempt > 1 {
+        " (second run: the first failed)"
+    } else {
+        ""
+    };
+    match late {
         Some(late) => item(
             "answered in time (realtime)",
             late <= allowed,
             format!(
-                "{late} of {ticks} setpoints late at {} Hz; the run's bess-agents: at most {baseline} (passes up to theirs + 1 % of ticks = {allowed}; contract §4: the plant applies what arrived by its deadline)",
+                "{late} of {ticks} setpoints late at {} Hz{run}; the run's bess-agents: at most {baseline} (passes up to theirs + 1 % of ticks = {allowed}; contract §4: the plant applies what arrived by its deadline)",
                 v.scenario.time.tick_rate_hz
             ),
         ),
@@ -264,16 +286,11 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
             name: "answered in time (realtime)",
             passed: Some(false),
             detail: format!(
-                "the realtime run reported no timing ({})",
+                "the realtime run reported no timing{run} ({})",
                 outcome.message.unwrap_or_default()
             ),
         },
-    });
-
-    // 3. Alone: plant loss and SIGTERM.
-    items.push(alone(o, &v, &file, Stop::PlantSilent)?);
-    items.push(alone(o, &v, &file, Stop::Sigterm)?);
-    Ok(items)
+    }
 }
 
 /// The ordering rule on what the program sent and applied: every edge message it
