@@ -81,10 +81,14 @@ pub enum Command {
     },
     /// Play a scenario deterministically in one process and print its report.
     Sim(sim::Args),
-    /// Play a scenario in process under five ways to communicate (continuous, the
-    /// ideal trigger, certified, exchange, the node stand-in) and print one table:
-    /// messages, events, shortest inter-event time, funnel ratio, certificate,
-    /// steady error, supply-demand imbalance, depletion spread; draw one figure.
+    /// Compare the ways to communicate on one scenario: one table and one figure.
+    ///
+    /// Plays the scenario in process under the continuous law, the ideal trigger
+    /// (eq. 10 with the true h_ij, the yardstick), the certified protocol, the
+    /// exchange protocol and the node stand-in, and prints per variant: messages on
+    /// the wire and their ratio to the ideal's events, trigger events, shortest
+    /// inter-event time, worst true funnel ratio, largest certificate, steady error
+    /// against the continuous law's, supply-demand imbalance and depletion spread.
     Compare(compare::Args),
     /// Check that a program keeps the agent contract (agent/CONTRACT.md): runs it as
     /// one battery of a short lockstep and realtime run, then alone, and reports
