@@ -210,7 +210,8 @@ pub enum AgentEvent {
         certificate: f64,
     },
     /// Certified protocol: the largest certificate this end has computed on the
-    /// edge rose to `certificate` (a new record; rare: a dozen per edge on Case 1),
+    /// edge rose to `certificate` (a new record; rare: 12 on all of Case 1 at one
+    /// end of each edge),
     /// so the report has every edge's exact largest C from events alone.
     CertificateRecord {
         peer: u32,
