@@ -140,13 +140,7 @@ fn a_lost_update_makes_the_edge_uncertified_briefly_and_it_recovers() {
         }
     });
     let exchange = bess_hil::sim::simulate(&exchange, |_, _| {});
-    println!("{}", c.report);
-    println!(
-        "mismatched edge-ticks {} of {}, longest {}",
-        c.mismatched,
-        c.mismatched + c.checked,
-        c.longest_mismatch
-    );
+    c.print();
     assert!(c.c_max < 1.0 && c.ratio_max <= c.c_max);
     assert!(
         c.longest_mismatch <= 6,
@@ -509,13 +503,7 @@ fn delayed_updates_apply_d_ticks_after_sending_and_keep_both_ends_equal() {
     assert_eq!(v.certified.map(|c| c[0].apply_delay), Some(3));
     let c = sim_checking_the_proof(&v, false);
     let exchange = bess_hil::sim::simulate(&common::load("fault-lossy-links"), |_, _| {});
-    println!("{}", c.report);
-    println!(
-        "mismatched edge-ticks {} of {}, longest {}",
-        c.mismatched,
-        c.mismatched + c.checked,
-        c.longest_mismatch
-    );
+    c.print();
     common::assert_funnel_held(&c.report);
     assert!(c.ratio_max <= c.c_max);
     assert!((c.mismatched as f64) < 0.02 * c.checked as f64);

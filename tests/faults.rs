@@ -82,13 +82,7 @@ fn under_ten_percent_drops_the_ends_of_an_edge_disagree_only_briefly() {
         (0u64, 0u64, std::collections::HashMap::new());
     while !sim.done() {
         sim.step();
-        for &(a, b) in v.graph.edges() {
-            let (Some(x), Some(y)) = (
-                sim.agents[a].as_ref().map(|d| d.agent()),
-                sim.agents[b].as_ref().map(|d| d.agent()),
-            ) else {
-                continue;
-            };
+        for (a, b, x, y) in common::live_edges(&sim, &v) {
             for e in Estimator::BOTH {
                 let held = |agent: &bess_agent::Agent, peer: u32| {
                     agent

@@ -278,9 +278,13 @@ mod tests {
 
     impl Pair {
         fn new(mode: TriggerMode) -> Pair {
+            Pair::of(config(1, 2, mode), config(2, 1, mode))
+        }
+        /// Agents 1 and 2 with these configs.
+        fn of(a: AgentConfig, b: AgentConfig) -> Pair {
             Pair {
-                a: Agent::new(config(1, 2, mode)),
-                b: Agent::new(config(2, 1, mode)),
+                a: Agent::new(a),
+                b: Agent::new(b),
                 out: Default::default(),
                 in_flight: Vec::new(),
                 tick: 0,
@@ -462,13 +466,7 @@ mod tests {
             }
             c
         };
-        let mut p = Pair {
-            a: Agent::new(delayed(1, 2)),
-            b: Agent::new(delayed(2, 1)),
-            out: Default::default(),
-            in_flight: Vec::new(),
-            tick: 0,
-        };
+        let mut p = Pair::of(delayed(1, 2), delayed(2, 1));
         let edge = |a: &Agent, e| a.estimator(e).edges()[0].clone();
         let mut late: Vec<EdgeMessage> = Vec::new();
         let mut paired_ticks = 0;
@@ -519,13 +517,7 @@ mod tests {
     /// certified state again a few ticks later.
     #[test]
     fn a_certified_edge_recovers_from_a_lost_update_and_a_lost_reset() {
-        let mut p = Pair {
-            a: Agent::new(certified_config(1, 2)),
-            b: Agent::new(certified_config(2, 1)),
-            out: Default::default(),
-            in_flight: Vec::new(),
-            tick: 0,
-        };
+        let mut p = Pair::of(certified_config(1, 2), certified_config(2, 1));
         let power = |m: &EdgeMessage| m.estimator == Estimator::Power && m.from == 1;
         let mut resyncs = 0;
         let mut recertified = 0;

@@ -4,6 +4,19 @@
 
 pub mod proof;
 
+/// The scenario's graph edges `(a, b)` (battery indices) whose two agents are
+/// alive in `sim`, with those agents.
+pub fn live_edges<'a>(
+    sim: &'a bess_hil::Sim,
+    v: &'a ValidScenario,
+) -> impl Iterator<Item = (usize, usize, &'a bess_agent::Agent, &'a bess_agent::Agent)> + 'a {
+    v.graph.edges().iter().filter_map(|&(a, b)| {
+        let x = sim.agents[a].as_ref()?.agent();
+        let y = sim.agents[b].as_ref()?.agent();
+        Some((a, b, x, y))
+    })
+}
+
 use bess_config::{Scenario, ValidScenario};
 use bess_hil::Report;
 use std::path::{Path, PathBuf};

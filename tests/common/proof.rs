@@ -20,6 +20,19 @@ pub struct Checked {
     pub longest_mismatch: u64,
 }
 
+impl Checked {
+    /// Prints the report and how often the two ends' states differed.
+    pub fn print(&self) {
+        println!("{}", self.report);
+        println!(
+            "mismatched edge-ticks {} of {}, longest {}",
+            self.mismatched,
+            self.mismatched + self.checked,
+            self.longest_mismatch
+        );
+    }
+}
+
 /// Runs `sim` on `v`, checking at every tick and on every edge and estimator the
 /// facts the proof rests on: both ends computed the same certificate and
 /// opposite terms (common knowledge; with `lossless`, at every tick, otherwise
@@ -35,13 +48,7 @@ pub fn sim_checking_the_proof(v: &bess_config::ValidScenario, lossless: bool) ->
     while !sim.done() {
         sim.step();
         let time = tick as f64 * v.scenario.time.step;
-        for &(a, b) in v.graph.edges() {
-            let (Some(x), Some(y)) = (
-                sim.agents[a].as_ref().map(|d| d.agent()),
-                sim.agents[b].as_ref().map(|d| d.agent()),
-            ) else {
-                continue;
-            };
+        for (a, b, x, y) in super::live_edges(&sim, v) {
             for e in Estimator::BOTH {
                 let link =
                     |agent: &bess_agent::Agent, peer: u32| agent.estimator(e).edge(peer).cloned();
