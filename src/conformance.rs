@@ -96,6 +96,7 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
                 on_recorder_failure: Default::default(),
                 require_space: false,
                 agent_programs: vec![(o.battery, o.program.clone())],
+                live: Default::default(),
             },
         )
     };

@@ -29,10 +29,13 @@ pub enum Channel {
     RecorderStatus,
     /// Recorder → plant: [`crate::RecorderProgressMsg`] (lockstep back-pressure; not logged).
     RecorderProgress,
+    /// The live observer's own account (JSON, only on its WebSocket; no iceoryx2
+    /// service, not logged): what it received, forwarded, downsampled and lost.
+    LiveStats,
 }
 
 /// The fixed-name channels, in the order the recorder drains them.
-const FIXED: [(Channel, &str); 7] = [
+const FIXED: [(Channel, &str); 8] = [
     (Channel::Setpoint, "setpoint"),
     (Channel::AgentEvent, "agent_event"),
     (Channel::Telemetry, "telemetry"),
@@ -40,6 +43,7 @@ const FIXED: [(Channel, &str); 7] = [
     (Channel::Supervision, "supervision"),
     (Channel::RecorderStatus, "recorder_status"),
     (Channel::RecorderProgress, "recorder_progress"),
+    (Channel::LiveStats, "live_stats"),
 ];
 const MEASUREMENT: &str = "measurement/";
 const EDGE: &str = "edge/";
@@ -73,9 +77,10 @@ impl Channel {
         FIXED.iter().find(|(_, n)| *n == rest).map(|(c, _)| *c)
     }
 
-    /// Whether the recorder logs it (the progress channel only paces the plant).
+    /// Whether the recorder logs it (the progress channel only paces the plant; the
+    /// live observer's stats exist only on its WebSocket).
     pub fn is_logged(&self) -> bool {
-        *self != Channel::RecorderProgress
+        !matches!(self, Channel::RecorderProgress | Channel::LiveStats)
     }
 
     /// The topic of a family for per-family accounting (`bess/edge` for every
@@ -154,6 +159,7 @@ mod tests {
             Channel::Supervision,
             Channel::RecorderStatus,
             Channel::RecorderProgress,
+            Channel::LiveStats,
         ];
         for c in all {
             assert_eq!(Channel::parse(&c.topic()), Some(c), "{c}");

@@ -16,8 +16,10 @@ use iceoryx2::prelude::*;
 /// The iceoryx2 service flavour of every bess-hil port (inter-process).
 pub type Ipc = iceoryx2::service::ipc::Service;
 
-/// Extra subscribers every service allows beyond its own readers (recorder, tools).
-const OBSERVERS: usize = 2;
+/// Extra subscribers every service allows beyond its own readers: the recorder, a
+/// live observer, and one more (tools, or a live observer started while a killed
+/// one's port is not yet cleaned up).
+const OBSERVERS: usize = 3;
 /// The longest host stall a reader must ride out without losing a sample (this VM
 /// stalls processes for up to 100–250 ms now and then).
 pub const STALL_S: f64 = 0.25;

@@ -12,6 +12,8 @@ pub const REPORT: &str = "report.json";
 pub const RECORDING: &str = "recording.json";
 /// The plant's own measurement of its loop (ticks, lateness, chain latency).
 pub const PLANT_TIMING: &str = "plant-timing.json";
+/// The live observer's final counters (`bess-hil run --live`).
+pub const LIVE: &str = "live.json";
 /// The scenario a run actually played (after command-line overrides).
 pub const SCENARIO: &str = "scenario.toml";
 

@@ -32,6 +32,7 @@ pub fn figures(out: &Path) -> Result<()> {
                 on_recorder_failure: Default::default(),
                 require_space: false,
                 agent_programs: Vec::new(),
+                live: Default::default(),
             },
         )?;
         if outcome.code != bess_bus::exit::OK {

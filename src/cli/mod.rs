@@ -8,6 +8,7 @@ pub mod compare;
 pub mod conformance;
 pub mod figures;
 pub mod gates;
+pub mod live;
 pub mod recover;
 pub mod replay;
 pub mod run;
@@ -54,6 +55,10 @@ pub enum Command {
     /// bess-agent per battery) over iceoryx2 shared memory, then print the report.
     /// Exits non-zero if a process failed or a claim of the paper was violated.
     Run(Box<run::Args>),
+    /// Watch a run that is going: every channel over the Foxglove WebSocket protocol
+    /// (Foxglove, Lichtblick) and a built-in dashboard page, as a read-only observer
+    /// the run never waits for (`bess-hil run --live` starts one with the run).
+    Live(live::Args),
     /// Rewrite a killed recorder's file (no summary, no index) as a complete MCAP
     /// file: every message up to the last complete chunk, indexed.
     Recover(recover::Args),
@@ -332,6 +337,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         }
         Command::Check(a) => check::run(a)?,
         Command::Run(a) => run::run(*a)?,
+        Command::Live(a) => live::run(a)?,
         Command::Recover(a) => recover::run(a)?,
         Command::Figures { out } => figures::figures(&out)?,
         Command::Baseline { what } => baseline::baseline(what)?,

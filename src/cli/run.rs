@@ -51,6 +51,8 @@ pub struct Args {
     /// the scenario's `[[battery]] agent`.
     #[arg(long, value_name = "ID=COMMAND", value_parser = bess_hil::launch::agents::parse_override)]
     pub agent_program: Vec<(u32, bess_config::AgentProgram)>,
+    #[command(flatten)]
+    pub live: bess_hil::launch::live::LiveArgs,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -70,6 +72,7 @@ pub fn run(a: Args) -> Result<()> {
         max_miss_rate,
         max_p99_lateness_us,
         agent_program,
+        live,
     } = a;
     let (mut v, source) = bess_hil::scenarios::load(&scenario)?;
     let mut path = bess_hil::scenarios::as_file(&source, &out)?;
@@ -98,6 +101,7 @@ pub fn run(a: Args) -> Result<()> {
             on_recorder_failure: supervision.on_recorder_failure,
             require_space: supervision.require_space,
             agent_programs: agent_program,
+            live,
         },
     )?;
     let report = outcome.report;

@@ -10,6 +10,7 @@
 
 use bess_bus::{exit, fail, Mode, OverrunPolicy};
 pub mod agents;
+pub mod live;
 pub mod supervisor;
 
 use crate::report::Report;
@@ -43,6 +44,8 @@ pub struct RunOptions<'a> {
     pub require_space: bool,
     /// External agent programs by battery id, over the scenario's `agent = …`.
     pub agent_programs: Vec<(u32, bess_config::AgentProgram)>,
+    /// Start the live observer with the run.
+    pub live: live::LiveArgs,
 }
 
 /// `bess-hil run` real-time flags, handed to each child as its own flags.
@@ -172,41 +175,55 @@ fn start_recorder(
     out: &str,
     segments: &bess_recorder_process::SegmentArgs,
 ) -> Result<Child> {
-    use std::io::BufRead;
     let mcap = Path::new(out).join(run_dir::LOG);
-    let mut child = Command::new(sibling("bess-recorder")?)
-        .args([
-            "--scenario",
-            scenario,
-            "--run-id",
-            run_id,
-            "--mode",
-            mode.as_str(),
-            "--report-dir",
-            out,
-        ])
-        .arg("--out")
-        .arg(&mcap)
-        .args(segments.flags())
+    let mut c = Command::new(sibling("bess-recorder")?);
+    c.args([
+        "--scenario",
+        scenario,
+        "--run-id",
+        run_id,
+        "--mode",
+        mode.as_str(),
+        "--report-dir",
+        out,
+    ])
+    .arg("--out")
+    .arg(&mcap)
+    .args(segments.flags());
+    Ok(spawn_announced(c, "bess-recorder", "recording", false)?.0)
+}
+
+/// Spawns a helper process and waits up to 20 s for the first line of its stdout,
+/// which must contain `ready`; the lines after it (and with `echo` that line too)
+/// are passed on to ours. Returns the child and that line.
+fn spawn_announced(mut c: Command, name: &str, ready: &str, echo: bool) -> Result<(Child, String)> {
+    use std::io::BufRead;
+    let mut child = c
         .stdout(std::process::Stdio::piped())
         .spawn()
-        .context("starting bess-recorder")?;
+        .with_context(|| format!("starting {name}"))?;
     let stdout = child
         .stdout
         .take()
-        .ok_or_else(|| anyhow!("bess-recorder has no stdout"))?;
+        .ok_or_else(|| anyhow!("{name} has no stdout"))?;
     let (tx, rx) = std::sync::mpsc::channel();
     std::thread::spawn(move || {
-        let mut line = String::new();
-        let _ = std::io::BufReader::new(stdout).read_line(&mut line);
-        let _ = tx.send(line);
+        let mut lines = std::io::BufReader::new(stdout).lines();
+        let first = lines.next().and_then(|l| l.ok()).unwrap_or_default();
+        if echo {
+            println!("{first}");
+        }
+        let _ = tx.send(first);
+        for line in lines.map_while(|l| l.ok()) {
+            println!("{line}");
+        }
     });
     match rx.recv_timeout(Duration::from_secs(20)) {
-        Ok(line) if line.contains("recording") => Ok(child),
+        Ok(line) if line.contains(ready) => Ok((child, line)),
         _ => {
             let _ = child.kill();
             let _ = child.wait();
-            Err(anyhow!("bess-recorder did not start within 20 s"))
+            Err(anyhow!("{name} did not start within 20 s"))
         }
     }
 }
@@ -635,6 +652,18 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
     } else {
         None
     };
+    // The live observer next, so that it sees tick 0 too.
+    let mut observer = match live::start(&o.live, o.scenario_path, &run_id, &o.out) {
+        Ok(p) => p,
+        Err(e) => {
+            if let Some(mut r) = recorder {
+                stop_recorder(&mut r);
+            }
+            drop((notices, requests, node));
+            bess_bus::remove_namespace_files(&run_id);
+            return Err(e);
+        }
+    };
     let plant = Command::new(&plant_bin)
         .args([
             "--scenario",
@@ -658,6 +687,9 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
             if let Some(mut r) = recorder {
                 stop_recorder(&mut r);
             }
+            if let Some(l) = observer.as_mut() {
+                live::stop(l);
+            }
             drop((notices, requests, node));
             bess_bus::remove_namespace_files(&run_id);
             return Err(e);
@@ -678,6 +710,9 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
                 procs.stop(true);
                 if let Some(r) = procs.recorder.as_mut() {
                     stop_recorder(r);
+                }
+                if let Some(l) = observer.as_mut() {
+                    live::stop(l);
                 }
                 drop((notices, requests, node));
                 bess_bus::remove_namespace_files(&run_id);
@@ -772,6 +807,9 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         if r.status.is_none() {
             stop_recorder(r);
         }
+    }
+    if let Some(l) = observer.as_mut() {
+        live::stop(l);
     }
     drop((notices, requests, node));
     // Every process of the run is gone: nothing of its namespace may stay behind.

@@ -33,7 +33,7 @@ pub fn ensure_built() {
             .parent()
             .map(Path::to_path_buf)
             .unwrap_or_default();
-        let missing = ["bess-agent", "bess-plant", "bess-recorder"]
+        let missing = ["bess-agent", "bess-plant", "bess-recorder", "bess-live"]
             .iter()
             .any(|b| !dir.join(b).exists());
         if missing {
@@ -46,7 +46,7 @@ pub fn ensure_built() {
                 "-p",
                 "bess-plant-process",
             ])
-            .args(["-p", "bess-recorder-process"])
+            .args(["-p", "bess-recorder-process", "-p", "bess-live-process"])
             .current_dir(env!("CARGO_MANIFEST_DIR"));
             if release {
                 c.arg("--release");

@@ -69,6 +69,13 @@ pub fn set_fifo(priority: i32) -> io::Result<()> {
     check(unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } == 0)
 }
 
+/// Lowers the calling thread's CPU priority to nice `nice` (threads it starts
+/// afterwards inherit it): an observer that must never take CPU from a run.
+pub fn lower_priority(nice: i32) -> io::Result<()> {
+    // SAFETY: setpriority takes plain values and touches no memory.
+    check(unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) } == 0)
+}
+
 /// Locks all current and future memory of the process.
 pub fn lock_all_memory() -> io::Result<()> {
     // SAFETY: mlockall takes flags only.

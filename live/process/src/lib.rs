@@ -1,0 +1,384 @@
+//! `bess-live`: watch a running bess-hil run. It opens every iceoryx2 service of
+//! the run as one more read-only subscriber (an observer slot every service keeps
+//! free), drains them every few milliseconds, and forwards the samples over the
+//! Foxglove WebSocket protocol (the Foxglove SDK's server) with the very channels,
+//! topics and ros2msg schemas the MCAP log uses ([`ChannelInfo::of`], shared with
+//! the recorder), so Foxglove, Lichtblick and the built-in dashboard
+//! ([`dashboard`]) plot a run while it runs.
+//!
+//! The run never notices it: the services overwrite their oldest sample when a
+//! reader falls behind (no writer ever waits for the observer), the observer
+//! takes no wake-up events, and its WebSocket server runs on one tokio worker
+//! thread at a lowered CPU priority. What it dropped — downsampled to the rate, or
+//! lost before it could read it — is counted per channel ([`bess_live`]) and
+//! published once a second on `bess/live_stats`.
+//!
+//! `main.rs` parses the flags and calls [`run`].
+
+pub mod dashboard;
+
+use anyhow::{anyhow, Context, Result};
+use bess_bus::{
+    self as ipc, edge_readers, exit, AgentEventMsg, Channel, EdgeMsg, HasHeader, Ipc,
+    MeasurementMsg, Namespace, PlantTickMsg, RecorderStatusMsg, SetpointMsg, SupervisionMsg,
+    TelemetryMsg,
+};
+use bess_config::ValidScenario;
+use bess_live::{EdgeRates, Forwarding, LiveStats, LIVE_STATS_SCHEMA};
+use bess_recorder::{ChannelInfo, Ros2Message};
+use foxglove::{Context as FoxgloveContext, PartialMetadata, RawChannel, Schema, WebSocketServer};
+use iceoryx2::port::subscriber::Subscriber;
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+pub use bess_live::{DEFAULT_ADDR, DEFAULT_RATE_HZ};
+
+pub struct LiveOptions<'a> {
+    pub scenario: &'a ValidScenario,
+    pub run_id: &'a str,
+    /// The Foxglove WebSocket server's address.
+    pub addr: SocketAddr,
+    /// The dashboard's HTTP address (`None`: no dashboard).
+    pub dashboard: Option<SocketAddr>,
+    /// Forwarded samples per second per series (0: every sample).
+    pub rate_hz: f64,
+    /// Exit this many seconds after the last sample (a run that ended without the
+    /// observer seeing its stop).
+    pub idle_exit_s: f64,
+    /// Write the final [`LiveStats`] here as JSON.
+    pub stats_out: Option<PathBuf>,
+}
+
+/// A sample type the observer forwards, and the series it is downsampled in.
+trait Forwardable:
+    Ros2Message + HasHeader + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy + 'static
+{
+    /// Its sender, unless the channel says otherwise.
+    fn series(&self) -> u64 {
+        u64::from(self.header().sender)
+    }
+}
+impl Forwardable for MeasurementMsg {}
+impl Forwardable for SetpointMsg {}
+impl Forwardable for AgentEventMsg {}
+impl Forwardable for TelemetryMsg {}
+impl Forwardable for PlantTickMsg {}
+impl Forwardable for SupervisionMsg {}
+impl Forwardable for RecorderStatusMsg {}
+/// Edge messages: per directed edge and estimator, so that a busy estimator
+/// never hides the other's messages.
+impl Forwardable for EdgeMsg {
+    fn series(&self) -> u64 {
+        (u64::from(self.header.sender) << 40)
+            | (u64::from(self.to) << 8)
+            | u64::from(self.estimator)
+    }
+}
+
+/// One service of the run and the WebSocket channel it feeds.
+struct Forwarded<T: Forwardable> {
+    topic: String,
+    sub: Subscriber<Ipc, T, ()>,
+    channel: Arc<RawChannel>,
+    forwarding: Forwarding,
+}
+
+impl<T: Forwardable> Forwarded<T> {
+    /// `downsampled`: whether the channel keeps to the rate (rare, must-see
+    /// channels forward every sample).
+    fn open(
+        ctx: &Arc<FoxgloveContext>,
+        channel: Channel,
+        sub: Subscriber<Ipc, T, ()>,
+        rate_hz: f64,
+        downsampled: bool,
+    ) -> Result<Self> {
+        let topic = channel.topic();
+        Ok(Forwarded {
+            channel: foxglove_channel(ctx, &ChannelInfo::of::<T>(&topic, BTreeMap::new()))?,
+            topic,
+            sub,
+            forwarding: Forwarding::new(downsampled.then_some(rate_hz)),
+        })
+    }
+
+    /// Takes everything waiting, forwards what the rate admits; `inspect` sees
+    /// every sample. Returns how many it took.
+    fn pump(&mut self, mut inspect: impl FnMut(&T)) -> Result<usize> {
+        let mut n = 0;
+        while let Some(s) = self
+            .sub
+            .receive()
+            .map_err(|e| anyhow!("{}: {e:?}", self.topic))?
+        {
+            let msg = *s.payload();
+            drop(s);
+            inspect(&msg);
+            let h = msg.header();
+            if self
+                .forwarding
+                .admit(h.sender, h.seq, msg.series(), ipc::monotonic_ns())
+            {
+                let bytes = bess_recorder::encode(&msg)?;
+                self.channel.log_with_meta(
+                    &bytes,
+                    PartialMetadata {
+                        log_time: Some(wall_ns()),
+                    },
+                );
+            }
+            n += 1;
+        }
+        Ok(n)
+    }
+}
+
+/// Every service of a run the observer forwards.
+struct Observed {
+    measurements: Vec<Forwarded<MeasurementMsg>>,
+    setpoints: Forwarded<SetpointMsg>,
+    edges: Vec<Forwarded<EdgeMsg>>,
+    events: Forwarded<AgentEventMsg>,
+    telemetry: Forwarded<TelemetryMsg>,
+    ticks: Forwarded<PlantTickMsg>,
+    supervision: Forwarded<SupervisionMsg>,
+    status: Forwarded<RecorderStatusMsg>,
+}
+
+impl Observed {
+    /// Agent events, supervision and the recorder's status are rare and must be
+    /// seen: they are never downsampled.
+    fn open(
+        ctx: &Arc<FoxgloveContext>,
+        ns: &Namespace,
+        node: &iceoryx2::node::Node<Ipc>,
+        v: &ValidScenario,
+        rate: f64,
+    ) -> Result<Observed> {
+        Ok(Observed {
+            measurements: v
+                .ids
+                .iter()
+                .map(|&id| {
+                    let sub = ns.measurement_subscriber(node, id)?;
+                    Forwarded::open(ctx, Channel::Measurement(id), sub, rate, true)
+                })
+                .collect::<Result<Vec<_>>>()?,
+            setpoints: Forwarded::open(
+                ctx,
+                Channel::Setpoint,
+                ns.setpoint_subscriber(node)?,
+                rate,
+                true,
+            )?,
+            edges: v
+                .ids
+                .iter()
+                .map(|&id| {
+                    let sub = ns.edge_subscriber(node, id, edge_readers(v, id))?;
+                    Forwarded::open(ctx, Channel::Edge(id), sub, rate, true)
+                })
+                .collect::<Result<Vec<_>>>()?,
+            events: Forwarded::open(
+                ctx,
+                Channel::AgentEvent,
+                ns.event_subscriber(node)?,
+                rate,
+                false,
+            )?,
+            telemetry: Forwarded::open(
+                ctx,
+                Channel::Telemetry,
+                ns.telemetry_subscriber(node)?,
+                rate,
+                true,
+            )?,
+            ticks: Forwarded::open(
+                ctx,
+                Channel::PlantTick,
+                ns.plant_tick_subscriber(node)?,
+                rate,
+                true,
+            )?,
+            supervision: Forwarded::open(
+                ctx,
+                Channel::Supervision,
+                ns.supervision_subscriber(node)?,
+                rate,
+                false,
+            )?,
+            status: Forwarded::open(
+                ctx,
+                Channel::RecorderStatus,
+                ns.recorder_status_subscriber(node)?,
+                rate,
+                false,
+            )?,
+        })
+    }
+
+    /// One pass over every service; `stop`: a measurement said the run is over.
+    fn pump(&mut self, rates: &mut EdgeRates, stop: &mut bool) -> Result<usize> {
+        let mut n = 0;
+        for m in self.measurements.iter_mut() {
+            n += m.pump(|s| *stop |= s.stop == 1)?;
+        }
+        n += self.setpoints.pump(|_| {})?;
+        for e in self.edges.iter_mut() {
+            n += e.pump(|s| rates.note(s.header.sender, s.to))?;
+        }
+        n += self.events.pump(|_| {})?;
+        n += self.telemetry.pump(|_| {})?;
+        n += self.ticks.pump(|_| {})?;
+        n += self.supervision.pump(|_| {})?;
+        n += self.status.pump(|_| {})?;
+        Ok(n)
+    }
+
+    fn tallies(&self) -> BTreeMap<String, bess_live::Tally> {
+        let mut t = BTreeMap::new();
+        for m in &self.measurements {
+            t.insert(m.topic.clone(), m.forwarding.tally);
+        }
+        for e in &self.edges {
+            t.insert(e.topic.clone(), e.forwarding.tally);
+        }
+        for (topic, f) in [
+            (&self.setpoints.topic, &self.setpoints.forwarding),
+            (&self.events.topic, &self.events.forwarding),
+            (&self.telemetry.topic, &self.telemetry.forwarding),
+            (&self.ticks.topic, &self.ticks.forwarding),
+            (&self.supervision.topic, &self.supervision.forwarding),
+            (&self.status.topic, &self.status.forwarding),
+        ] {
+            t.insert(topic.clone(), f.tally);
+        }
+        t
+    }
+}
+
+fn wall_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// The WebSocket channel of a logged channel: same topic, schema and encoding.
+fn foxglove_channel(ctx: &Arc<FoxgloveContext>, c: &ChannelInfo) -> Result<Arc<RawChannel>> {
+    ctx.channel_builder(&c.topic)
+        .message_encoding(&c.message_encoding)
+        .schema(Schema::new(
+            &c.schema_name,
+            &c.schema_encoding,
+            c.schema_data.clone(),
+        ))
+        .build_raw()
+        .map_err(|e| anyhow!("advertising {}: {e}", c.topic))
+}
+
+/// Observes until SIGINT/SIGTERM, the run's stop, or `idle_exit_s` without a
+/// sample; returns the exit code.
+pub fn run(o: LiveOptions) -> Result<u8> {
+    let v = o.scenario;
+    let ns = Namespace::new(o.run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+    let node = ns.node(&format!("bess_live_{}", std::process::id()))?;
+    // The observer must never take CPU the run needs.
+    let _ = ipc::process::sys::lower_priority(10);
+
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .thread_name("bess-live-ws")
+        .enable_all()
+        .build()
+        .context("starting the WebSocket runtime")?;
+    let ctx = FoxgloveContext::new();
+    let rate = o.rate_hz;
+    let mut run = Observed::open(&ctx, &ns, &node, v, rate)?;
+    let stats_channel = ctx
+        .channel_builder(Channel::LiveStats.topic())
+        .message_encoding("json")
+        .schema(Schema::new(
+            "bess_hil/LiveStats",
+            "jsonschema",
+            LIVE_STATS_SCHEMA.as_bytes().to_vec(),
+        ))
+        .build_raw()
+        .map_err(|e| anyhow!("advertising {}: {e}", Channel::LiveStats))?;
+
+    let server = WebSocketServer::new()
+        .name(format!("bess-hil live {}", ns.run_id))
+        .bind(o.addr.ip().to_string(), o.addr.port())
+        .context(&ctx)
+        .tokio_runtime(runtime.handle())
+        .start_blocking()
+        .map_err(|e| anyhow!("serving the Foxglove WebSocket on {}: {e}", o.addr))?;
+    let ws_port = server.port();
+    println!(
+        "bess-live: run {} on ws://{}:{ws_port} (Foxglove: open connection)",
+        ns.run_id,
+        o.addr.ip()
+    );
+    if let Some(addr) = o.dashboard {
+        let bound = dashboard::serve(addr, ws_port)?;
+        println!("bess-live: dashboard on http://{bound}/");
+    }
+
+    let started = ipc::monotonic_ns();
+    let (mut last_sample, mut last_stats) = (started, started);
+    let mut seen_any = false;
+    let mut stop_seen_at: Option<u64> = None;
+    let mut rates = EdgeRates::default();
+    let mut last = LiveStats::default();
+    loop {
+        let signalled = node.wait(Duration::from_millis(5)).is_err();
+        let mut stop = false;
+        let n = run.pump(&mut rates, &mut stop)?;
+        let now = ipc::monotonic_ns();
+        if n > 0 {
+            last_sample = now;
+            seen_any = true;
+        }
+        if stop && stop_seen_at.is_none() {
+            stop_seen_at = Some(now);
+        }
+        let done = signalled
+            || stop_seen_at.is_some_and(|t| now - t > 200_000_000)
+            || (seen_any && (now - last_sample) as f64 / 1e9 > o.idle_exit_s);
+        if now - last_stats >= 1_000_000_000 || done {
+            last = LiveStats {
+                uptime_s: (now - started) as f64 / 1e9,
+                rate_hz: rate.max(0.0),
+                clients: server.client_count(),
+                channels: run.tallies(),
+                edge_messages: rates.take(),
+                interval_s: (now - last_stats) as f64 / 1e9,
+            };
+            stats_channel.log_with_meta(
+                &serde_json::to_vec(&last)?,
+                PartialMetadata {
+                    log_time: Some(wall_ns()),
+                },
+            );
+            last_stats = now;
+        }
+        if done {
+            break;
+        }
+    }
+    if let Some(path) = &o.stats_out {
+        std::fs::write(path, serde_json::to_vec_pretty(&last)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    let t = last.total();
+    println!(
+        "bess-live: {} samples received, {} forwarded, {} downsampled, {} lost",
+        t.received, t.forwarded, t.downsampled, t.lost
+    );
+    // Let the last samples reach the clients before the server goes.
+    std::thread::sleep(Duration::from_millis(100));
+    server.stop().wait_blocking();
+    Ok(exit::OK)
+}

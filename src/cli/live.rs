@@ -1,0 +1,42 @@
+//! `bess-hil live`: attach the live observer to a run that is already going.
+
+use super::*;
+use std::net::SocketAddr;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The run's id (its iceoryx2 namespace), as `bess-hil run` printed it or was
+    /// given with --run-id.
+    #[arg(long)]
+    pub run_id: String,
+    /// The scenario the run plays: a built-in name, or the file the run read (with
+    /// --ticks or --tick-rate-hz that is OUT/scenario.toml: the services' QoS
+    /// depend on the tick rate).
+    #[arg(long)]
+    pub scenario: String,
+    /// Foxglove WebSocket address; the dashboard is served at port + 1. Anything
+    /// but 127.0.0.1 exposes every sample of the run, unauthenticated.
+    #[arg(long, default_value = bess_live::DEFAULT_ADDR)]
+    pub addr: SocketAddr,
+    /// Samples per second per series forwarded (0: every sample).
+    #[arg(long, value_name = "HZ", default_value_t = bess_live::DEFAULT_RATE_HZ)]
+    pub rate_hz: f64,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let (_, source) = bess_hil::scenarios::load(&a.scenario)?;
+    let scratch = std::env::temp_dir().join(format!("bess-live-{}", std::process::id()));
+    let path = bess_hil::scenarios::as_file(&source, &scratch)?;
+    let status = bess_hil::launch::live::command(&path, &a.run_id, a.addr, a.rate_hz)?
+        .status()
+        .context("starting bess-live");
+    let _ = std::fs::remove_dir_all(&scratch);
+    let status = status?;
+    if !status.success() {
+        return Err(bess_bus::fail(
+            status.code().map_or(bess_bus::exit::ERROR, |c| c as u8),
+            format!("bess-live failed ({status})"),
+        ));
+    }
+    Ok(())
+}

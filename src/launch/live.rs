@@ -1,0 +1,70 @@
+//! `bess-hil run --live`: the live observer (`bess-live`) started with the run and
+//! stopped after it; and `bess-hil live`, which attaches one to a run that is
+//! already going. The observer is read-only: the run neither waits for it nor
+//! fails with it (if it dies, the launcher says so and the run goes on).
+
+use super::{sibling, spawn_announced, Proc};
+use anyhow::Result;
+use bess_bus::process::sys;
+use bess_bus::run_dir;
+use std::net::SocketAddr;
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+/// The live-view flags of `bess-hil run`.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct LiveArgs {
+    /// Watch the run live: every channel over the Foxglove WebSocket protocol at
+    /// ADDR (default 127.0.0.1:8765; open it in Foxglove or Lichtblick) and the
+    /// built-in dashboard at http://HOST:PORT+1/. Anything but 127.0.0.1 exposes
+    /// every sample of the run, unauthenticated, to whoever reaches ADDR.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = bess_live::DEFAULT_ADDR)]
+    pub live: Option<SocketAddr>,
+    /// Samples per second per series the live view forwards (0: every sample).
+    #[arg(long, value_name = "HZ", default_value_t = bess_live::DEFAULT_RATE_HZ)]
+    pub live_rate_hz: f64,
+}
+
+/// The observer's command line: the one place it is built.
+pub fn command(scenario: &Path, run_id: &str, addr: SocketAddr, rate_hz: f64) -> Result<Command> {
+    let mut c = Command::new(sibling("bess-live")?);
+    c.arg("--scenario")
+        .arg(scenario)
+        .args(["--run-id", run_id])
+        .args(["--addr", &addr.to_string()])
+        .args(["--rate-hz", &rate_hz.to_string()]);
+    Ok(c)
+}
+
+/// Starts the observer of a run that is starting (its counters go to
+/// `out/live.json`); `None` without `--live`.
+pub(super) fn start(
+    args: &LiveArgs,
+    scenario: &Path,
+    run_id: &str,
+    out: &Path,
+) -> Result<Option<Proc>> {
+    let Some(addr) = args.live else {
+        return Ok(None);
+    };
+    let mut c = command(scenario, run_id, addr, args.live_rate_hz)?;
+    c.arg("--stats-out").arg(out.join(run_dir::LIVE));
+    // It exits by itself when it sees the run's stop; the launcher stops it anyway.
+    c.args(["--idle-exit-s", "3600"]);
+    let (child, _) = spawn_announced(c, "bess-live", "bess-live: run", true)?;
+    Ok(Some(Proc::new("bess-live".into(), child)))
+}
+
+/// SIGTERM, up to 5 s to let its clients see the end, then SIGKILL.
+pub(super) fn stop(p: &mut Proc) {
+    p.signal(sys::SIGTERM);
+    let t0 = Instant::now();
+    while p.poll().ok().flatten().is_none() && t0.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    if p.status.is_none() {
+        let _ = p.child.kill();
+        p.status = p.child.wait().ok();
+    }
+}

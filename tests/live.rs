@@ -1,0 +1,441 @@
+//! The live observer (`bess-live`) on real runs: real processes, real iceoryx2
+//! shared memory, a real WebSocket, and a client of another implementation
+//! (`@foxglove/ws-protocol` under Node.js, `tests/live/client.mjs`) that
+//! decodes every message with the schemas the server advertised. What it saw is
+//! checked against the run's MCAP log, byte for byte.
+
+mod common;
+
+use bess_bus::{Channel, MeasurementMsg, SetpointMsg};
+use bess_recorder::Log;
+use common::Scratch;
+use serde_json::Value;
+use std::collections::{BTreeMap, HashMap, HashSet};
+use std::io::BufRead;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+/// The client's folder, with its npm dependencies installed from the lock file.
+fn client_dir() -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/live");
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        if !dir.join("node_modules").exists() {
+            let ok = Command::new("npm")
+                .args(["ci", "--no-audit", "--no-fund"])
+                .current_dir(&dir)
+                .status()
+                .is_ok_and(|s| s.success());
+            assert!(
+                ok,
+                "npm ci in {} failed (Node.js and npm are needed)",
+                dir.display()
+            );
+        }
+    });
+    dir
+}
+
+/// Kills a child when the test ends, also when it fails.
+struct Reaped(Child);
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Spawns a process with its stdout read line by line in a thread; the lines
+/// arrive on the receiver (and are echoed, for the test's log).
+fn spawn_lines(c: &mut Command) -> (Reaped, mpsc::Receiver<String>) {
+    let mut child = c.stdout(Stdio::piped()).spawn().expect("spawn");
+    let stdout = child.stdout.take().expect("stdout");
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stdout)
+            .lines()
+            .map_while(|l| l.ok())
+        {
+            println!("| {line}");
+            let _ = tx.send(line);
+        }
+    });
+    (Reaped(child), rx)
+}
+
+/// Waits for a line containing `marker` and returns the address after it
+/// (`ws://ADDR` or `http://ADDR/`).
+fn address_after(rx: &mpsc::Receiver<String>, marker: &str) -> String {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while Instant::now() < deadline {
+        if let Ok(line) = rx.recv_timeout(Duration::from_millis(200)) {
+            if let Some(rest) = line.split(marker).nth(1) {
+                return rest
+                    .split(|c: char| c.is_whitespace() || c == '/')
+                    .next()
+                    .unwrap_or_default()
+                    .to_string();
+            }
+        }
+    }
+    panic!("no line with {marker:?} within 60 s");
+}
+
+fn wait_exit(child: &mut Reaped, limit: Duration) -> std::process::ExitStatus {
+    let deadline = Instant::now() + limit;
+    loop {
+        if let Some(s) = child.0.try_wait().expect("wait") {
+            return s;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "process did not end within {limit:?}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn read_json(path: &Path) -> Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// A realtime 1 kHz run with a process fault, watched from its first tick by
+/// `--live` and by the independent client: every channel is advertised with the
+/// log's schema, every message the client got is byte-identical to one in the
+/// log and decodes (with the advertised schema) to the logged field values, the
+/// downsampled channels keep to 50 Hz per series, the rare channels arrive
+/// whole, and the observer saw every sample the run sent.
+#[test]
+fn an_independent_foxglove_client_sees_the_logged_samples() {
+    let dir = client_dir();
+    let out = Scratch::new("live-client");
+    let run_id = format!("liveclient{}", std::process::id());
+    let (mut run, lines) = spawn_lines(
+        Command::new(env!("CARGO_BIN_EXE_bess-hil"))
+            .args(["run", "fault-kill-restart", "--ticks", "12000"])
+            .args(["--live", "127.0.0.1:0", "--run-id", &run_id])
+            .arg("--out")
+            .arg(&*out),
+    );
+    let ws = address_after(&lines, "ws://");
+    let dashboard = address_after(&lines, "http://");
+    let client_out = out.join("client.json");
+    let mut client = Reaped(
+        Command::new("node")
+            .arg(dir.join("client.mjs"))
+            .arg(format!("ws://{ws}"))
+            .arg(&client_out)
+            .arg("90")
+            .spawn()
+            .expect("node runs"),
+    );
+    // The dashboard is served by the same process, and knows the WebSocket port.
+    let config = http_get(&dashboard, "/config.json");
+    let port: u16 = ws
+        .rsplit(':')
+        .next()
+        .and_then(|p| p.parse().ok())
+        .expect("port");
+    assert!(config.contains(&format!("\"ws_port\":{port}")), "{config}");
+
+    let status = wait_exit(&mut run, Duration::from_secs(120));
+    assert!(status.success(), "the run failed: {status}");
+    assert!(wait_exit(&mut client, Duration::from_secs(100)).success());
+
+    let seen = read_json(&client_out);
+    assert_eq!(
+        seen["reason"], "closed",
+        "the server ends the session when the run ends"
+    );
+    let topics = seen["topics"].as_object().expect("topics");
+    let log = Log::read_file(&out.join("run.mcap")).expect("log");
+    let stats = read_json(&out.join("live.json"));
+    let v = common::load("fault-kill-restart");
+
+    // Every logged channel is advertised, with the log's schema and encoding.
+    for c in Channel::logged(&v) {
+        let topic = c.topic();
+        let ours = &log.channels[&topic];
+        let theirs = topics
+            .get(&topic)
+            .unwrap_or_else(|| panic!("{topic} not advertised"));
+        assert_eq!(theirs["schemaName"], ours.schema_name.as_str(), "{topic}");
+        assert_eq!(
+            theirs["schemaEncoding"],
+            ours.schema_encoding.as_str(),
+            "{topic}"
+        );
+        assert_eq!(
+            theirs["encoding"],
+            ours.message_encoding.as_str(),
+            "{topic}"
+        );
+        let schema = String::from_utf8_lossy(&ours.schema_data);
+        assert_eq!(theirs["schema"], schema.as_ref(), "{topic}");
+    }
+    // And nothing else but the observer's own account.
+    for topic in topics.keys() {
+        let c = Channel::parse(topic).unwrap_or_else(|| panic!("{topic} is not a channel"));
+        assert!(c.is_logged() || c == Channel::LiveStats, "{topic}");
+    }
+
+    // Byte for byte: every message the client got is one the recorder logged.
+    let mut logged: HashMap<&str, HashSet<String>> = HashMap::new();
+    for m in &log.messages {
+        logged.entry(&m.topic).or_default().insert(hex(&m.data));
+    }
+    let mut received: BTreeMap<String, usize> = BTreeMap::new();
+    for (topic, t) in topics {
+        if topic == &Channel::LiveStats.topic() {
+            continue;
+        }
+        assert_eq!(t["undecodable"], 0, "{topic}: the client could not decode");
+        let msgs = t["messages"].as_array().expect("messages");
+        for m in msgs {
+            let h = m["hex"].as_str().expect("hex");
+            assert!(
+                logged.get(topic.as_str()).is_some_and(|s| s.contains(h)),
+                "{topic}: a live message that is not in the log (seq {})",
+                m["seq"]
+            );
+        }
+        received.insert(topic.clone(), msgs.len());
+    }
+    println!("client received per channel: {received:?}");
+
+    // Field values, decoded by the client with the advertised schema, against the
+    // log decoded here.
+    let measurements = common::measurements_of(&log, 2);
+    let mut checked = 0;
+    for m in topics["bess/measurement/2"]["messages"]
+        .as_array()
+        .expect("array")
+    {
+        let tick = m["tick"].as_u64().expect("tick");
+        let logged: &MeasurementMsg = &measurements[&tick];
+        assert_eq!(m["sender"], 0);
+        assert_eq!(m["soc"].as_f64(), Some(logged.soc), "tick {tick}");
+        assert_eq!(m["load"].as_f64(), Some(logged.load), "tick {tick}");
+        checked += 1;
+    }
+    // (sender, seq, tick): a restarted agent counts its sequence from 0 again.
+    let setpoints: HashMap<(u32, u64, u64), SetpointMsg> =
+        bess_bus::schema::messages::<SetpointMsg>(&log, Channel::Setpoint)
+            .expect("setpoints")
+            .into_iter()
+            .map(|s| ((s.header.sender, s.header.seq, s.header.tick), s))
+            .collect();
+    for m in topics["bess/setpoint"]["messages"]
+        .as_array()
+        .expect("array")
+    {
+        let key = (
+            m["sender"].as_u64().expect("sender") as u32,
+            m["seq"].as_u64().expect("seq"),
+            m["tick"].as_u64().expect("tick"),
+        );
+        assert_eq!(m["power"].as_f64(), Some(setpoints[&key].power), "{key:?}");
+        checked += 1;
+    }
+    assert!(checked > 200, "only {checked} values checked");
+
+    // Downsampling: at most 50 per second per series, and not much fewer while
+    // the client was connected (the run sends 1 000 a second per series).
+    for topic in ["bess/measurement/1", "bess/plant_tick"] {
+        let ticks: Vec<u64> = topics[topic]["messages"]
+            .as_array()
+            .expect("array")
+            .iter()
+            .map(|m| m["tick"].as_u64().expect("tick"))
+            .collect();
+        let span_s = (ticks.last().expect("some") - ticks[0]) as f64 / 1000.0;
+        let rate = (ticks.len() - 1) as f64 / span_s;
+        println!(
+            "{topic}: {} messages over {span_s:.2} s of the run: {rate:.1} per s",
+            ticks.len()
+        );
+        assert!(span_s > 5.0, "{topic}: the client saw only {span_s} s");
+        assert!(
+            (35.0..=51.0).contains(&rate),
+            "{topic}: {rate} per s, not ≈ 50"
+        );
+    }
+
+    // The rare channels arrive whole: from the first one the client got, every
+    // later sample of that sender.
+    for c in [Channel::AgentEvent, Channel::Supervision] {
+        let topic = c.topic();
+        let got: HashSet<(u64, u64)> = topics[&topic]["messages"]
+            .as_array()
+            .expect("array")
+            .iter()
+            .map(|m| {
+                (
+                    m["sender"].as_u64().expect("s"),
+                    m["seq"].as_u64().expect("q"),
+                )
+            })
+            .collect();
+        let first: HashMap<u64, u64> = got.iter().fold(HashMap::new(), |mut f, &(s, q)| {
+            let e = f.entry(s).or_insert(q);
+            *e = (*e).min(q);
+            f
+        });
+        let headers = headers_of(&log, &topic);
+        let expected: Vec<_> = headers
+            .iter()
+            .filter(|(s, q)| first.get(s).is_some_and(|f| q >= f))
+            .collect();
+        assert!(
+            expected.iter().all(|k| got.contains(k)),
+            "{topic}: the client missed samples after its first"
+        );
+        println!(
+            "{topic}: {} of {} logged samples, none missed after the first",
+            got.len(),
+            headers.len()
+        );
+    }
+    // The fault's supervision notices happen mid-run, after the client connected.
+    assert!(
+        topics["bess/supervision"]["messages"]
+            .as_array()
+            .is_some_and(|m| !m.is_empty()),
+        "the kill and restart were not seen live"
+    );
+
+    // The observer's account: it saw every sample of the run (none lost), and
+    // what it received is what it forwarded plus what it left out.
+    let chans = stats["channels"].as_object().expect("channels");
+    for (topic, t) in chans {
+        let n = |k: &str| t[k].as_u64().expect("count");
+        assert_eq!(n("received"), n("forwarded") + n("downsampled"), "{topic}");
+        assert_eq!(n("lost"), 0, "{topic}: the observer lost samples");
+        let in_log = log.messages.iter().filter(|m| &m.topic == topic).count() as u64;
+        if topic != &Channel::RecorderStatus.topic() {
+            assert_eq!(n("received"), in_log, "{topic}: observer vs log");
+        }
+    }
+    assert_eq!(stats["rate_hz"], 50.0);
+    let last_stats = topics[&Channel::LiveStats.topic()]["messages"]
+        .as_array()
+        .and_then(|m| m.last())
+        .expect("live stats published");
+    assert!(last_stats["json"]["channels"]["bess/setpoint"]["received"].as_u64() > Some(0));
+    // The run itself lost nothing to the observer.
+    let recording = read_json(&out.join("recording.json"));
+    assert_eq!(recording["lost"], 0);
+    assert!(common::shm_files_of(&run_id).is_empty());
+}
+
+/// `(sender, seq)` of every logged sample on `topic`.
+fn headers_of(log: &Log, topic: &str) -> Vec<(u64, u64)> {
+    log.messages
+        .iter()
+        .filter(|m| m.topic == topic)
+        .map(|m| {
+            // CDR after the 4-byte encapsulation: sender u32 at 0, seq u64 at 8.
+            let d = &m.data[4..];
+            let sender = u32::from_le_bytes(d[0..4].try_into().expect("4 bytes"));
+            let seq = u64::from_le_bytes(d[8..16].try_into().expect("8 bytes"));
+            (u64::from(sender), seq)
+        })
+        .collect()
+}
+
+/// A plain HTTP GET, body only.
+fn http_get(addr: &str, path: &str) -> String {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(addr).expect("connect");
+    write!(s, "GET {path} HTTP/1.1\r\nHost: {addr}\r\n\r\n").expect("send");
+    let mut r = String::new();
+    s.read_to_string(&mut r).expect("read");
+    assert!(r.starts_with("HTTP/1.1 200"), "{r}");
+    r.split("\r\n\r\n").nth(1).unwrap_or_default().to_string()
+}
+
+/// An observer attached to a run that is going, SIGKILLed, and a new one in its
+/// place: the run goes on unaffected (exit 0, nothing lost in its log, funnels
+/// held), the second observer attaches and sees the rest of the run, and nothing
+/// of either is left behind.
+#[test]
+fn an_observer_killed_mid_run_is_replaced_and_the_run_goes_on() {
+    let out = Scratch::new("live-attach");
+    let run_id = format!("liveattach{}", std::process::id());
+    let (mut run, lines) = spawn_lines(
+        Command::new(env!("CARGO_BIN_EXE_bess-hil"))
+            .args(["run", "default", "--ticks", "10000", "--run-id", &run_id])
+            .arg("--out")
+            .arg(&*out)
+            .arg("--json")
+            .arg(out.join("summary.json")),
+    );
+    // Attach once the plant ticks (the recorder announces itself first).
+    drop(lines);
+    std::thread::sleep(Duration::from_secs(2));
+    let live_bin = Path::new(env!("CARGO_BIN_EXE_bess-hil")).with_file_name("bess-live");
+    let observer = |stats: &Path| {
+        let mut c = Command::new(&live_bin);
+        c.args(["--scenario"])
+            .arg(common::scenario_path("default"))
+            .args([
+                "--run-id",
+                &run_id,
+                "--addr",
+                "127.0.0.1:0",
+                "--no-dashboard",
+            ])
+            .arg("--stats-out")
+            .arg(stats);
+        c
+    };
+    let (mut first, first_lines) = spawn_lines(&mut observer(&out.join("first.json")));
+    address_after(&first_lines, "ws://");
+    std::thread::sleep(Duration::from_millis(1500));
+    let pid = first.0.id();
+    first.0.kill().expect("SIGKILL the observer");
+    let _ = first.0.wait();
+    assert!(
+        !std::path::Path::new(&format!("/proc/{pid}")).exists() || {
+            let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+            stat.contains(") Z")
+        }
+    );
+    let second_stats = out.join("second.json");
+    let (mut second, second_lines) = spawn_lines(&mut observer(&second_stats));
+    address_after(&second_lines, "ws://");
+
+    let status = wait_exit(&mut run, Duration::from_secs(120));
+    assert!(status.success(), "the run failed: {status}");
+    // The second observer sees the run's stop and leaves by itself.
+    assert!(wait_exit(&mut second, Duration::from_secs(30)).success());
+    let stats = read_json(&second_stats);
+    let m = &stats["channels"]["bess/measurement/1"];
+    let received = m["received"].as_u64().expect("received");
+    println!("second observer: {stats}");
+    assert!(
+        received > 1000,
+        "the second observer saw only {received} measurements"
+    );
+    assert_eq!(m["lost"], 0);
+
+    let report = read_json(&out.join("summary.json"));
+    for e in report["estimators"].as_array().expect("estimators") {
+        assert!(e["funnel_ratio_max"].as_f64() < Some(1.0), "{e}");
+    }
+    let recording = read_json(&out.join("recording.json"));
+    assert_eq!(recording["lost"], 0, "the run's log lost samples");
+    assert!(common::pids_of(&run_id, &["bess-live"]).is_empty());
+    assert!(
+        common::shm_files_of(&run_id).is_empty(),
+        "{:?}",
+        common::shm_files_of(&run_id)
+    );
+}
