@@ -10,6 +10,9 @@
 //! 4. Lockstep throughput for 4, 12, 32, 64 agents vs the in-process `sim`.
 //! 5. Scale: the highest plant rate at which 16, 32 and 64 agents run with a miss
 //!    rate within 1.5× of the bare loop's at that rate.
+//! 6. Live view: the plant loop of 2. (Case 4, 1 kHz) without and with `--live`
+//!    and a connected WebSocket client (tests/live/client.mjs), each against its
+//!    own same-run bare loop; and what the observer forwarded and dropped.
 //!
 //! Flags (after `--`): `--quick` (shorter runs), `--only 1,3`, `--out FILE`
 //! (default target/bench-hil.json), `--fifo PRIO` (SCHED_FIFO for the plant and the
@@ -261,6 +264,112 @@ fn plant_loop(o: &Opts) -> Value {
         100.0 * miss, 100.0 * f(&row["bare_miss_rate"]), f(&row["ratio_miss"]), row["recorder_lost"]
     );
     row
+}
+
+/// One Case 4 run at 1 kHz beside a bare loop; with `live`, also the observer and
+/// a WebSocket client on it. Returns the report, the bare loop and the
+/// observer's counters.
+fn plant_beside_bare_loop(o: &Opts, seconds: f64, live: bool, tag: &str) -> (Value, Value, Value) {
+    let ticks = ((seconds + 2.0) * 1000.0) as u64;
+    let dir = tmp(tag);
+    let mut args: Vec<String> = ["run", "case4-12-bess", "--ticks", &ticks.to_string()]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    args.extend([
+        "--run-id".into(),
+        tag.into(),
+        "--out".into(),
+        dir.display().to_string(),
+    ]);
+    // A free port for the observer (released just before it binds it).
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map_or(18765, |a| a.port());
+    if live {
+        args.extend(["--live".into(), format!("127.0.0.1:{port}")]);
+    }
+    let mut child = Command::new(HIL)
+        .args(&args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("run");
+    std::thread::sleep(Duration::from_millis(1500));
+    let client = live.then(|| {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/live");
+        if !dir.join("node_modules").exists() {
+            let _ = Command::new("npm")
+                .args(["ci", "--no-audit", "--no-fund"])
+                .current_dir(&dir)
+                .status();
+        }
+        Command::new("node")
+            .arg(dir.join("client.mjs"))
+            .arg(format!("ws://127.0.0.1:{port}"))
+            .arg(std::env::temp_dir().join(format!("bess-bench-client-{tag}.json")))
+            .arg((seconds + 30.0).to_string())
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("node client")
+    });
+    let base = sleep_baseline(1000.0, seconds, None, o.fifo, &format!("{tag}loop"));
+    let _ = child.wait();
+    if let Some(mut c) = client {
+        let _ = c.wait();
+    }
+    let _ =
+        std::fs::remove_file(std::env::temp_dir().join(format!("bess-bench-client-{tag}.json")));
+    let r = read(&dir.join("report.json"));
+    let observer = if live {
+        read(&dir.join("live.json"))
+    } else {
+        Value::Null
+    };
+    std::fs::remove_dir_all(&dir).ok();
+    (r, base, observer)
+}
+
+fn live_view(o: &Opts) -> Value {
+    let seconds = if o.quick { 5.0 } else { 10.0 };
+    let mut rows = Vec::new();
+    for (live, tag) in [(false, "blivebare"), (true, "bliveon")] {
+        let (r, base, observer) = plant_beside_bare_loop(o, seconds, live, tag);
+        let t = &r["timing"];
+        let miss = f(&t["deadline_misses"]) / f(&t["ticks"]);
+        let sum = |k: &str| -> u64 {
+            observer["channels"]
+                .as_object()
+                .map_or(0, |c| c.values().filter_map(|v| v[k].as_u64()).sum())
+        };
+        let row = json!({
+            "live": live,
+            "plant_p99_us": t["lateness_p99_us"], "bare_p99_us": base["lateness"]["p99"],
+            "plant_miss_rate": miss, "bare_miss_rate": base["miss_rate"],
+            "ratio_p99": ratio(f(&t["lateness_p99_us"]), f(&base["lateness"]["p99"])),
+            "ratio_miss": ratio(miss, f(&base["miss_rate"])),
+            "recorder_lost": r["recording"]["lost"],
+            "observer": if live { json!({
+                "received": sum("received"), "forwarded": sum("forwarded"),
+                "downsampled": sum("downsampled"), "lost": sum("lost"),
+                "rate_hz": observer["rate_hz"], "cpu_utilisation": observer["cpu_utilisation"],
+            }) } else { Value::Null },
+        });
+        println!(
+            "6. live view {}: plant p99 {:.1} µs vs bare loop {:.1} µs = {:.2}×; miss rate {:.3} % vs {:.3} % = {:.2}×; recorder lost {}{}",
+            if live { "on, client connected" } else { "off" },
+            f(&row["plant_p99_us"]), f(&row["bare_p99_us"]), f(&row["ratio_p99"]),
+            100.0 * miss, 100.0 * f(&row["bare_miss_rate"]), f(&row["ratio_miss"]), row["recorder_lost"],
+            if live { format!("; observer received {}, forwarded {}, downsampled {}, lost {}, {:.1} % of a CPU", sum("received"), sum("forwarded"), sum("downsampled"), sum("lost"), 100.0 * f(&observer["cpu_utilisation"])) } else { String::new() }
+        );
+        rows.push(row);
+    }
+    let (off, on) = (&rows[0], &rows[1]);
+    println!(
+        "6. live view on/off: p99 ratio {:.2}× vs {:.2}×, miss ratio {:.2}× vs {:.2}× (each against its own same-run bare loop)",
+        f(&on["ratio_p99"]), f(&off["ratio_p99"]), f(&on["ratio_miss"]), f(&off["ratio_miss"])
+    );
+    json!(rows)
 }
 
 /// The raw mcap writer: `n` messages of the recorder's load mix (a measurement, a
@@ -535,6 +644,9 @@ fn main() {
     }
     if want(5) {
         results["scale"] = scale(&o);
+    }
+    if want(6) {
+        results["live_view"] = live_view(&o);
     }
     if let Some(dir) = o.out.parent() {
         let _ = std::fs::create_dir_all(dir);

@@ -143,7 +143,8 @@ fn an_independent_foxglove_client_sees_the_logged_samples() {
         .next()
         .and_then(|p| p.parse().ok())
         .expect("port");
-    assert!(config.contains(&format!("\"ws_port\":{port}")), "{config}");
+    let config: Value = serde_json::from_str(&config).expect("config.json");
+    assert_eq!(config["ws_port"], port);
 
     let status = wait_exit(&mut run, Duration::from_secs(120));
     assert!(status.success(), "the run failed: {status}");
@@ -438,4 +439,147 @@ fn an_observer_killed_mid_run_is_replaced_and_the_run_goes_on() {
         "{:?}",
         common::shm_files_of(&run_id)
     );
+}
+
+/// Debian's Chromium, installed if it is missing and we may (CI installs it up
+/// front; `cargo test` on a fresh machine as root installs it here).
+fn chromium() -> PathBuf {
+    let path = PathBuf::from(std::env::var("CHROMIUM").unwrap_or("/usr/bin/chromium".into()));
+    if !path.exists() && bess_bus::process::sys::is_root() {
+        let ok = Command::new("sh")
+            .args([
+                "-c",
+                "apt-get update -qq && apt-get install -y -qq chromium",
+            ])
+            .status()
+            .is_ok_and(|s| s.success());
+        assert!(ok, "installing Debian's chromium failed");
+    }
+    assert!(
+        path.exists(),
+        "{} is missing: install Debian's chromium (apt-get install chromium) or set CHROMIUM",
+        path.display()
+    );
+    path
+}
+
+/// Where the dashboard test keeps its run's output and the screenshot (CI keeps
+/// them as artifacts): target/artifacts/live-dashboard/.
+fn artifacts() -> PathBuf {
+    let dir = Path::new(env!("CARGO_BIN_EXE_bess-hil"))
+        .ancestors()
+        .nth(2)
+        .expect("target dir")
+        .join("artifacts/live-dashboard");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("artifacts dir");
+    dir
+}
+
+/// A real browser on the dashboard of a realtime 1 kHz run with a process
+/// fault: the page connects, its SoC and funnel plots fill, the event list shows
+/// the scenario's kill when the plant's clock reaches it, and a screenshot is
+/// kept under the run's output.
+#[test]
+fn the_dashboard_shows_the_run_and_its_fault_in_a_real_browser() {
+    let dir = client_dir();
+    let browser = chromium();
+    let out = artifacts();
+    let run_id = format!("livedash{}", std::process::id());
+    let (mut run, lines) = spawn_lines(
+        Command::new(env!("CARGO_BIN_EXE_bess-hil"))
+            .args(["run", "fault-kill-restart", "--ticks", "12000"])
+            .args(["--live", "127.0.0.1:0", "--run-id", &run_id])
+            .arg("--out")
+            .arg(&out),
+    );
+    address_after(&lines, "ws://");
+    let page = format!("http://{}/", address_after(&lines, "http://"));
+    let screenshot = out.join("dashboard.png");
+    let seen = Command::new("node")
+        .arg(dir.join("browser.mjs"))
+        .arg(&page)
+        .arg(&screenshot)
+        .arg("scenario: kill battery 2")
+        .arg("60")
+        .env("CHROMIUM", &browser)
+        .output()
+        .expect("node runs");
+    let status = wait_exit(&mut run, Duration::from_secs(120));
+    assert!(
+        seen.status.success(),
+        "the browser test failed:\n{}",
+        String::from_utf8_lossy(&seen.stderr)
+    );
+    assert!(status.success(), "the run failed: {status}");
+    let seen: Value = serde_json::from_slice(&seen.stdout).expect("the page's state as JSON");
+    println!("the page drew: {}", seen["points"]);
+    assert_eq!(seen["connected"], true);
+    assert_eq!(
+        seen["errors"].as_array().map(Vec::len),
+        Some(0),
+        "{}",
+        seen["errors"]
+    );
+    assert_eq!(seen["canvases"], 7, "one canvas per plot");
+    for plot in [
+        "soc",
+        "soc-estimate",
+        "power-estimate",
+        "funnel",
+        "lateness",
+    ] {
+        assert!(
+            seen["points"][plot].as_u64() > Some(100),
+            "{plot}: {}",
+            seen["points"]
+        );
+    }
+    let events: Vec<&str> = seen["events"]
+        .as_array()
+        .expect("events")
+        .iter()
+        .filter_map(Value::as_str)
+        .collect();
+    assert!(
+        events.iter().any(|e| e.contains("EdgeDropped (peer 2)")),
+        "{events:?}"
+    );
+    let png = std::fs::metadata(&screenshot).expect("screenshot written");
+    assert!(png.len() > 50_000, "screenshot of {} bytes", png.len());
+    // The log is not an artifact worth keeping; the report and the picture are.
+    let _ = std::fs::remove_file(out.join("run.mcap"));
+    println!("screenshot: {}", screenshot.display());
+    assert!(common::shm_files_of(&run_id).is_empty());
+}
+
+/// `--live` on an address that is taken: the run does not start, the error says
+/// which address and why, and nothing of the run is left behind. The flag's
+/// help says what binding beyond this host exposes.
+#[test]
+fn a_taken_live_address_stops_the_run_before_it_starts() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+    let addr = taken.local_addr().expect("addr").to_string();
+    let out = Scratch::new("live-taken");
+    let run_id = format!("livetaken{}", std::process::id());
+    let o = Command::new(env!("CARGO_BIN_EXE_bess-hil"))
+        .args([
+            "run", "default", "--ticks", "200", "--live", &addr, "--run-id", &run_id,
+        ])
+        .arg("--out")
+        .arg(&*out)
+        .output()
+        .expect("bess-hil runs");
+    let err = common::text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains(&addr) && err.contains("in use"), "{err}");
+    assert!(common::processes_of(&run_id).is_empty());
+    assert!(common::shm_files_of(&run_id).is_empty());
+    let help = common::bess_hil(&["run", "--help"]);
+    let help = common::text(&help.stdout);
+    assert!(
+        help.contains("--live") && help.contains("127.0.0.1"),
+        "{help}"
+    );
+    assert!(help.contains("unauthenticated"), "{help}");
 }

@@ -149,6 +149,9 @@ pub struct LiveStats {
     pub edge_messages: BTreeMap<String, u64>,
     /// Length of that interval, seconds.
     pub interval_s: f64,
+    /// The observer's own CPU time per wall second since it started (all its
+    /// threads: the drain loop and the WebSocket server).
+    pub cpu_utilisation: f64,
 }
 
 impl LiveStats {
@@ -178,7 +181,8 @@ pub const LIVE_STATS_SCHEMA: &str = r#"{
       }
     }},
     "edge_messages": {"type": "object", "additionalProperties": {"type": "integer"}},
-    "interval_s": {"type": "number"}
+    "interval_s": {"type": "number"},
+    "cpu_utilisation": {"type": "number"}
   }
 }"#;
 

@@ -221,9 +221,20 @@ fn spawn_announced(mut c: Command, name: &str, ready: &str, echo: bool) -> Resul
     match rx.recv_timeout(Duration::from_secs(20)) {
         Ok(line) if line.contains(ready) => Ok((child, line)),
         _ => {
+            // It may have failed at once (its error is on our stderr).
+            let exited = (0..10).find_map(|_| {
+                std::thread::sleep(Duration::from_millis(20));
+                child.try_wait().ok().flatten()
+            });
             let _ = child.kill();
             let _ = child.wait();
-            Err(anyhow!("{name} did not start within 20 s"))
+            Err(match exited {
+                Some(status) => fail(
+                    exit::ERROR,
+                    format!("{name} failed before it was ready ({})", describe(status)),
+                ),
+                None => anyhow!("{name} did not start within 20 s"),
+            })
         }
     }
 }

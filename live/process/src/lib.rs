@@ -18,6 +18,7 @@
 pub mod dashboard;
 
 use anyhow::{anyhow, Context, Result};
+use bess_bus::process::clock;
 use bess_bus::{
     self as ipc, edge_readers, exit, AgentEventMsg, Channel, EdgeMsg, HasHeader, Ipc,
     MeasurementMsg, Namespace, PlantTickMsg, RecorderStatusMsg, SetpointMsg, SupervisionMsg,
@@ -322,11 +323,12 @@ pub fn run(o: LiveOptions) -> Result<u8> {
         o.addr.ip()
     );
     if let Some(addr) = o.dashboard {
-        let bound = dashboard::serve(addr, ws_port)?;
+        let bound = dashboard::serve(addr, ws_port, &v.scenario)?;
         println!("bess-live: dashboard on http://{bound}/");
     }
 
     let started = ipc::monotonic_ns();
+    let cpu_start = clock::cpu_seconds(std::process::id()).unwrap_or(0.0);
     let (mut last_sample, mut last_stats) = (started, started);
     let mut seen_any = false;
     let mut stop_seen_at: Option<u64> = None;
@@ -355,6 +357,9 @@ pub fn run(o: LiveOptions) -> Result<u8> {
                 channels: run.tallies(),
                 edge_messages: rates.take(),
                 interval_s: (now - last_stats) as f64 / 1e9,
+                cpu_utilisation: (clock::cpu_seconds(std::process::id()).unwrap_or(0.0)
+                    - cpu_start)
+                    / ((now - started) as f64 / 1e9).max(1e-9),
             };
             stats_channel.log_with_meta(
                 &serde_json::to_vec(&last)?,
@@ -374,8 +379,12 @@ pub fn run(o: LiveOptions) -> Result<u8> {
     }
     let t = last.total();
     println!(
-        "bess-live: {} samples received, {} forwarded, {} downsampled, {} lost",
-        t.received, t.forwarded, t.downsampled, t.lost
+        "bess-live: {} samples received, {} forwarded, {} downsampled, {} lost; {:.1} % of a CPU",
+        t.received,
+        t.forwarded,
+        t.downsampled,
+        t.lost,
+        100.0 * last.cpu_utilisation
     );
     // Let the last samples reach the clients before the server goes.
     std::thread::sleep(Duration::from_millis(100));
