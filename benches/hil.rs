@@ -266,10 +266,15 @@ fn plant_loop(o: &Opts) -> Value {
     row
 }
 
-/// One Case 4 run at 1 kHz beside a bare loop; with `live`, also the observer and
-/// a WebSocket client on it. Returns the report, the bare loop and the
-/// observer's counters.
-fn plant_beside_bare_loop(o: &Opts, seconds: f64, live: bool, tag: &str) -> (Value, Value, Value) {
+/// One Case 4 run at 1 kHz beside a bare loop; with `live`, also the observer,
+/// and with `client` a WebSocket client on it. Returns the report, the bare loop
+/// and the observer's counters.
+fn plant_beside_bare_loop(
+    o: &Opts,
+    seconds: f64,
+    (live, client): (bool, bool),
+    tag: &str,
+) -> (Value, Value, Value) {
     let ticks = ((seconds + 2.0) * 1000.0) as u64;
     let dir = tmp(tag);
     let mut args: Vec<String> = ["run", "case4-12-bess", "--ticks", &ticks.to_string()]
@@ -296,13 +301,15 @@ fn plant_beside_bare_loop(o: &Opts, seconds: f64, live: bool, tag: &str) -> (Val
         .spawn()
         .expect("run");
     std::thread::sleep(Duration::from_millis(1500));
-    let client = live.then(|| {
+    let client = (live && client).then(|| {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/live");
         if !dir.join("node_modules").exists() {
-            let _ = Command::new("npm")
+            let ok = Command::new("npm")
                 .args(["ci", "--no-audit", "--no-fund"])
                 .current_dir(&dir)
-                .status();
+                .status()
+                .is_ok_and(|s| s.success());
+            assert!(ok, "npm ci in {} failed", dir.display());
         }
         Command::new("node")
             .arg(dir.join("client.mjs"))
@@ -315,17 +322,29 @@ fn plant_beside_bare_loop(o: &Opts, seconds: f64, live: bool, tag: &str) -> (Val
     });
     let base = sleep_baseline(1000.0, seconds, None, o.fifo, &format!("{tag}loop"));
     let _ = child.wait();
-    if let Some(mut c) = client {
+    let client_file = std::env::temp_dir().join(format!("bess-bench-client-{tag}.json"));
+    // What the client received: proof that it was connected through the run.
+    let received = client.map(|mut c| {
         let _ = c.wait();
-    }
-    let _ =
-        std::fs::remove_file(std::env::temp_dir().join(format!("bess-bench-client-{tag}.json")));
+        let seen = read(&client_file);
+        seen["topics"].as_object().map_or(0, |t| {
+            t.values()
+                .filter_map(|v| v["messages"].as_array())
+                .map(Vec::len)
+                .sum::<usize>()
+        })
+    });
+    let _ = std::fs::remove_file(&client_file);
     let r = read(&dir.join("report.json"));
-    let observer = if live {
+    let mut observer = if live {
         read(&dir.join("live.json"))
     } else {
         Value::Null
     };
+    if let Some(n) = received {
+        assert!(n > 0, "the WebSocket client received nothing");
+        observer["client_received"] = json!(n);
+    }
     std::fs::remove_dir_all(&dir).ok();
     (r, base, observer)
 }
@@ -333,8 +352,13 @@ fn plant_beside_bare_loop(o: &Opts, seconds: f64, live: bool, tag: &str) -> (Val
 fn live_view(o: &Opts) -> Value {
     let seconds = if o.quick { 5.0 } else { 10.0 };
     let mut rows = Vec::new();
-    for (live, tag) in [(false, "blivebare"), (true, "bliveon")] {
-        let (r, base, observer) = plant_beside_bare_loop(o, seconds, live, tag);
+    let configs = [
+        ((false, false), "blivebare", "off"),
+        ((true, false), "bliveonly", "on, no client"),
+        ((true, true), "bliveon", "on, client connected"),
+    ];
+    for ((live, client), tag, what) in configs {
+        let (r, base, observer) = plant_beside_bare_loop(o, seconds, (live, client), tag);
         let t = &r["timing"];
         let miss = f(&t["deadline_misses"]) / f(&t["ticks"]);
         let sum = |k: &str| -> u64 {
@@ -343,7 +367,7 @@ fn live_view(o: &Opts) -> Value {
                 .map_or(0, |c| c.values().filter_map(|v| v[k].as_u64()).sum())
         };
         let row = json!({
-            "live": live,
+            "live": live, "client": client,
             "plant_p99_us": t["lateness_p99_us"], "bare_p99_us": base["lateness"]["p99"],
             "plant_miss_rate": miss, "bare_miss_rate": base["miss_rate"],
             "ratio_p99": ratio(f(&t["lateness_p99_us"]), f(&base["lateness"]["p99"])),
@@ -353,21 +377,24 @@ fn live_view(o: &Opts) -> Value {
                 "received": sum("received"), "forwarded": sum("forwarded"),
                 "downsampled": sum("downsampled"), "lost": sum("lost"),
                 "rate_hz": observer["rate_hz"], "cpu_utilisation": observer["cpu_utilisation"],
+                "client_received": observer["client_received"],
             }) } else { Value::Null },
         });
         println!(
-            "6. live view {}: plant p99 {:.1} µs vs bare loop {:.1} µs = {:.2}×; miss rate {:.3} % vs {:.3} % = {:.2}×; recorder lost {}{}",
-            if live { "on, client connected" } else { "off" },
+            "6. live view {}: plant p99 {:.1} µs vs bare loop {:.1} µs = {:.2}×; miss rate {:.3} % vs {:.3} % = {:.2}×; recorder lost {}{}{}",
+            what,
             f(&row["plant_p99_us"]), f(&row["bare_p99_us"]), f(&row["ratio_p99"]),
             100.0 * miss, 100.0 * f(&row["bare_miss_rate"]), f(&row["ratio_miss"]), row["recorder_lost"],
-            if live { format!("; observer received {}, forwarded {}, downsampled {}, lost {}, {:.1} % of a CPU", sum("received"), sum("forwarded"), sum("downsampled"), sum("lost"), 100.0 * f(&observer["cpu_utilisation"])) } else { String::new() }
+            if live { format!("; observer received {}, forwarded {}, downsampled {}, lost {}, {:.1} % of a CPU", sum("received"), sum("forwarded"), sum("downsampled"), sum("lost"), 100.0 * f(&observer["cpu_utilisation"])) } else { String::new() },
+            if client { format!("; the client received {}", observer["client_received"]) } else { String::new() }
         );
         rows.push(row);
     }
-    let (off, on) = (&rows[0], &rows[1]);
+    let (off, alone, on) = (&rows[0], &rows[1], &rows[2]);
     println!(
-        "6. live view on/off: p99 ratio {:.2}× vs {:.2}×, miss ratio {:.2}× vs {:.2}× (each against its own same-run bare loop)",
-        f(&on["ratio_p99"]), f(&off["ratio_p99"]), f(&on["ratio_miss"]), f(&off["ratio_miss"])
+        "6. live view off / on / on with a client: p99 ratio {:.2}× / {:.2}× / {:.2}×, miss ratio {:.2}× / {:.2}× / {:.2}× (each against its own same-run bare loop)",
+        f(&off["ratio_p99"]), f(&alone["ratio_p99"]), f(&on["ratio_p99"]),
+        f(&off["ratio_miss"]), f(&alone["ratio_miss"]), f(&on["ratio_miss"])
     );
     json!(rows)
 }

@@ -17,6 +17,14 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+/// Realtime runs, Node.js and Chromium side by side on two cores would judge the
+/// machine, not the observer: one test at a time.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner())
+}
+
 /// The client's folder, with its npm dependencies installed from the lock file.
 fn client_dir() -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/live");
@@ -114,6 +122,7 @@ fn hex(bytes: &[u8]) -> String {
 /// whole, and the observer saw every sample the run sent.
 #[test]
 fn an_independent_foxglove_client_sees_the_logged_samples() {
+    let _one = serial();
     let dir = client_dir();
     let out = Scratch::new("live-client");
     let run_id = format!("liveclient{}", std::process::id());
@@ -269,40 +278,33 @@ fn an_independent_foxglove_client_sees_the_logged_samples() {
         );
     }
 
-    // The rare channels arrive whole: from the first one the client got, every
-    // later sample of that sender.
+    // The rare channels arrive whole: every sample the log holds of a tick later
+    // than the first tick the client saw on that channel (by bytes: a restarted
+    // agent counts its sequence from 0 again).
     for c in [Channel::AgentEvent, Channel::Supervision] {
         let topic = c.topic();
-        let got: HashSet<(u64, u64)> = topics[&topic]["messages"]
-            .as_array()
-            .expect("array")
+        let msgs = topics[&topic]["messages"].as_array().expect("array");
+        let got: HashSet<&str> = msgs.iter().filter_map(|m| m["hex"].as_str()).collect();
+        let Some(first) = msgs
             .iter()
-            .map(|m| {
-                (
-                    m["sender"].as_u64().expect("s"),
-                    m["seq"].as_u64().expect("q"),
-                )
-            })
-            .collect();
-        let first: HashMap<u64, u64> = got.iter().fold(HashMap::new(), |mut f, &(s, q)| {
-            let e = f.entry(s).or_insert(q);
-            *e = (*e).min(q);
-            f
-        });
-        let headers = headers_of(&log, &topic);
-        let expected: Vec<_> = headers
+            .filter_map(|m| m["tick"].as_u64())
+            .filter(|&t| t > 0)
+            .min()
+        else {
+            continue;
+        };
+        let later: Vec<String> = log
+            .messages
             .iter()
-            .filter(|(s, q)| first.get(s).is_some_and(|f| q >= f))
+            .filter(|m| m.topic == topic && tick_of(&m.data) > first)
+            .map(|m| hex(&m.data))
             .collect();
-        assert!(
-            expected.iter().all(|k| got.contains(k)),
-            "{topic}: the client missed samples after its first"
-        );
+        let missed = later.iter().filter(|h| !got.contains(h.as_str())).count();
         println!(
-            "{topic}: {} of {} logged samples, none missed after the first",
-            got.len(),
-            headers.len()
+            "{topic}: {} logged after tick {first}, {missed} of them missed by the client",
+            later.len()
         );
+        assert_eq!(missed, 0, "{topic}: the client missed samples");
     }
     // The fault's supervision notices happen mid-run, after the client connected.
     assert!(
@@ -325,6 +327,16 @@ fn an_independent_foxglove_client_sees_the_logged_samples() {
         }
     }
     assert_eq!(stats["rate_hz"], 50.0);
+    // The plant's misses are counted over every tick, not over the forwarded ones.
+    let ticks: Vec<bess_bus::PlantTickMsg> =
+        bess_bus::schema::messages(&log, Channel::PlantTick).expect("plant ticks");
+    let missed = ticks.iter().filter(|t| t.overrun_periods > 0).count() as u64;
+    assert_eq!(stats["plant"]["ticks_total"], ticks.len() as u64);
+    assert_eq!(stats["plant"]["missed_total"], missed);
+    println!(
+        "plant: {} ticks, {missed} missed deadlines, as the observer counted them",
+        ticks.len()
+    );
     let last_stats = topics[&Channel::LiveStats.topic()]["messages"]
         .as_array()
         .and_then(|m| m.last())
@@ -336,19 +348,10 @@ fn an_independent_foxglove_client_sees_the_logged_samples() {
     assert!(common::shm_files_of(&run_id).is_empty());
 }
 
-/// `(sender, seq)` of every logged sample on `topic`.
-fn headers_of(log: &Log, topic: &str) -> Vec<(u64, u64)> {
-    log.messages
-        .iter()
-        .filter(|m| m.topic == topic)
-        .map(|m| {
-            // CDR after the 4-byte encapsulation: sender u32 at 0, seq u64 at 8.
-            let d = &m.data[4..];
-            let sender = u32::from_le_bytes(d[0..4].try_into().expect("4 bytes"));
-            let seq = u64::from_le_bytes(d[8..16].try_into().expect("8 bytes"));
-            (u64::from(sender), seq)
-        })
-        .collect()
+/// The header tick of a logged sample (CDR after the 4-byte encapsulation:
+/// sender u32 at 0, seq u64 at 8, tick u64 at 16).
+fn tick_of(data: &[u8]) -> u64 {
+    u64::from_le_bytes(data[4 + 16..4 + 24].try_into().expect("8 bytes"))
 }
 
 /// A plain HTTP GET, body only.
@@ -362,59 +365,56 @@ fn http_get(addr: &str, path: &str) -> String {
     r.split("\r\n\r\n").nth(1).unwrap_or_default().to_string()
 }
 
-/// An observer attached to a run that is going, SIGKILLed, and a new one in its
-/// place: the run goes on unaffected (exit 0, nothing lost in its log, funnels
-/// held), the second observer attaches and sees the rest of the run, and nothing
-/// of either is left behind.
+/// The observer `--live` started, SIGKILLed mid-run, and a new one attached in
+/// its place with `bess-hil live`: the run goes on unaffected (exit 0, nothing
+/// lost in its log, funnels held) and says the observer ended, the second one
+/// sees the rest of the run and leaves at its end, nothing is left behind, and
+/// attaching to the ended run is refused.
 #[test]
 fn an_observer_killed_mid_run_is_replaced_and_the_run_goes_on() {
+    let _one = serial();
     let out = Scratch::new("live-attach");
     let run_id = format!("liveattach{}", std::process::id());
-    let (mut run, lines) = spawn_lines(
-        Command::new(env!("CARGO_BIN_EXE_bess-hil"))
-            .args(["run", "default", "--ticks", "10000", "--run-id", &run_id])
-            .arg("--out")
-            .arg(&*out)
-            .arg("--json")
-            .arg(out.join("summary.json")),
-    );
-    // Attach once the plant ticks (the recorder announces itself first).
-    drop(lines);
-    std::thread::sleep(Duration::from_secs(2));
-    let live_bin = Path::new(env!("CARGO_BIN_EXE_bess-hil")).with_file_name("bess-live");
-    let observer = |stats: &Path| {
-        let mut c = Command::new(&live_bin);
-        c.args(["--scenario"])
-            .arg(common::scenario_path("default"))
-            .args([
-                "--run-id",
-                &run_id,
-                "--addr",
-                "127.0.0.1:0",
-                "--no-dashboard",
-            ])
-            .arg("--stats-out")
-            .arg(stats);
-        c
-    };
-    let (mut first, first_lines) = spawn_lines(&mut observer(&out.join("first.json")));
-    address_after(&first_lines, "ws://");
-    std::thread::sleep(Duration::from_millis(1500));
-    let pid = first.0.id();
-    first.0.kill().expect("SIGKILL the observer");
-    let _ = first.0.wait();
-    assert!(
-        !std::path::Path::new(&format!("/proc/{pid}")).exists() || {
-            let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
-            stat.contains(") Z")
-        }
-    );
+    let mut command = Command::new(env!("CARGO_BIN_EXE_bess-hil"));
+    command
+        .args(["run", "default", "--ticks", "10000", "--run-id", &run_id])
+        .args(["--live", "127.0.0.1:0"])
+        .arg("--out")
+        .arg(&*out)
+        .arg("--json")
+        .arg(out.join("summary.json"))
+        .stderr(Stdio::piped());
+    let (mut run, lines) = spawn_lines(&mut command);
+    let stderr = run.0.stderr.take().expect("stderr");
+    let said = std::thread::spawn(move || {
+        let mut text = String::new();
+        let _ = std::io::Read::read_to_string(&mut std::io::BufReader::new(stderr), &mut text);
+        text
+    });
+    address_after(&lines, "ws://");
+    std::thread::sleep(Duration::from_millis(2000));
+    let first = common::pids_of(&run_id, &["bess-live"]);
+    assert_eq!(first.len(), 1, "{first:?}");
+    assert!(bess_bus::process::sys::signal(
+        first[0],
+        bess_bus::process::sys::SIGKILL
+    ));
     let second_stats = out.join("second.json");
-    let (mut second, second_lines) = spawn_lines(&mut observer(&second_stats));
+    let (mut second, second_lines) = spawn_lines(
+        Command::new(env!("CARGO_BIN_EXE_bess-hil"))
+            .args(["live", "--run-id", &run_id, "--scenario", "default"])
+            .args(["--addr", "127.0.0.1:0", "--stats-out"])
+            .arg(&second_stats),
+    );
     address_after(&second_lines, "ws://");
 
     let status = wait_exit(&mut run, Duration::from_secs(120));
     assert!(status.success(), "the run failed: {status}");
+    let said = said.join().expect("stderr");
+    assert!(
+        said.contains("bess-live ended (signal 9) during the run"),
+        "the run did not say its observer ended:\n{said}"
+    );
     // The second observer sees the run's stop and leaves by itself.
     assert!(wait_exit(&mut second, Duration::from_secs(30)).success());
     let stats = read_json(&second_stats);
@@ -433,12 +433,18 @@ fn an_observer_killed_mid_run_is_replaced_and_the_run_goes_on() {
     }
     let recording = read_json(&out.join("recording.json"));
     assert_eq!(recording["lost"], 0, "the run's log lost samples");
-    assert!(common::pids_of(&run_id, &["bess-live"]).is_empty());
     assert!(
         common::shm_files_of(&run_id).is_empty(),
         "{:?}",
         common::shm_files_of(&run_id)
     );
+
+    // The run is over: attaching now is refused, and creates nothing.
+    let late = common::bess_hil(&["live", "--run-id", &run_id, "--scenario", "default"]);
+    let err = common::text(&late.stderr);
+    assert_eq!(late.status.code(), Some(2), "{err}");
+    assert!(err.contains("no run") && err.contains(&run_id), "{err}");
+    assert!(common::shm_files_of(&run_id).is_empty());
 }
 
 /// Debian's Chromium, installed if it is missing and we may (CI installs it up
@@ -482,6 +488,8 @@ fn artifacts() -> PathBuf {
 /// kept under the run's output.
 #[test]
 fn the_dashboard_shows_the_run_and_its_fault_in_a_real_browser() {
+    let _one = serial();
+    common::ensure_built();
     let dir = client_dir();
     let browser = chromium();
     let out = artifacts();
@@ -500,7 +508,9 @@ fn the_dashboard_shows_the_run_and_its_fault_in_a_real_browser() {
         .arg(dir.join("browser.mjs"))
         .arg(&page)
         .arg(&screenshot)
-        .arg("scenario: kill battery 2")
+        // The kill and the restart as the plant's clock reaches them, and an agent
+        // event of the restart's (after the page connected, whenever it did).
+        .arg("scenario: kill battery 2|scenario: restart battery 2|FunnelStarted (peer 2)")
         .arg("60")
         .env("CHROMIUM", &browser)
         .output()
@@ -522,15 +532,17 @@ fn the_dashboard_shows_the_run_and_its_fault_in_a_real_browser() {
         seen["errors"]
     );
     assert_eq!(seen["canvases"], 7, "one canvas per plot");
-    for plot in [
-        "soc",
-        "soc-estimate",
-        "power-estimate",
-        "funnel",
-        "lateness",
-    ] {
+    for plot in ["soc", "soc-estimate", "power-estimate", "funnel"] {
         assert!(
             seen["points"][plot].as_u64() > Some(100),
+            "{plot}: {}",
+            seen["points"]
+        );
+    }
+    // Once a second, from the observer's counts over every tick.
+    for plot in ["lateness", "recorder"] {
+        assert!(
+            seen["points"][plot].as_u64() >= Some(5),
             "{plot}: {}",
             seen["points"]
         );
@@ -541,10 +553,16 @@ fn the_dashboard_shows_the_run_and_its_fault_in_a_real_browser() {
         .iter()
         .filter_map(Value::as_str)
         .collect();
-    assert!(
-        events.iter().any(|e| e.contains("EdgeDropped (peer 2)")),
-        "{events:?}"
-    );
+    for text in [
+        "scenario: kill battery 2",
+        "scenario: restart battery 2",
+        "FunnelStarted (peer 2)",
+    ] {
+        assert!(
+            events.iter().any(|e| e.contains(text)),
+            "{text}: {events:?}"
+        );
+    }
     let png = std::fs::metadata(&screenshot).expect("screenshot written");
     assert!(png.len() > 50_000, "screenshot of {} bytes", png.len());
     // The log is not an artifact worth keeping; the report and the picture are.
@@ -558,6 +576,7 @@ fn the_dashboard_shows_the_run_and_its_fault_in_a_real_browser() {
 /// help says what binding beyond this host exposes.
 #[test]
 fn a_taken_live_address_stops_the_run_before_it_starts() {
+    let _one = serial();
     let taken = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
     let addr = taken.local_addr().expect("addr").to_string();
     let out = Scratch::new("live-taken");

@@ -18,6 +18,7 @@
 //! | `bess/supervision` | [`SupervisionMsg`] | launcher → plant: crashes, respawns; plant → observers: departures, rejoins | [`supervision`] |
 //! | `bess/recorder_status` | [`RecorderStatusMsg`] | recorder → observers, every 100 ms | [`recorder_to_observers`] |
 //! | `bess/recorder_progress` | [`RecorderProgressMsg`] | recorder → plant (lockstep back-pressure; not logged) | [`recorder_to_observers`] |
+//! | `bess/live_stats` | JSON | the live observer → its WebSocket clients only (no iceoryx2 service; not logged) | `bess-live` |
 //!
 //! Every layout is `#[repr(C)]`, fixed-size, starts with a [`Header`] and carries a
 //! stable iceoryx2 type name (`bess_hil::…`: old logs and other-language agents
@@ -63,7 +64,7 @@ pub use agent_to_observers::{
 };
 pub use agent_to_plant::{setpoint_columns, SetpointColumns, SetpointMsg};
 pub use channel::{edge_readers, Channel, Wake};
-pub use header::{HasHeader, Header, LAUNCHER_ID, PLANT_ID, RECORDER_ID};
+pub use header::{HasHeader, Header, SequenceGaps, LAUNCHER_ID, PLANT_ID, RECORDER_ID};
 pub use namespace::{remove_namespace_files, sanitize_run_id, send, stall_buffer, Ipc, Namespace};
 pub use plant_to_agent::MeasurementMsg;
 pub use plant_to_observers::{PlantTickMsg, NO_SETPOINT};

@@ -21,15 +21,25 @@ pub struct Args {
     /// Samples per second per series forwarded (0: every sample).
     #[arg(long, value_name = "HZ", default_value_t = bess_live::DEFAULT_RATE_HZ)]
     pub rate_hz: f64,
+    /// Write the observer's final counters (per channel: received, forwarded,
+    /// downsampled, lost; the plant's misses) here as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub stats_out: Option<PathBuf>,
 }
 
 pub fn run(a: Args) -> Result<()> {
     let (_, source) = bess_hil::scenarios::load(&a.scenario)?;
+    // Ctrl-C reaches bess-live too (same process group); this process stays to
+    // remove its scratch copy of a built-in scenario.
+    bess_bus::process::sys::catch_stop_signals();
     let scratch = std::env::temp_dir().join(format!("bess-live-{}", std::process::id()));
-    let path = bess_hil::scenarios::as_file(&source, &scratch)?;
-    let status = bess_hil::launch::live::command(&path, &a.run_id, a.addr, a.rate_hz)?
-        .status()
-        .context("starting bess-live");
+    let status = bess_hil::scenarios::as_file(&source, &scratch).and_then(|path| {
+        let mut c = bess_hil::launch::live::command(&path, &a.run_id, a.addr, a.rate_hz)?;
+        if let Some(out) = &a.stats_out {
+            c.arg("--stats-out").arg(out);
+        }
+        c.status().context("starting bess-live")
+    });
     let _ = std::fs::remove_dir_all(&scratch);
     let status = status?;
     if !status.success() {

@@ -1,7 +1,9 @@
 //! `bess-hil run --live`: the live observer (`bess-live`) started with the run and
 //! stopped after it; and `bess-hil live`, which attaches one to a run that is
 //! already going. The observer is read-only: the run neither waits for it nor
-//! fails with it (if it dies, the launcher says so and the run goes on).
+//! fails with it (if it dies mid-run, the launcher says so and the run goes on;
+//! one that cannot start, e.g. on a taken address, stops the run before it
+//! starts: the user asked to watch it).
 
 use super::{sibling, spawn_announced, Proc};
 use anyhow::Result;
@@ -37,6 +39,46 @@ pub fn command(scenario: &Path, run_id: &str, addr: SocketAddr, rate_hz: f64) ->
     Ok(c)
 }
 
+/// The observer a run started, and the thread passing its output on.
+pub(super) struct Observer {
+    proc: Proc,
+    echo: Option<std::thread::JoinHandle<()>>,
+    told: bool,
+}
+
+impl Observer {
+    /// Says once if the observer died while the run goes on.
+    pub(super) fn watch(&mut self) {
+        if let Ok(Some(status)) = self.proc.poll() {
+            if !self.told {
+                self.told = true;
+                eprintln!(
+                    "bess-hil: bess-live ended ({}) during the run; the run goes on without a live view",
+                    super::describe(status)
+                );
+            }
+        }
+    }
+
+    /// SIGTERM, up to 5 s to let its clients see the end, then SIGKILL; its last
+    /// lines (its counters) are printed before the report.
+    pub(super) fn stop(&mut self) {
+        let p = &mut self.proc;
+        p.signal(sys::SIGTERM);
+        let t0 = Instant::now();
+        while p.poll().ok().flatten().is_none() && t0.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        if p.status.is_none() {
+            let _ = p.child.kill();
+            p.status = p.child.wait().ok();
+        }
+        if let Some(echo) = self.echo.take() {
+            let _ = echo.join();
+        }
+    }
+}
+
 /// Starts the observer of a run that is starting (its counters go to
 /// `out/live.json`); `None` without `--live`.
 pub(super) fn start(
@@ -44,7 +86,7 @@ pub(super) fn start(
     scenario: &Path,
     run_id: &str,
     out: &Path,
-) -> Result<Option<Proc>> {
+) -> Result<Option<Observer>> {
     let Some(addr) = args.live else {
         return Ok(None);
     };
@@ -52,19 +94,10 @@ pub(super) fn start(
     c.arg("--stats-out").arg(out.join(run_dir::LIVE));
     // It exits by itself when it sees the run's stop; the launcher stops it anyway.
     c.args(["--idle-exit-s", "3600"]);
-    let (child, _) = spawn_announced(c, "bess-live", "bess-live: run", true)?;
-    Ok(Some(Proc::new("bess-live".into(), child)))
-}
-
-/// SIGTERM, up to 5 s to let its clients see the end, then SIGKILL.
-pub(super) fn stop(p: &mut Proc) {
-    p.signal(sys::SIGTERM);
-    let t0 = Instant::now();
-    while p.poll().ok().flatten().is_none() && t0.elapsed() < Duration::from_secs(5) {
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    if p.status.is_none() {
-        let _ = p.child.kill();
-        p.status = p.child.wait().ok();
-    }
+    let (child, _, echo) = spawn_announced(c, "bess-live", "bess-live: run", true)?;
+    Ok(Some(Observer {
+        proc: Proc::new("bess-live".into(), child),
+        echo: Some(echo),
+        told: false,
+    }))
 }

@@ -195,8 +195,14 @@ fn start_recorder(
 
 /// Spawns a helper process and waits up to 20 s for the first line of its stdout,
 /// which must contain `ready`; the lines after it (and with `echo` that line too)
-/// are passed on to ours. Returns the child and that line.
-fn spawn_announced(mut c: Command, name: &str, ready: &str, echo: bool) -> Result<(Child, String)> {
+/// are passed on to ours. Returns the child, that line, and the thread passing
+/// the rest on (it ends with the child's stdout).
+fn spawn_announced(
+    mut c: Command,
+    name: &str,
+    ready: &str,
+    echo: bool,
+) -> Result<(Child, String, std::thread::JoinHandle<()>)> {
     use std::io::BufRead;
     let mut child = c
         .stdout(std::process::Stdio::piped())
@@ -207,7 +213,7 @@ fn spawn_announced(mut c: Command, name: &str, ready: &str, echo: bool) -> Resul
         .take()
         .ok_or_else(|| anyhow!("{name} has no stdout"))?;
     let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
+    let echo_thread = std::thread::spawn(move || {
         let mut lines = std::io::BufReader::new(stdout).lines();
         let first = lines.next().and_then(|l| l.ok()).unwrap_or_default();
         if echo {
@@ -219,7 +225,7 @@ fn spawn_announced(mut c: Command, name: &str, ready: &str, echo: bool) -> Resul
         }
     });
     match rx.recv_timeout(Duration::from_secs(20)) {
-        Ok(line) if line.contains(ready) => Ok((child, line)),
+        Ok(line) if line.contains(ready) => Ok((child, line, echo_thread)),
         _ => {
             // It may have failed at once (its error is on our stderr).
             let exited = (0..10).find_map(|_| {
@@ -590,7 +596,12 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
             );
         }
     }
-    for stale in [run_dir::REPORT, run_dir::RECORDING, run_dir::PLANT_TIMING] {
+    for stale in [
+        run_dir::REPORT,
+        run_dir::RECORDING,
+        run_dir::PLANT_TIMING,
+        run_dir::LIVE,
+    ] {
         let _ = std::fs::remove_file(o.out.join(stale));
     }
     // An earlier run's log in the same directory must not be read as this one's.
@@ -699,7 +710,7 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
                 stop_recorder(&mut r);
             }
             if let Some(l) = observer.as_mut() {
-                live::stop(l);
+                l.stop();
             }
             drop((notices, requests, node));
             bess_bus::remove_namespace_files(&run_id);
@@ -723,7 +734,7 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
                     stop_recorder(r);
                 }
                 if let Some(l) = observer.as_mut() {
-                    live::stop(l);
+                    l.stop();
                 }
                 drop((notices, requests, node));
                 bess_bus::remove_namespace_files(&run_id);
@@ -786,6 +797,9 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
                 }
             }
         }
+        if let Some(l) = observer.as_mut() {
+            l.watch();
+        }
         if let Err(e) = supervisor.serve_requests(&mut procs.agents, &agent_command) {
             stop = Some((exit::ERROR, format!("restarting an agent: {e:#}")));
             break;
@@ -820,9 +834,15 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         }
     }
     if let Some(l) = observer.as_mut() {
-        live::stop(l);
+        l.stop();
     }
     drop((notices, requests, node));
+    // An observer attached from outside (`bess-hil live`) leaves when it sees the
+    // run's stop; give it a moment to close its ports before the files go.
+    let t0 = Instant::now();
+    while ns.has_live_nodes() && t0.elapsed() < Duration::from_secs(2) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
     // Every process of the run is gone: nothing of its namespace may stay behind.
     bess_bus::remove_namespace_files(&run_id);
     for k in &killed {

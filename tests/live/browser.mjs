@@ -1,12 +1,13 @@
 // A real browser on the dashboard, for tests/live.rs: Debian's Chromium, headless,
 // driven by playwright-core. Opens the page during a run, waits until the SoC and
-// funnel plots have data and the event list shows TEXT (the scenario's fault),
-// saves a full-page screenshot and prints what the page drew as JSON.
+// funnel plots have data and the event list shows each of TEXTS (`|`-separated:
+// the scenario's fault, …), saves a full-page screenshot and prints what the page
+// drew as JSON.
 //
-//   node browser.mjs http://HOST:PORT/ SCREENSHOT.png TEXT MAX_SECONDS
+//   node browser.mjs http://HOST:PORT/ SCREENSHOT.png TEXTS MAX_SECONDS
 import { chromium } from "playwright-core";
 
-const [url, screenshot, text, maxSeconds] = process.argv.slice(2);
+const [url, screenshot, texts, maxSeconds] = process.argv.slice(2);
 const timeout = Number(maxSeconds) * 1000;
 const browser = await chromium.launch({
   executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium",
@@ -33,7 +34,11 @@ try {
     { timeout },
   );
   await page
-    .waitForFunction((t) => window.bessLive.events.some((e) => e.includes(t)), text, { timeout })
+    .waitForFunction(
+      (ts) => ts.split("|").every((t) => window.bessLive.events.some((e) => e.includes(t))),
+      texts,
+      { timeout },
+    )
     .catch(async (e) => {
       await page.screenshot({ path: screenshot, fullPage: true });
       const events = await page.evaluate(() => window.bessLive.events);

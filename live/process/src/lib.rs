@@ -21,11 +21,11 @@ use anyhow::{anyhow, Context, Result};
 use bess_bus::process::clock;
 use bess_bus::{
     self as ipc, edge_readers, exit, AgentEventMsg, Channel, EdgeMsg, HasHeader, Ipc,
-    MeasurementMsg, Namespace, PlantTickMsg, RecorderStatusMsg, SetpointMsg, SupervisionMsg,
-    TelemetryMsg,
+    MeasurementMsg, Namespace, PlantTickMsg, RecorderStatusMsg, SequenceGaps, SetpointMsg,
+    SupervisionMsg, TelemetryMsg,
 };
 use bess_config::ValidScenario;
-use bess_live::{EdgeRates, Forwarding, LiveStats, LIVE_STATS_SCHEMA};
+use bess_live::{EdgeRates, Forwarding, LiveStats, PlantWatch, LIVE_STATS_SCHEMA};
 use bess_recorder::{ChannelInfo, Ros2Message};
 use foxglove::{Context as FoxgloveContext, PartialMetadata, RawChannel, Schema, WebSocketServer};
 use iceoryx2::port::subscriber::Subscriber;
@@ -84,6 +84,7 @@ struct Forwarded<T: Forwardable> {
     topic: String,
     sub: Subscriber<Ipc, T, ()>,
     channel: Arc<RawChannel>,
+    gaps: SequenceGaps,
     forwarding: Forwarding,
 }
 
@@ -102,12 +103,13 @@ impl<T: Forwardable> Forwarded<T> {
             channel: foxglove_channel(ctx, &ChannelInfo::of::<T>(&topic, BTreeMap::new()))?,
             topic,
             sub,
+            gaps: SequenceGaps::default(),
             forwarding: Forwarding::new(downsampled.then_some(rate_hz)),
         })
     }
 
-    /// Takes everything waiting, forwards what the rate admits; `inspect` sees
-    /// every sample. Returns how many it took.
+    /// Takes everything waiting, forwards what the rate admits (encoded only if a
+    /// client is connected); `inspect` sees every sample. Returns how many it took.
     fn pump(&mut self, mut inspect: impl FnMut(&T)) -> Result<usize> {
         let mut n = 0;
         while let Some(s) = self
@@ -119,9 +121,9 @@ impl<T: Forwardable> Forwarded<T> {
             drop(s);
             inspect(&msg);
             let h = msg.header();
-            if self
-                .forwarding
-                .admit(h.sender, h.seq, msg.series(), ipc::monotonic_ns())
+            let lost = self.gaps.note(h.sender, h.seq);
+            if self.forwarding.admit(msg.series(), h.send_stamp_ns, lost)
+                && self.channel.has_sinks()
             {
                 let bytes = bess_recorder::encode(&msg)?;
                 self.channel.log_with_meta(
@@ -222,7 +224,12 @@ impl Observed {
     }
 
     /// One pass over every service; `stop`: a measurement said the run is over.
-    fn pump(&mut self, rates: &mut EdgeRates, stop: &mut bool) -> Result<usize> {
+    fn pump(
+        &mut self,
+        rates: &mut EdgeRates,
+        plant: &mut PlantWatch,
+        stop: &mut bool,
+    ) -> Result<usize> {
         let mut n = 0;
         for m in self.measurements.iter_mut() {
             n += m.pump(|s| *stop |= s.stop == 1)?;
@@ -233,7 +240,9 @@ impl Observed {
         }
         n += self.events.pump(|_| {})?;
         n += self.telemetry.pump(|_| {})?;
-        n += self.ticks.pump(|_| {})?;
+        n += self
+            .ticks
+            .pump(|t| plant.note(t.lateness_ns, t.overrun_periods))?;
         n += self.supervision.pump(|_| {})?;
         n += self.status.pump(|_| {})?;
         Ok(n)
@@ -285,6 +294,17 @@ fn foxglove_channel(ctx: &Arc<FoxgloveContext>, c: &ChannelInfo) -> Result<Arc<R
 pub fn run(o: LiveOptions) -> Result<u8> {
     let v = o.scenario;
     let ns = Namespace::new(o.run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+    // An observer never makes a run's services: without a live process in the
+    // namespace there is no run to watch (a mistyped id, or a run that ended).
+    if !ns.has_live_nodes() {
+        return Err(ipc::fail(
+            exit::ERROR,
+            format!(
+                "no run {:?} is going: its iceoryx2 namespace has no live process",
+                ns.run_id
+            ),
+        ));
+    }
     let node = ns.node(&format!("bess_live_{}", std::process::id()))?;
     // The observer must never take CPU the run needs.
     let _ = ipc::process::sys::lower_priority(10);
@@ -297,7 +317,7 @@ pub fn run(o: LiveOptions) -> Result<u8> {
         .context("starting the WebSocket runtime")?;
     let ctx = FoxgloveContext::new();
     let rate = o.rate_hz;
-    let mut run = Observed::open(&ctx, &ns, &node, v, rate)?;
+    let mut observed = Observed::open(&ctx, &ns, &node, v, rate)?;
     let stats_channel = ctx
         .channel_builder(Channel::LiveStats.topic())
         .message_encoding("json")
@@ -317,13 +337,17 @@ pub fn run(o: LiveOptions) -> Result<u8> {
         .start_blocking()
         .map_err(|e| anyhow!("serving the Foxglove WebSocket on {}: {e}", o.addr))?;
     let ws_port = server.port();
+    // Both ports are bound before the launcher is told the observer is ready.
+    let page = o
+        .dashboard
+        .map(|addr| dashboard::serve(addr, ws_port, &v.scenario))
+        .transpose()?;
     println!(
         "bess-live: run {} on ws://{}:{ws_port} (Foxglove: open connection)",
         ns.run_id,
         o.addr.ip()
     );
-    if let Some(addr) = o.dashboard {
-        let bound = dashboard::serve(addr, ws_port, &v.scenario)?;
+    if let Some(bound) = page {
         println!("bess-live: dashboard on http://{bound}/");
     }
 
@@ -331,31 +355,32 @@ pub fn run(o: LiveOptions) -> Result<u8> {
     let cpu_start = clock::cpu_seconds(std::process::id()).unwrap_or(0.0);
     let (mut last_sample, mut last_stats) = (started, started);
     let mut seen_any = false;
-    let mut stop_seen_at: Option<u64> = None;
+    // The run's last measurement says it is over.
+    let mut stop_seen = false;
     let mut rates = EdgeRates::default();
+    let mut plant = PlantWatch::default();
     let mut last = LiveStats::default();
     loop {
         let signalled = node.wait(Duration::from_millis(5)).is_err();
         let mut stop = false;
-        let n = run.pump(&mut rates, &mut stop)?;
+        let n = observed.pump(&mut rates, &mut plant, &mut stop)?;
         let now = ipc::monotonic_ns();
         if n > 0 {
             last_sample = now;
             seen_any = true;
         }
-        if stop && stop_seen_at.is_none() {
-            stop_seen_at = Some(now);
-        }
+        stop_seen |= stop;
         let done = signalled
-            || stop_seen_at.is_some_and(|t| now - t > 200_000_000)
+            || stop_seen
             || (seen_any && (now - last_sample) as f64 / 1e9 > o.idle_exit_s);
         if now - last_stats >= 1_000_000_000 || done {
             last = LiveStats {
                 uptime_s: (now - started) as f64 / 1e9,
                 rate_hz: rate.max(0.0),
                 clients: server.client_count(),
-                channels: run.tallies(),
+                channels: observed.tallies(),
                 edge_messages: rates.take(),
+                plant: plant.take(),
                 interval_s: (now - last_stats) as f64 / 1e9,
                 cpu_utilisation: (clock::cpu_seconds(std::process::id()).unwrap_or(0.0)
                     - cpu_start)
@@ -390,4 +415,34 @@ pub fn run(o: LiveOptions) -> Result<u8> {
     std::thread::sleep(Duration::from_millis(100));
     server.stop().wait_blocking();
     Ok(exit::OK)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn edge_series_are_per_directed_edge_and_estimator() {
+        let edge = |sender, to, estimator| {
+            let mut m = EdgeMsg::default();
+            m.header.sender = sender;
+            (m.to, m.estimator) = (to, estimator);
+            m.series()
+        };
+        let max = bess_config::MAX_BATTERIES as u32;
+        let mut seen = std::collections::HashSet::new();
+        for from in 1..=max {
+            for to in [1, 2, max] {
+                for estimator in [0, 1] {
+                    assert!(
+                        seen.insert(edge(from, to, estimator)),
+                        "{from}->{to} {estimator}"
+                    );
+                }
+            }
+        }
+        let mut s = SetpointMsg::default();
+        s.header.sender = 7;
+        assert_eq!(s.series(), 7, "other channels: per sender");
+    }
 }

@@ -52,13 +52,8 @@ fn main() -> std::process::ExitCode {
     let args = Args::parse();
     die_with_parent();
     let dashboard = (!args.no_dashboard).then(|| {
-        args.dashboard.unwrap_or_else(|| {
-            let port = match args.addr.port() {
-                0 => 0,
-                p => p.wrapping_add(1),
-            };
-            SocketAddr::new(args.addr.ip(), port)
-        })
+        args.dashboard
+            .unwrap_or(bess_live::dashboard_addr(args.addr))
     });
     let result = bess_config::load(&args.scenario)
         .with_context(|| format!("reading {}", args.scenario.display()))

@@ -16,12 +16,12 @@ use bess_bus::process::clock;
 use bess_bus::run_dir::{self, log_keys, ChannelCount, RecordingReport};
 use bess_bus::{
     self as ipc, edge_readers, exit, Channel, HasHeader, Header, Ipc, Mode, Namespace,
-    RecorderProgressMsg, RecorderStatusMsg, RECORDER_ID,
+    RecorderProgressMsg, RecorderStatusMsg, SequenceGaps, RECORDER_ID,
 };
 use bess_config::ValidScenario;
 use bess_recorder::{Ros2Message, SegmentPolicy, SegmentedWriter, WriterOptions};
 use iceoryx2::port::subscriber::Subscriber;
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -78,10 +78,7 @@ pub struct RecorderOptions<'a> {
 struct ChannelStats {
     messages: u64,
     lost: u64,
-    /// Last sequence per sender (battery ids index it; the plant is 0).
-    last_seq: Vec<Option<u64>>,
-    /// Other senders (the recorder's own id).
-    other_seq: HashMap<u32, u64>,
+    gaps: SequenceGaps,
 }
 
 /// The recorder's own lag (receive − send stamp) and backlog, per status interval.
@@ -147,10 +144,7 @@ impl<T: Recordable> Recorded<T> {
             id,
             topic,
             sub,
-            stats: ChannelStats {
-                last_seq: vec![None; bess_config::MAX_BATTERIES + 1],
-                ..ChannelStats::default()
-            },
+            stats: ChannelStats::default(),
             last_tick: None,
         })
     }
@@ -165,13 +159,7 @@ impl<T: Recordable> Recorded<T> {
         {
             let msg = *s.payload();
             let h = msg.header();
-            let last = match self.stats.last_seq.get_mut(h.sender as usize) {
-                Some(slot) => slot.replace(h.seq),
-                None => self.stats.other_seq.insert(h.sender, h.seq),
-            };
-            if let Some(last) = last {
-                self.stats.lost += h.seq.saturating_sub(last + 1);
-            }
+            self.stats.lost += self.stats.gaps.note(h.sender, h.seq);
             self.stats.messages += 1;
             let received = ipc::monotonic_ns();
             lag.note(received.saturating_sub(h.send_stamp_ns));

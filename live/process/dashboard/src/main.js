@@ -118,7 +118,10 @@ const plots = {
     reference: { label: "ρ (ratio 1)", value: 1 },
   }),
   edges: new LivePlot("edges", "Edge messages per second, per directed edge", { yLabel: "messages/s", xLabel: "observer uptime (s)" }),
-  lateness: new LivePlot("lateness", "Plant wake-up lateness and missed deadlines", { yLabel: "µs / count" }),
+  lateness: new LivePlot("lateness", "Plant: worst wake-up lateness per second and missed deadlines (every tick)", {
+    yLabel: "µs / count",
+    xLabel: "observer uptime (s)",
+  }),
   recorder: new LivePlot("recorder", "Recorder lag (per 100 ms) and samples lost", {
     yLabel: "ms / count",
     xLabel: "seconds since the first status seen",
@@ -127,7 +130,6 @@ const plots = {
 
 /** Latest measurement per battery: the true averages come from these. */
 const latest = new Map();
-let missed = 0;
 
 function mean(values) {
   return values.length ? values.reduce((a, b) => a + b, 0) / values.length : NaN;
@@ -172,11 +174,6 @@ function onPlantTick(m) {
     const what = e.battery != null ? `battery ${e.battery}` : e.link ? `link ${e.link.join("–")}` : "";
     addEvent(`t = ${e.at.toFixed(3)} h · scenario: ${e.action} ${what}`);
   }
-  missed += m.overrun_periods > 0 ? 1 : 0;
-  plots.lateness.push(m.header.sim_time, {
-    "lateness (µs)": Number(m.lateness_ns) / 1e3,
-    "missed deadlines (count)": missed,
-  });
 }
 
 let recorderStart = null;
@@ -194,6 +191,11 @@ function onLiveStats(s) {
   const values = {};
   for (const [edge, n] of Object.entries(s.edge_messages)) values[edge] = n / Math.max(s.interval_s, 1e-3);
   if (Object.keys(values).length) plots.edges.push(s.uptime_s, values);
+  // Counted by the observer over every plant tick, not over the forwarded ones.
+  plots.lateness.push(s.uptime_s, {
+    "worst lateness (µs)": s.plant.lateness_max_us,
+    "missed deadlines (total)": s.plant.missed_total,
+  });
   const total = Object.values(s.channels).reduce(
     (a, c) => ({ d: a.d + c.downsampled, l: a.l + c.lost, f: a.f + c.forwarded }),
     { d: 0, l: 0, f: 0 },
