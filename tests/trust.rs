@@ -512,6 +512,22 @@ fn damaged_logs_are_replayed_over_what_they_hold_or_refused_clearly() {
         (5000..9000).contains(&covered),
         "{covered} ticks covered of a 37 % cut"
     );
+    // `timing` of the cut log says it is partial, and over what.
+    let timing = bess_hil(&[
+        "timing",
+        dir.join("cut_at_37__.mcap").to_str().unwrap_or(""),
+    ]);
+    let said = text(&timing.stdout);
+    assert_eq!(
+        timing.status.code(),
+        Some(7),
+        "{said}{}",
+        text(&timing.stderr)
+    );
+    assert!(
+        said.contains("PARTIAL: the log ends early") && said.contains("of 20000 planned"),
+        "{said}"
+    );
     // One edge message taken out of the middle (a sample the recorder lost): only
     // its sender's sequence gap shows it, and the claims stop before it.
     let mut log = bess_recorder::Log::read(&good).expect("good log");

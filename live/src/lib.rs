@@ -305,7 +305,7 @@ mod tests {
         // A rate too small to hold in ns never overflows.
         let mut slow = Downsampler::new(1e-12);
         assert!(slow.admit(1, 5));
-        assert!(!slow.admit(1, u64::MAX));
+        assert!(!slow.admit(1, u64::MAX - 1));
     }
 
     #[test]

@@ -36,5 +36,11 @@ pub fn run(a: Args) -> Result<()> {
         bess_bus::run_dir::write_json(&out, &s)?;
     }
     gates.check_schedulability(&s)?;
+    if let Some(why) = &s.partial {
+        return Err(bess_bus::fail(
+            bess_bus::exit::PARTIAL,
+            format!("partial: {why}"),
+        ));
+    }
     Ok(())
 }

@@ -150,7 +150,9 @@ pub fn from_log(log: &Log) -> Result<Schedulability> {
             });
         }
     }
+    let partial = coverage(log, &ticks, v.scenario.time.ticks());
     Ok(Schedulability {
+        partial,
         scenario: v.scenario.name.clone(),
         mode,
         tick_rate_hz: v.scenario.time.tick_rate_hz,
@@ -181,9 +183,58 @@ pub fn from_log(log: &Log) -> Result<Schedulability> {
     })
 }
 
+/// Why the plant ticks of `log` cover less than the `planned` ticks of the run
+/// (`None`: all of them, in a log the recorder finished).
+fn coverage(log: &Log, ticks: &[PlantTickMsg], planned: u64) -> Option<String> {
+    let distinct: std::collections::BTreeSet<u64> = ticks.iter().map(|t| t.header.tick).collect();
+    let held = distinct.len() as u64;
+    let ended_early = !log.complete || log.truncated_at.is_some() || !log.corrupt.is_empty();
+    let span = |n: u64| match (distinct.first(), distinct.last()) {
+        (Some(a), Some(b)) => format!("{n} plant ticks ({a}–{b}) of {planned} planned"),
+        _ => format!("no plant tick of {planned} planned"),
+    };
+    if !ended_early && (0..planned).all(|k| distinct.contains(&k)) {
+        return None;
+    }
+    let why = if ended_early {
+        "the log ends early (not finished by its recorder, cut or damaged)"
+    } else {
+        "plant ticks are missing from the log"
+    };
+    Some(format!("{why}: it holds {}", span(held)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_log_short_of_its_planned_ticks_or_unfinished_is_partial() {
+        let tick = |k: u64| {
+            let mut t = PlantTickMsg::default();
+            t.header.tick = k;
+            t
+        };
+        let ticks: Vec<PlantTickMsg> = (0..10).map(tick).collect();
+        let finished = Log {
+            complete: true,
+            ..Log::default()
+        };
+        assert_eq!(coverage(&finished, &ticks, 10), None);
+        let short = coverage(&finished, &ticks[..6], 10).expect("partial");
+        assert!(
+            short.contains("6 plant ticks (0–5) of 10 planned"),
+            "{short}"
+        );
+        let unfinished = coverage(&Log::default(), &ticks, 10).expect("partial");
+        assert!(unfinished.contains("ends early"), "{unfinished}");
+        let gap: Vec<PlantTickMsg> = [0, 1, 2, 5, 6].into_iter().map(tick).collect();
+        let gaps = coverage(&finished, &gap, 7).expect("partial");
+        assert!(
+            gaps.contains("missing") && gaps.contains("5 plant ticks (0–6)"),
+            "{gaps}"
+        );
+    }
 
     #[test]
     fn histogram_buckets_are_half_open() {

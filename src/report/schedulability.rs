@@ -53,6 +53,11 @@ pub struct Schedulability {
     pub recorder_lag_us: PercentilesUs,
     pub recorder_backlog_max: u64,
     pub cpu: Vec<ProcessCpu>,
+    /// Why the figures cover less than the planned run (`None`: every planned
+    /// tick's plant sample is in a complete log). Each figure is then of the ticks
+    /// the log holds only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub partial: Option<String>,
 }
 
 impl std::fmt::Display for Schedulability {
@@ -62,6 +67,12 @@ impl std::fmt::Display for Schedulability {
             "schedulability of {} ({}, {} Hz, {} ticks, overrun policy {})",
             self.scenario, self.mode, self.tick_rate_hz, self.ticks, self.overrun_policy
         )?;
+        if let Some(why) = &self.partial {
+            writeln!(
+                f,
+                "PARTIAL: {why}; every figure below is of those ticks only"
+            )?;
+        }
         writeln!(f, "plant lateness      {}", p(&self.lateness_us))?;
         let most = self
             .lateness_histogram
