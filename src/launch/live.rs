@@ -7,12 +7,11 @@
 
 use super::{sibling, spawn_announced, Proc};
 use anyhow::Result;
-use bess_bus::process::sys;
 use bess_bus::run_dir;
 use std::net::SocketAddr;
 use std::path::Path;
 use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// The live-view flags of `bess-hil run`.
 #[derive(Debug, Clone, Default, clap::Args)]
@@ -63,16 +62,7 @@ impl Observer {
     /// SIGTERM, up to 5 s to let its clients see the end, then SIGKILL; its last
     /// lines (its counters) are printed before the report.
     pub(super) fn stop(&mut self) {
-        let p = &mut self.proc;
-        p.signal(sys::SIGTERM);
-        let t0 = Instant::now();
-        while p.poll().ok().flatten().is_none() && t0.elapsed() < Duration::from_secs(5) {
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        if p.status.is_none() {
-            let _ = p.child.kill();
-            p.status = p.child.wait().ok();
-        }
+        self.proc.terminate(Duration::from_secs(5));
         if let Some(echo) = self.echo.take() {
             let _ = echo.join();
         }

@@ -125,6 +125,18 @@ impl Proc {
             sys::signal(self.child.id(), sig);
         }
     }
+    /// SIGTERM, up to `grace` to finish, then SIGKILL; it is reaped either way.
+    fn terminate(&mut self, grace: Duration) {
+        self.signal(sys::SIGTERM);
+        let t0 = Instant::now();
+        while self.poll().ok().flatten().is_none() && t0.elapsed() < grace {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        if self.status.is_none() {
+            let _ = self.child.kill();
+            self.status = self.child.wait().ok();
+        }
+    }
 }
 
 fn sibling(name: &str) -> Result<PathBuf> {
@@ -247,15 +259,7 @@ fn spawn_announced(
 
 /// SIGTERM, then up to 10 s to finish the file, then SIGKILL.
 fn stop_recorder(p: &mut Proc) {
-    p.signal(sys::SIGTERM);
-    let t0 = Instant::now();
-    while p.poll().ok().flatten().is_none() && t0.elapsed() < Duration::from_secs(10) {
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    if p.status.is_none() {
-        let _ = p.child.kill();
-        p.status = p.child.wait().ok();
-    }
+    p.terminate(Duration::from_secs(10));
 }
 
 /// `bess-hil run` supervision flags: each overrides the scenario's `[supervision]`.
