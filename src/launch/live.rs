@@ -46,10 +46,11 @@ pub(super) struct Observer {
 }
 
 impl Observer {
-    /// Says once if the observer died while the run goes on.
+    /// Says once if the observer failed while the run goes on (a clean exit means
+    /// it saw the run's last measurement: the run is ending, nothing to say).
     pub(super) fn watch(&mut self) {
         if let Ok(Some(status)) = self.proc.poll() {
-            if !self.told {
+            if !self.told && !status.success() {
                 self.told = true;
                 eprintln!(
                     "bess-hil: bess-live ended ({}) during the run; the run goes on without a live view",

@@ -318,16 +318,17 @@ pub fn run(o: LiveOptions) -> Result<u8> {
     let ctx = FoxgloveContext::new();
     let rate = o.rate_hz;
     let mut observed = Observed::open(&ctx, &ns, &node, v, rate)?;
-    let stats_channel = ctx
-        .channel_builder(Channel::LiveStats.topic())
-        .message_encoding("json")
-        .schema(Schema::new(
-            "bess_hil/LiveStats",
-            "jsonschema",
-            LIVE_STATS_SCHEMA.as_bytes().to_vec(),
-        ))
-        .build_raw()
-        .map_err(|e| anyhow!("advertising {}: {e}", Channel::LiveStats))?;
+    let stats_channel = foxglove_channel(
+        &ctx,
+        &ChannelInfo {
+            topic: Channel::LiveStats.topic(),
+            schema_name: "bess_hil/LiveStats".into(),
+            schema_encoding: "jsonschema".into(),
+            schema_data: LIVE_STATS_SCHEMA.as_bytes().to_vec(),
+            message_encoding: "json".into(),
+            metadata: BTreeMap::new(),
+        },
+    )?;
 
     let server = WebSocketServer::new()
         .name(format!("bess-hil live {}", ns.run_id))
@@ -355,8 +356,9 @@ pub fn run(o: LiveOptions) -> Result<u8> {
     let cpu_start = clock::cpu_seconds(std::process::id()).unwrap_or(0.0);
     let (mut last_sample, mut last_stats) = (started, started);
     let mut seen_any = false;
-    // The run's last measurement says it is over.
-    let mut stop_seen = false;
+    // When a measurement said the run is over: the other batteries' last
+    // measurements follow within the plant's same pass, so drain a while longer.
+    let mut stop_seen_at: Option<u64> = None;
     let mut rates = EdgeRates::default();
     let mut plant = PlantWatch::default();
     let mut last = LiveStats::default();
@@ -369,9 +371,11 @@ pub fn run(o: LiveOptions) -> Result<u8> {
             last_sample = now;
             seen_any = true;
         }
-        stop_seen |= stop;
+        if stop && stop_seen_at.is_none() {
+            stop_seen_at = Some(now);
+        }
         let done = signalled
-            || stop_seen
+            || stop_seen_at.is_some_and(|t| now - t > 200_000_000)
             || (seen_any && (now - last_sample) as f64 / 1e9 > o.idle_exit_s);
         if now - last_stats >= 1_000_000_000 || done {
             last = LiveStats {
