@@ -211,43 +211,7 @@ fn ipc_chain(o: &Opts) -> Value {
 /// 2. The 12-agent plant loop vs a bare loop running at the same time.
 fn plant_loop(o: &Opts) -> Value {
     let seconds = if o.quick { 5.0 } else { 10.0 };
-    let ticks = ((seconds + 2.0) * 1000.0) as u64;
-    let dir = tmp("plant");
-    let mut args: Vec<String> = [
-        "run",
-        "case4-12-bess",
-        "--ticks",
-        &ticks.to_string(),
-        "--run-id",
-        "bplant",
-        "--out",
-        dir.to_str().unwrap_or(""),
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    if let Some(p) = o.fifo {
-        args.extend([
-            "--fifo".into(),
-            p.to_string(),
-            "--plant-cpu".into(),
-            "1".into(),
-            "--agent-cpus".into(),
-            "0".into(),
-        ]);
-    }
-    let mut child = Command::new(HIL)
-        .args(&args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("run");
-    std::thread::sleep(Duration::from_millis(1500));
-    let cpu = o.fifo.map(|_| 1);
-    let base = sleep_baseline(1000.0, seconds, cpu, o.fifo, "loop");
-    let _ = child.wait();
-    let r = read(&dir.join("report.json"));
-    std::fs::remove_dir_all(&dir).ok();
+    let (r, base, _) = plant_beside_bare_loop(o, seconds, (false, false), "bplant");
     let t = &r["timing"];
     let miss = f(&t["deadline_misses"]) / f(&t["ticks"]);
     let row = json!({
@@ -266,7 +230,8 @@ fn plant_loop(o: &Opts) -> Value {
     row
 }
 
-/// One Case 4 run at 1 kHz beside a bare loop; with `live`, also the observer,
+/// One Case 4 run at 1 kHz beside a bare loop (with `--fifo`: plant and bare loop
+/// on CPU 1 under SCHED_FIFO, agents on CPU 0); with `live`, also the observer,
 /// and with `client` a WebSocket client on it. Returns the report, the bare loop
 /// and the observer's counters.
 fn plant_beside_bare_loop(
@@ -294,6 +259,16 @@ fn plant_beside_bare_loop(
     if live {
         args.extend(["--live".into(), format!("127.0.0.1:{port}")]);
     }
+    if let Some(p) = o.fifo {
+        args.extend([
+            "--fifo".into(),
+            p.to_string(),
+            "--plant-cpu".into(),
+            "1".into(),
+            "--agent-cpus".into(),
+            "0".into(),
+        ]);
+    }
     let mut child = Command::new(HIL)
         .args(&args)
         .stdout(Stdio::null())
@@ -320,7 +295,8 @@ fn plant_beside_bare_loop(
             .spawn()
             .expect("node client")
     });
-    let base = sleep_baseline(1000.0, seconds, None, o.fifo, &format!("{tag}loop"));
+    let cpu = o.fifo.map(|_| 1);
+    let base = sleep_baseline(1000.0, seconds, cpu, o.fifo, &format!("{tag}loop"));
     let _ = child.wait();
     let client_file = std::env::temp_dir().join(format!("bess-bench-client-{tag}.json"));
     // What the client received: proof that it was connected through the run.
