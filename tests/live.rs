@@ -190,10 +190,13 @@ fn an_independent_foxglove_client_sees_the_logged_samples() {
         let schema = String::from_utf8_lossy(&ours.schema_data);
         assert_eq!(theirs["schema"], schema.as_ref(), "{topic}");
     }
-    // And nothing else but the observer's own account.
+    // And nothing else but the observer's own channels.
     for topic in topics.keys() {
         let c = Channel::parse(topic).unwrap_or_else(|| panic!("{topic} is not a channel"));
-        assert!(c.is_logged() || c == Channel::LiveStats, "{topic}");
+        assert!(
+            c.is_logged() || matches!(c, Channel::LiveStats | Channel::LiveFunnels),
+            "{topic}"
+        );
     }
 
     // Byte for byte: every message the client got is one the recorder logged.
@@ -203,7 +206,7 @@ fn an_independent_foxglove_client_sees_the_logged_samples() {
     }
     let mut received: BTreeMap<String, usize> = BTreeMap::new();
     for (topic, t) in topics {
-        if topic == &Channel::LiveStats.topic() {
+        if !Channel::parse(topic).is_some_and(|c| c.is_logged()) {
             continue;
         }
         assert_eq!(t["undecodable"], 0, "{topic}: the client could not decode");
@@ -342,6 +345,49 @@ fn an_independent_foxglove_client_sees_the_logged_samples() {
         .and_then(|m| m.last())
         .expect("live stats published");
     assert!(last_stats["json"]["channels"]["bess/setpoint"]["received"].as_u64() > Some(0));
+    // Every edge's funnel ratio, judged by the observer over every tick while the
+    // run went, is the one the run report computed afterwards from the log.
+    let report = read_json(&out.join("report.json"));
+    let funnels = &stats["funnels"];
+    assert_eq!(funnels["ticks_total"], report["ticks"], "{funnels}");
+    let late = funnels["late_total"].as_u64().expect("late_total");
+    let published = topics[&Channel::LiveFunnels.topic()]["messages"]
+        .as_array()
+        .expect("funnel samples published");
+    assert!(published.len() > 50, "{} funnel samples", published.len());
+    let mut edges = 0;
+    for est in report["estimators"].as_array().expect("estimators") {
+        let k = match est["estimator"].as_str() {
+            Some("power") => 0,
+            Some("soc") => 1,
+            other => panic!("estimator {other:?}"),
+        };
+        for e in est["edges"].as_array().expect("edges") {
+            let key = format!("{}-{}", e["edge"][0], e["edge"][1]);
+            let theirs = e["funnel_ratio_max"].as_f64().expect("report ratio");
+            let ours = funnels["ratio_max"][&key][k].as_f64().expect("live ratio");
+            // With a late sample the observer judged a tick without it: then only
+            // its being a funnel ratio like the report's is checked.
+            if late == 0 {
+                assert_eq!(ours, theirs, "edge {key}, estimator {k}");
+            }
+            assert!(ours < 1.0 && theirs < 1.0, "edge {key}: {ours} / {theirs}");
+            // What the client saw (from whenever it connected) is part of it.
+            let seen = published
+                .iter()
+                .filter_map(|m| m["json"]["ratio_max"][&key][k].as_f64())
+                .fold(0.0, f64::max);
+            assert!(
+                seen > 0.0 && seen <= ours,
+                "edge {key}: client {seen}, total {ours}"
+            );
+            edges += 1;
+        }
+    }
+    println!(
+        "funnel ratios: {edges} edge-estimator pairs equal to the report's over {} ticks ({late} late samples)",
+        funnels["ticks_total"]
+    );
     // The run itself lost nothing to the observer.
     let recording = read_json(&out.join("recording.json"));
     assert_eq!(recording["lost"], 0);
@@ -494,9 +540,11 @@ fn the_dashboard_shows_the_run_and_its_fault_in_a_real_browser() {
     let browser = chromium();
     let out = artifacts();
     let run_id = format!("livedash{}", std::process::id());
+    // 16 s: the page connects, fills its plots, sees the restart and is drawn
+    // while the run still goes.
     let (mut run, lines) = spawn_lines(
         Command::new(env!("CARGO_BIN_EXE_bess-hil"))
-            .args(["run", "fault-kill-restart", "--ticks", "12000"])
+            .args(["run", "fault-kill-restart", "--ticks", "16000"])
             .args(["--live", "127.0.0.1:0", "--run-id", &run_id])
             .arg("--out")
             .arg(&out),
@@ -531,10 +579,18 @@ fn the_dashboard_shows_the_run_and_its_fault_in_a_real_browser() {
         "{}",
         seen["errors"]
     );
-    assert_eq!(seen["canvases"], 7, "one canvas per plot");
-    for plot in ["soc", "soc-estimate", "power-estimate", "funnel"] {
+    assert_eq!(seen["canvases"], 8, "one canvas per plot");
+    for plot in ["soc", "soc-estimate", "power-estimate"] {
         assert!(
             seen["points"][plot].as_u64() > Some(100),
+            "{plot}: {}",
+            seen["points"]
+        );
+    }
+    // Every edge's funnel ratio, from the observer, 20 times a second.
+    for plot in ["funnel-power", "funnel-soc"] {
+        assert!(
+            seen["points"][plot].as_u64() > Some(50),
             "{plot}: {}",
             seen["points"]
         );

@@ -20,7 +20,9 @@
 //! 19), [`certified`] (the certified edge models, the default of event mode),
 //! [`edge`] (the protocols per neighbour), [`estimator`] (eq. 9 and the guard),
 //! [`allocation`] (Pcal), [`agent`] (the step), [`driver`] (what every runner does
-//! around the step: link changes from the plant's mask, lossy-link delays). The
+//! around the step: link changes from the plant's mask, lossy-link delays), and
+//! [`edge_funnels`] (each edge's funnel as its ends report it: how the report
+//! and the live observer judge eq. 8 from outside the agents). The
 //! `bess-agent` process is the package in `process/`.
 
 #![forbid(unsafe_code)]
@@ -31,6 +33,7 @@ pub mod certified;
 pub mod config;
 pub mod driver;
 pub mod edge;
+pub mod edge_funnels;
 pub mod estimator;
 pub mod funnel;
 pub mod message;
@@ -40,5 +43,6 @@ pub mod trigger;
 pub use agent::{Agent, Measurement, Setpoint, StepInput, StepOutput};
 pub use config::{AgentConfig, AgentConfigError};
 pub use driver::StepDriver;
+pub use edge_funnels::EdgeFunnels;
 pub use message::{AgentEvent, Cause, EdgeMessage, Estimator, GuardAction, LinkChange, Payload};
 pub use transport::{Transport, Verdict};

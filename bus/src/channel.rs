@@ -32,10 +32,13 @@ pub enum Channel {
     /// The live observer's own account (JSON, only on its WebSocket; no iceoryx2
     /// service, not logged): what it received, forwarded, downsampled and lost.
     LiveStats,
+    /// The live observer's per-edge funnel ratios, twenty times a second (JSON,
+    /// only on its WebSocket, like [`Channel::LiveStats`]).
+    LiveFunnels,
 }
 
 /// The fixed-name channels, in the order the recorder drains them.
-const FIXED: [(Channel, &str); 8] = [
+const FIXED: [(Channel, &str); 9] = [
     (Channel::Setpoint, "setpoint"),
     (Channel::AgentEvent, "agent_event"),
     (Channel::Telemetry, "telemetry"),
@@ -44,6 +47,7 @@ const FIXED: [(Channel, &str); 8] = [
     (Channel::RecorderStatus, "recorder_status"),
     (Channel::RecorderProgress, "recorder_progress"),
     (Channel::LiveStats, "live_stats"),
+    (Channel::LiveFunnels, "live_funnels"),
 ];
 const MEASUREMENT: &str = "measurement/";
 const EDGE: &str = "edge/";
@@ -78,9 +82,12 @@ impl Channel {
     }
 
     /// Whether the recorder logs it (the progress channel only paces the plant; the
-    /// live observer's stats exist only on its WebSocket).
+    /// live observer's own channels exist only on its WebSocket).
     pub fn is_logged(&self) -> bool {
-        !matches!(self, Channel::RecorderProgress | Channel::LiveStats)
+        !matches!(
+            self,
+            Channel::RecorderProgress | Channel::LiveStats | Channel::LiveFunnels
+        )
     }
 
     /// The topic of a family for per-family accounting (`bess/edge` for every
@@ -160,6 +167,7 @@ mod tests {
             Channel::RecorderStatus,
             Channel::RecorderProgress,
             Channel::LiveStats,
+            Channel::LiveFunnels,
         ];
         for c in all {
             assert_eq!(Channel::parse(&c.topic()), Some(c), "{c}");

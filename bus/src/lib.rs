@@ -67,7 +67,7 @@ pub use channel::{edge_readers, Channel, Wake};
 pub use header::{HasHeader, Header, SequenceGaps, LAUNCHER_ID, PLANT_ID, RECORDER_ID};
 pub use namespace::{remove_namespace_files, sanitize_run_id, send, stall_buffer, Ipc, Namespace};
 pub use plant_to_agent::MeasurementMsg;
-pub use plant_to_observers::{PlantTickMsg, NO_SETPOINT};
+pub use plant_to_observers::{InForce, PlantTickMsg, AGE_SATURATED, NO_SETPOINT};
 pub use process::sys::{die_with_parent, monotonic_ns};
 pub use process::{code_of, exit, fail, Exit, Mode, OverrunPolicy};
 pub use recorder_to_observers::{RecorderProgressMsg, RecorderStatusMsg};

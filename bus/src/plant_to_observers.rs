@@ -6,6 +6,18 @@ use iceoryx2::prelude::*;
 /// `PlantTickMsg::in_force_age` value: no setpoint in force (agent dead or not up).
 pub const NO_SETPOINT: u8 = u8::MAX;
 
+/// The largest age the plant writes: the setpoint is at least this many ticks old.
+pub const AGE_SATURATED: u8 = NO_SETPOINT - 1;
+
+/// The setpoint a plant tick had in force for one battery, as its age says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InForce {
+    /// The one the agent computed at this tick.
+    At(u64),
+    /// The newest one it computed at or before this tick (the age saturated).
+    AtOrBefore(u64),
+}
+
 /// Plant → observers, every tick: the tick's timing and which setpoint each agent
 /// had in force when the plant integrated eq. (1), so a replay of a realtime run
 /// applies exactly what the plant applied.
@@ -49,6 +61,17 @@ impl PlantTickMsg {
                 .get(i - 32)
                 .copied()
                 .unwrap_or(NO_SETPOINT)
+        }
+    }
+    /// Which setpoint of battery `i` the plant had in force at this tick (`None`:
+    /// none, or an age older than the run).
+    pub fn in_force(&self, i: usize) -> Option<InForce> {
+        let age = self.age_of(i);
+        let tick = self.header.tick.checked_sub(u64::from(age))?;
+        match age {
+            NO_SETPOINT => None,
+            AGE_SATURATED => Some(InForce::AtOrBefore(tick)),
+            _ => Some(InForce::At(tick)),
         }
     }
     pub fn set_age(&mut self, i: usize, age: u8) {

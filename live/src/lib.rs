@@ -13,9 +13,15 @@
 //! downsampled. What was received, forwarded, downsampled away and lost is
 //! counted per channel ([`Tally`]); the plant's deadline misses and worst lateness
 //! are counted over every tick ([`PlantWatch`]), not over the forwarded ones; both
-//! are published once a second as [`LiveStats`].
+//! are published once a second as [`LiveStats`]. [`FunnelWatch`] judges every
+//! edge's true |x̂_a − x̂_b| / ρ over every tick, as the run report does after the
+//! run, and publishes it per edge twenty times a second ([`FunnelSample`]).
 
 #![forbid(unsafe_code)]
+
+pub mod funnels;
+
+pub use funnels::{FunnelSample, FunnelTotals, FunnelWatch, FUNNEL_SAMPLE_SCHEMA};
 
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
@@ -198,6 +204,8 @@ pub struct LiveStats {
     /// The observer's own CPU time per wall second since it started (all its
     /// threads: the drain loop and the WebSocket server).
     pub cpu_utilisation: f64,
+    /// Every edge's funnel ratio, judged over every tick since the start.
+    pub funnels: FunnelTotals,
 }
 
 impl LiveStats {
@@ -233,7 +241,13 @@ pub const LIVE_STATS_SCHEMA: &str = r#"{
       "ticks_total": {"type": "integer"}, "missed_total": {"type": "integer"}
     }},
     "interval_s": {"type": "number"},
-    "cpu_utilisation": {"type": "number"}
+    "cpu_utilisation": {"type": "number"},
+    "funnels": {"type": "object", "properties": {
+      "ticks_total": {"type": "integer"}, "late_total": {"type": "integer"},
+      "ratio_max": {"type": "object", "additionalProperties": {
+        "type": "array", "items": {"type": "number"}
+      }}
+    }}
   }
 }"#;
 

@@ -19,8 +19,8 @@ use crate::sim::advance_and_observe;
 use anyhow::{anyhow, Context, Result};
 use bess_bus::run_dir::{ChannelCount, RecordingReport};
 use bess_bus::{
-    AgentEventMsg, Channel, EdgeMsg, PlantTickMsg, SetpointMsg, SupervisionKind, SupervisionMsg,
-    LAUNCHER_ID, NO_SETPOINT, PLANT_ID,
+    AgentEventMsg, Channel, EdgeMsg, InForce, PlantTickMsg, SetpointMsg, SupervisionKind,
+    SupervisionMsg, LAUNCHER_ID, NO_SETPOINT, PLANT_ID,
 };
 use bess_config::ValidScenario;
 use bess_plant::Plant;
@@ -240,18 +240,15 @@ impl Inputs {
         Ok(x)
     }
 
-    /// The setpoint of battery `id` the plant had in force at tick `k`, `age`
-    /// ticks old as the plant recorded it (saturated at 254: the newest one at
-    /// least that old).
-    fn in_force(&self, id: u32, k: u64, age: u8) -> Option<&SetpointMsg> {
-        let tick = k.checked_sub(u64::from(age))?;
-        if age < NO_SETPOINT - 1 {
-            self.setpoints.get(&(id, tick))
-        } else {
-            self.setpoints
+    /// The setpoint of battery `i` (id `id`) plant tick `pt` had in force.
+    fn in_force(&self, pt: &PlantTickMsg, i: usize, id: u32) -> Option<&SetpointMsg> {
+        match pt.in_force(i)? {
+            InForce::At(tick) => self.setpoints.get(&(id, tick)),
+            InForce::AtOrBefore(tick) => self
+                .setpoints
                 .range((id, 0)..=(id, tick))
                 .next_back()
-                .map(|(_, s)| s)
+                .map(|(_, s)| s),
         }
     }
 }
@@ -281,10 +278,10 @@ fn coverage(log: &Log, v: &ValidScenario, x: &Inputs) -> Coverage {
                 at(k, format!("no plant tick {k} in the log"), &mut cut);
                 break;
             };
-            let missing = v.ids.iter().enumerate().find(|&(i, &id)| {
-                let age = pt.age_of(i);
-                age != NO_SETPOINT && x.in_force(id, k, age).is_none()
-            });
+            let missing =
+                v.ids.iter().enumerate().find(|&(i, &id)| {
+                    pt.age_of(i) != NO_SETPOINT && x.in_force(pt, i, id).is_none()
+                });
             if let Some((i, &id)) = missing {
                 at(
                     k,
@@ -413,11 +410,7 @@ pub fn replay(
             // What the plant applied, as it recorded it (all there: covered).
             Some(pt) => {
                 for (i, slot) in latest.iter_mut().enumerate() {
-                    let age = pt.age_of(i);
-                    *slot = (age != NO_SETPOINT)
-                        .then(|| x.in_force(v.ids[i], k, age))
-                        .flatten()
-                        .copied();
+                    *slot = x.in_force(pt, i, v.ids[i]).copied();
                 }
             }
             // An older log without plant ticks: the latest setpoint of a live agent.

@@ -130,9 +130,13 @@ pub fn play(log: &Log, o: &PlayOptions) -> Result<PlayStats> {
                 true
             }
             // Supervision is the launcher's and the plant's conversation of that run.
-            Some(Channel::Supervision | Channel::RecorderProgress | Channel::LiveStats) | None => {
-                false
-            }
+            Some(
+                Channel::Supervision
+                | Channel::RecorderProgress
+                | Channel::LiveStats
+                | Channel::LiveFunnels,
+            )
+            | None => false,
         };
         if sent {
             stats.published += 1;

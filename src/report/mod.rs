@@ -13,8 +13,7 @@ pub mod wire;
 pub use bess_bus::run_dir::{ChannelCount, RecordingReport};
 pub use bess_bus::timing::{ProcessCpu, TimingReport};
 
-use bess_agent::funnel::Funnel;
-use bess_agent::{AgentEvent, EdgeMessage, Estimator, GuardAction};
+use bess_agent::{AgentEvent, EdgeFunnels, EdgeMessage, Estimator, GuardAction};
 use bess_config::{Graph, ValidScenario};
 use bess_plant::{Plant, TickBalance};
 use serde::{Deserialize, Serialize};
@@ -83,10 +82,11 @@ pub struct Metrics {
     ids: Vec<u32>,
     edges: Vec<(usize, usize)>,
     graph: Graph,
+    /// Each edge's funnel, from the agents' events.
+    edge_funnels: EdgeFunnels,
     dt: f64,
     soc_floor: f64,
     params: [bess_config::EstimatorParams; 2],
-    funnels: Vec<[Option<Funnel>; 2]>,
     edge_ratio_max: Vec<[f64; 2]>,
     /// Certified protocol, per edge: its largest certificate C (from both ends'
     /// records), and its certificate failures.
@@ -122,15 +122,11 @@ impl Metrics {
             soc_floor: s.soc_floor,
             certified: s.certified(),
             params: [s.estimator.power, s.estimator.soc],
-            funnels: v
-                .graph
-                .edges()
-                .iter()
-                .map(|_| {
-                    let f = |p: &bess_config::EstimatorParams| Some(Funnel::with(p, p.rho0, 0.0));
-                    [f(&s.estimator.power), f(&s.estimator.soc)]
-                })
-                .collect(),
+            edge_funnels: EdgeFunnels::new(
+                &v.ids,
+                v.graph.edges(),
+                [s.estimator.power, s.estimator.soc],
+            ),
             edge_ratio_max: vec![[0.0; 2]; v.graph.edges().len()],
             edge_certificate_max: vec![[None; 2]; v.graph.edges().len()],
             edge_certificate_failures: vec![[0; 2]; v.graph.edges().len()],
@@ -153,9 +149,7 @@ impl Metrics {
     }
 
     fn edge_of(&self, a: u32, b: u32) -> Option<usize> {
-        let ia = self.ids.iter().position(|&x| x == a)?;
-        let ib = self.ids.iter().position(|&x| x == b)?;
-        bess_config::graph::edge_between(&self.edges, ia, ib)
+        self.edge_funnels.edge_of(a, b)
     }
 
     /// A message went on the wire at time `t` (the tick it went on the wire).
@@ -188,28 +182,20 @@ impl Metrics {
 
     /// An agent reported an event at time `t`.
     pub fn on_agent_event(&mut self, from: u32, e: &AgentEvent, _t: f64) {
+        let changed_edge = self.edge_funnels.on_agent_event(from, e);
         match *e {
             AgentEvent::FunnelStarted {
                 peer,
                 estimator,
-                rho0,
-                start,
                 restart,
+                ..
             } => {
-                if let Some(l) = self.edge_of(from, peer) {
-                    let p = self.params[estimator.index()];
-                    self.funnels[l][estimator.index()] = Some(Funnel::with(&p, rho0, start));
-                    // Both ends report the same restart; count it once (lower id).
-                    if restart && from < peer {
-                        self.per[estimator.index()].funnel_restarts += 1;
-                    }
+                // Both ends report the same restart; count it once (lower id).
+                if changed_edge.is_some() && restart && from < peer {
+                    self.per[estimator.index()].funnel_restarts += 1;
                 }
             }
-            AgentEvent::EdgeDropped { peer, estimator } => {
-                if let Some(l) = self.edge_of(from, peer) {
-                    self.funnels[l][estimator.index()] = None;
-                }
-            }
+            AgentEvent::EdgeDropped { .. } => {}
             AgentEvent::FunnelViolation {
                 estimator, peer, ..
             } => {
@@ -320,25 +306,16 @@ impl Metrics {
             }
         }
         // Funnel ratios on active edges, with the true estimates of both ends.
-        for (l, &(a, b)) in self.edges.iter().enumerate() {
-            if !o.links_up[l] {
-                continue;
-            }
-            let (Some(xa), Some(xb)) = (o.estimates[a], o.estimates[b]) else {
-                continue;
-            };
-            for k in 0..2 {
-                if let Some(f) = self.funnels[l][k] {
-                    let r = (xa[k] - xb[k]).abs() / f.rho(o.time);
-                    let r = if r.is_nan() { f64::INFINITY } else { r };
-                    self.edge_ratio_max[l][k] = self.edge_ratio_max[l][k].max(r);
-                    self.per[k].funnel_ratio_max = self.per[k].funnel_ratio_max.max(r);
-                    if r >= 1.0 {
-                        self.per[k].funnel_exceeded_ticks += 1;
-                    }
+        let (edge_ratio_max, per) = (&mut self.edge_ratio_max, &mut self.per);
+        self.edge_funnels
+            .ratios(o.time, o.estimates, o.links_up, |l, estimator, r| {
+                let k = estimator.index();
+                edge_ratio_max[l][k] = edge_ratio_max[l][k].max(r);
+                per[k].funnel_ratio_max = per[k].funnel_ratio_max.max(r);
+                if r >= 1.0 {
+                    per[k].funnel_exceeded_ticks += 1;
                 }
-            }
-        }
+            });
         for rates in o.h_tilde_rates {
             for (per, &rate) in self.per.iter_mut().zip(rates) {
                 per.h_tilde_rate_max = per.h_tilde_rate_max.max(rate);
@@ -349,7 +326,9 @@ impl Metrics {
             let p = self.params[k];
             let steady_rho = self.edges.iter().enumerate().all(|(l, _)| {
                 !o.links_up[l]
-                    || self.funnels[l][k]
+                    || self
+                        .edge_funnels
+                        .funnel(l, [Estimator::Power, Estimator::Soc][k])
                         .is_some_and(|f| f.rho(o.time) <= STEADY_RHO_FACTOR * p.rho_inf)
             });
             let settled = o.time - self.last_change >= STEADY_TRACKING_CONSTANTS / p.k_r;
@@ -416,7 +395,7 @@ impl Metrics {
                 }
             }
             if let Some(tr) = &mut self.trace {
-                tr.sample(o, truth, &self.edges, &self.funnels);
+                tr.sample(o, truth, &self.edge_funnels);
             }
         }
     }

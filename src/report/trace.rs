@@ -5,7 +5,7 @@
 //! exactly what the report judged.
 
 use crate::report::Observation;
-use bess_agent::funnel::Funnel;
+use bess_agent::{EdgeFunnels, Estimator};
 
 /// One sampled tick. `NaN` marks "none" (no live agent, link down, no funnel).
 #[derive(Debug, Clone, Default)]
@@ -59,14 +59,9 @@ impl Trace {
         tick < self.dense || tick % self.every == 0
     }
 
-    pub(crate) fn sample(
-        &mut self,
-        o: &Observation,
-        truth: Vec<[f64; 2]>,
-        edges: &[(usize, usize)],
-        funnels: &[[Option<Funnel>; 2]],
-    ) {
+    pub(crate) fn sample(&mut self, o: &Observation, truth: Vec<[f64; 2]>, funnels: &EdgeFunnels) {
         let none = [f64::NAN; 2];
+        let edges = funnels.edges();
         let delta = edges
             .iter()
             .enumerate()
@@ -77,9 +72,11 @@ impl Trace {
                 },
             )
             .collect();
-        let rho = funnels
-            .iter()
-            .map(|f| [0, 1].map(|k| f[k].map_or(f64::NAN, |f| f.rho(o.time))))
+        let rho = (0..edges.len())
+            .map(|l| {
+                [Estimator::Power, Estimator::Soc]
+                    .map(|e| funnels.funnel(l, e).map_or(f64::NAN, |f| f.rho(o.time)))
+            })
             .collect();
         self.samples.push(TraceSample {
             time: o.time,

@@ -29,7 +29,7 @@ try {
   page.on("pageerror", (e) => errors.push(String(e)));
   await page.goto(url);
   await page.waitForFunction(
-    () => window.bessLive && window.bessLive.points.soc > 100 && window.bessLive.points.funnel > 100,
+    () => window.bessLive && window.bessLive.points.soc > 100 && window.bessLive.points["funnel-soc"] > 50,
     null,
     { timeout },
   );

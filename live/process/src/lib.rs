@@ -11,7 +11,9 @@
 //! takes no wake-up events, and its WebSocket server runs on one tokio worker
 //! thread at a lowered CPU priority. What it dropped — downsampled to the rate, or
 //! lost before it could read it — is counted per channel ([`bess_live`]) and
-//! published once a second on `bess/live_stats`.
+//! published once a second on `bess/live_stats`. Every edge's true funnel ratio
+//! |x̂_a − x̂_b| / ρ, judged over every tick as the run report judges it
+//! ([`FunnelWatch`]), goes out twenty times a second on `bess/live_funnels`.
 //!
 //! `main.rs` parses the flags and calls [`run`].
 
@@ -25,7 +27,10 @@ use bess_bus::{
     SupervisionMsg, TelemetryMsg,
 };
 use bess_config::ValidScenario;
-use bess_live::{EdgeRates, Forwarding, LiveStats, PlantWatch, LIVE_STATS_SCHEMA};
+use bess_live::{
+    EdgeRates, Forwarding, FunnelWatch, LiveStats, PlantWatch, FUNNEL_SAMPLE_SCHEMA,
+    LIVE_STATS_SCHEMA,
+};
 use bess_recorder::{ChannelInfo, Ros2Message};
 use foxglove::{Context as FoxgloveContext, PartialMetadata, RawChannel, Schema, WebSocketServer};
 use iceoryx2::port::subscriber::Subscriber;
@@ -141,6 +146,8 @@ impl<T: Forwardable> Forwarded<T> {
 
 /// Every service of a run the observer forwards.
 struct Observed {
+    /// The battery of each measurement service.
+    batteries: Vec<u32>,
     measurements: Vec<Forwarded<MeasurementMsg>>,
     setpoints: Forwarded<SetpointMsg>,
     edges: Vec<Forwarded<EdgeMsg>>,
@@ -162,6 +169,7 @@ impl Observed {
         rate: f64,
     ) -> Result<Observed> {
         Ok(Observed {
+            batteries: v.ids.clone(),
             measurements: v
                 .ids
                 .iter()
@@ -223,26 +231,25 @@ impl Observed {
         })
     }
 
-    /// One pass over every service; `stop`: a measurement said the run is over.
-    fn pump(
-        &mut self,
-        rates: &mut EdgeRates,
-        plant: &mut PlantWatch,
-        stop: &mut bool,
-    ) -> Result<usize> {
+    /// One pass over every service, every sample shown to the watches.
+    fn pump(&mut self, w: &mut Watches) -> Result<usize> {
         let mut n = 0;
-        for m in self.measurements.iter_mut() {
-            n += m.pump(|s| *stop |= s.stop == 1)?;
+        for (m, &battery) in self.measurements.iter_mut().zip(&self.batteries) {
+            n += m.pump(|s| {
+                w.stop |= s.stop == 1;
+                w.funnels.note_measurement(battery, s);
+            })?;
         }
-        n += self.setpoints.pump(|_| {})?;
+        n += self.setpoints.pump(|s| w.funnels.note_setpoint(s))?;
         for e in self.edges.iter_mut() {
-            n += e.pump(|s| rates.note(s.header.sender, s.to))?;
+            n += e.pump(|s| w.rates.note(s.header.sender, s.to))?;
         }
-        n += self.events.pump(|_| {})?;
+        n += self.events.pump(|e| w.funnels.note_event(e))?;
         n += self.telemetry.pump(|_| {})?;
-        n += self
-            .ticks
-            .pump(|t| plant.note(t.lateness_ns, t.overrun_periods))?;
+        n += self.ticks.pump(|t| {
+            w.plant.note(t.lateness_ns, t.overrun_periods);
+            w.funnels.note_plant_tick(t);
+        })?;
         n += self.supervision.pump(|_| {})?;
         n += self.status.pump(|_| {})?;
         Ok(n)
@@ -268,6 +275,52 @@ impl Observed {
         }
         t
     }
+}
+
+/// What the observer measures over every sample, not only the forwarded ones.
+struct Watches {
+    rates: EdgeRates,
+    plant: PlantWatch,
+    funnels: FunnelWatch,
+    /// A measurement said the run is over.
+    stop: bool,
+}
+
+/// A tick's funnel ratio is judged once the plant is this far past it (a quarter
+/// of a second of ticks), so that the samples of that tick from every channel are
+/// in even when an agent answers late.
+fn funnel_lag_ticks(v: &ValidScenario) -> u64 {
+    (0.25 * v.scenario.time.tick_rate_hz).ceil().max(1.0) as u64
+}
+
+/// A JSON channel of the observer's own (WebSocket only, not logged).
+fn json_channel(
+    ctx: &Arc<FoxgloveContext>,
+    channel: Channel,
+    schema_name: &str,
+    schema: &str,
+) -> Result<Arc<RawChannel>> {
+    foxglove_channel(
+        ctx,
+        &ChannelInfo {
+            topic: channel.topic(),
+            schema_name: schema_name.into(),
+            schema_encoding: "jsonschema".into(),
+            schema_data: schema.as_bytes().to_vec(),
+            message_encoding: "json".into(),
+            metadata: BTreeMap::new(),
+        },
+    )
+}
+
+fn publish_json(channel: &RawChannel, value: &impl serde::Serialize) -> Result<()> {
+    channel.log_with_meta(
+        &serde_json::to_vec(value)?,
+        PartialMetadata {
+            log_time: Some(wall_ns()),
+        },
+    );
+    Ok(())
 }
 
 fn wall_ns() -> u64 {
@@ -318,16 +371,17 @@ pub fn run(o: LiveOptions) -> Result<u8> {
     let ctx = FoxgloveContext::new();
     let rate = o.rate_hz;
     let mut observed = Observed::open(&ctx, &ns, &node, v, rate)?;
-    let stats_channel = foxglove_channel(
+    let stats_channel = json_channel(
         &ctx,
-        &ChannelInfo {
-            topic: Channel::LiveStats.topic(),
-            schema_name: "bess_hil/LiveStats".into(),
-            schema_encoding: "jsonschema".into(),
-            schema_data: LIVE_STATS_SCHEMA.as_bytes().to_vec(),
-            message_encoding: "json".into(),
-            metadata: BTreeMap::new(),
-        },
+        Channel::LiveStats,
+        "bess_hil/LiveStats",
+        LIVE_STATS_SCHEMA,
+    )?;
+    let funnels_channel = json_channel(
+        &ctx,
+        Channel::LiveFunnels,
+        "bess_hil/LiveFunnels",
+        FUNNEL_SAMPLE_SCHEMA,
     )?;
 
     let server = WebSocketServer::new()
@@ -354,18 +408,23 @@ pub fn run(o: LiveOptions) -> Result<u8> {
 
     let started = ipc::monotonic_ns();
     let cpu_start = clock::cpu_seconds(std::process::id()).unwrap_or(0.0);
-    let (mut last_sample, mut last_stats) = (started, started);
+    let (mut last_sample, mut last_stats, mut last_funnels) = (started, started, started);
     let mut seen_any = false;
     // When a measurement said the run is over: the other batteries' last
     // measurements follow within the plant's same pass, so drain a while longer.
     let mut stop_seen_at: Option<u64> = None;
-    let mut rates = EdgeRates::default();
-    let mut plant = PlantWatch::default();
+    let mut w = Watches {
+        rates: EdgeRates::default(),
+        plant: PlantWatch::default(),
+        funnels: FunnelWatch::new(v, funnel_lag_ticks(v)),
+        stop: false,
+    };
     let mut last = LiveStats::default();
     loop {
         let signalled = node.wait(Duration::from_millis(5)).is_err();
-        let mut stop = false;
-        let n = observed.pump(&mut rates, &mut plant, &mut stop)?;
+        w.stop = false;
+        let n = observed.pump(&mut w)?;
+        let stop = w.stop;
         let now = ipc::monotonic_ns();
         if n > 0 {
             last_sample = now;
@@ -377,25 +436,29 @@ pub fn run(o: LiveOptions) -> Result<u8> {
         let done = signalled
             || stop_seen_at.is_some_and(|t| now - t > 200_000_000)
             || (seen_any && (now - last_sample) as f64 / 1e9 > o.idle_exit_s);
+        // At the end every tick noted is judged: nothing more is coming.
+        w.funnels.judge(done);
+        if now - last_funnels >= 50_000_000 || done {
+            if let Some(sample) = w.funnels.take_sample() {
+                publish_json(&funnels_channel, &sample)?;
+            }
+            last_funnels = now;
+        }
         if now - last_stats >= 1_000_000_000 || done {
             last = LiveStats {
                 uptime_s: (now - started) as f64 / 1e9,
                 rate_hz: rate.max(0.0),
                 clients: server.client_count(),
                 channels: observed.tallies(),
-                edge_messages: rates.take(),
-                plant: plant.take(),
+                edge_messages: w.rates.take(),
+                plant: w.plant.take(),
                 interval_s: (now - last_stats) as f64 / 1e9,
                 cpu_utilisation: (clock::cpu_seconds(std::process::id()).unwrap_or(0.0)
                     - cpu_start)
                     / ((now - started) as f64 / 1e9).max(1e-9),
+                funnels: w.funnels.totals(),
             };
-            stats_channel.log_with_meta(
-                &serde_json::to_vec(&last)?,
-                PartialMetadata {
-                    log_time: Some(wall_ns()),
-                },
-            );
+            publish_json(&stats_channel, &last)?;
             last_stats = now;
         }
         if done {

@@ -354,7 +354,8 @@ pub fn run(o: PlantOptions) -> Result<(bess_bus::timing::TimingReport, u8)> {
         let (powers, _, _) = ipc::setpoint_columns(&in_force);
         for (i, s) in in_force.iter().enumerate() {
             let age = s.map_or(NO_SETPOINT, |s| {
-                k.saturating_sub(s.header.tick).min(254) as u8
+                k.saturating_sub(s.header.tick)
+                    .min(u64::from(ipc::AGE_SATURATED)) as u8
             });
             tick_msg.set_age(i, age);
             if s.is_some_and(|s| s.header.tick == k) {

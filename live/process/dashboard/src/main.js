@@ -54,7 +54,10 @@ class LivePlot {
       // A value that is not a number (an average over no battery) draws nothing;
       // on a log axis, values under its floor sit on the floor.
       const value = Number.isFinite(v) ? v : null;
-      this.last.set(k, this.log && value !== null ? Math.max(value, this.log.floor) : value);
+      this.last.set(
+        k,
+        this.log && value !== null ? Math.min(Math.max(value, this.log.floor), this.log.ceiling) : value,
+      );
     }
     if (this.xs.length && x < this.xs[this.xs.length - 1]) return;
     this.xs.push(x);
@@ -83,7 +86,17 @@ class LivePlot {
             x: { time: false },
             y: this.log ? { distr: 3, range: [this.log.floor, this.log.ceiling] } : {},
           },
-          axes: [{ label: this.opts.xLabel }, { label: this.opts.yLabel, size: 70 }],
+          axes: [
+            { label: this.opts.xLabel },
+            {
+              label: this.opts.yLabel,
+              size: 70,
+              // Log axes: small powers of ten as 1e-4, not rounded to 0.
+              values: this.log
+                ? (u, splits) => splits.map((v) => (v == null ? "" : v >= 0.01 ? String(v) : v.toExponential(0)))
+                : undefined,
+            },
+          ],
           series: [
             {},
             ...keys.map((k, i) => {
@@ -112,9 +125,17 @@ const plots = {
   soc: new LivePlot("soc", "SoC per battery", { yLabel: "SoC" }),
   socEstimate: new LivePlot("soc-estimate", "SoC average: estimates Ê_a,i against the true average", { yLabel: "SoC" }),
   powerEstimate: new LivePlot("power-estimate", "Power average: estimates P̂_a,i against the true average load", { yLabel: "power (p.u.)" }),
-  funnel: new LivePlot("funnel", "Largest |δ|/ρ over each agent's edges (must stay under 1; floor 10⁻³)", {
+  // Judged by the observer over every tick with both ends' estimates, as the run
+  // report does; the largest per 50 ms. A gap: the edge was not judged (link down,
+  // edge dropped, or an end without a live agent).
+  funnelPower: new LivePlot("funnel-power", "Power estimator: |P̂_a − P̂_b| / ρ per edge (must stay under 1)", {
     yLabel: "|δ|/ρ",
-    log: { floor: 1e-3, ceiling: 3 },
+    log: { floor: 1e-4, ceiling: 3 },
+    reference: { label: "ρ (ratio 1)", value: 1 },
+  }),
+  funnelSoc: new LivePlot("funnel-soc", "SoC estimator: |Ê_a − Ê_b| / ρ per edge (must stay under 1)", {
+    yLabel: "|δ|/ρ",
+    log: { floor: 1e-4, ceiling: 3 },
     reference: { label: "ρ (ratio 1)", value: 1 },
   }),
   edges: new LivePlot("edges", "Edge messages per second, per directed edge", { yLabel: "messages/s", xLabel: "observer uptime (s)" }),
@@ -156,13 +177,16 @@ function onSetpoint(m) {
   });
 }
 
-function onTelemetry(m) {
-  if (m.part !== 0) return;
-  const [power, soc] = m.local_funnel_ratio;
-  plots.funnel.push(m.header.sim_time, {
-    [`power ${m.header.sender}`]: power,
-    [`SoC ${m.header.sender}`]: soc,
-  });
+/** The observer's per-edge funnel ratios: the largest since its previous sample. */
+function onLiveFunnels(f) {
+  const power = {};
+  const soc = {};
+  for (const [edge, [p, e]] of Object.entries(f.ratio_max)) {
+    power[`edge ${edge}`] = p ?? NaN;
+    soc[`edge ${edge}`] = e ?? NaN;
+  }
+  plots.funnelPower.push(f.sim_time_h, power);
+  plots.funnelSoc.push(f.sim_time_h, soc);
 }
 
 /** The scenario's timeline, announced when the plant's clock reaches it. */
@@ -254,14 +278,15 @@ async function main() {
     const bytes = new Uint8Array(data.buffer, data.byteOffset, data.byteLength);
     state.messages[sub.topic] = (state.messages[sub.topic] ?? 0) + 1;
     if (!sub.reader) {
-      if (sub.topic === "bess/live_stats") onLiveStats(JSON.parse(new TextDecoder().decode(bytes)));
+      const json = () => JSON.parse(new TextDecoder().decode(bytes));
+      if (sub.topic === "bess/live_stats") onLiveStats(json());
+      else if (sub.topic === "bess/live_funnels") onLiveFunnels(json());
       return;
     }
     const m = sub.reader.readMessage(bytes);
     m.topic = sub.topic;
     if (sub.topic.startsWith("bess/measurement/")) onMeasurement(m);
     else if (sub.topic === "bess/setpoint") onSetpoint(m);
-    else if (sub.topic === "bess/telemetry") onTelemetry(m);
     else if (sub.topic === "bess/plant_tick") onPlantTick(m);
     else if (sub.topic === "bess/recorder_status") onRecorderStatus(m);
     else if (sub.topic === "bess/agent_event" || sub.topic === "bess/supervision") {
