@@ -350,6 +350,7 @@ fn an_independent_foxglove_client_sees_the_logged_samples() {
     let report = read_json(&out.join("report.json"));
     let funnels = &stats["funnels"];
     assert_eq!(funnels["ticks_total"], report["ticks"], "{funnels}");
+    assert_eq!(funnels["first_tick"], 0, "started with the run, it saw tick 0");
     let late = funnels["late_total"].as_u64().expect("late_total");
     let published = topics[&Channel::LiveFunnels.topic()]["messages"]
         .as_array()
@@ -448,7 +449,8 @@ fn an_observer_killed_mid_run_is_replaced_and_the_run_goes_on() {
     let second_stats = out.join("second.json");
     let (mut second, second_lines) = spawn_lines(
         Command::new(env!("CARGO_BIN_EXE_bess-hil"))
-            .args(["live", "--run-id", &run_id, "--scenario", "default"])
+            // No --scenario: the run's card names it.
+            .args(["live", "--run-id", &run_id])
             .args(["--addr", "127.0.0.1:0", "--stats-out"])
             .arg(&second_stats),
     );
@@ -471,6 +473,8 @@ fn an_observer_killed_mid_run_is_replaced_and_the_run_goes_on() {
         received > 1000,
         "the second observer saw only {received} measurements"
     );
+    // It says it came late: funnel restarts before then are unknown to it.
+    assert!(stats["funnels"]["first_tick"].as_u64() > Some(0), "{stats}");
     assert_eq!(m["lost"], 0);
 
     let report = read_json(&out.join("summary.json"));
@@ -485,12 +489,19 @@ fn an_observer_killed_mid_run_is_replaced_and_the_run_goes_on() {
         common::shm_files_of(&run_id)
     );
 
-    // The run is over: attaching now is refused, and creates nothing.
-    let late = common::bess_hil(&["live", "--run-id", &run_id, "--scenario", "default"]);
-    let err = common::text(&late.stderr);
-    assert_eq!(late.status.code(), Some(2), "{err}");
-    assert!(err.contains("no run") && err.contains(&run_id), "{err}");
-    assert!(common::shm_files_of(&run_id).is_empty());
+    // The run is over: attaching now is refused, and creates nothing — by name
+    // (its card went with its namespace files) or with the scenario given.
+    assert!(!bess_bus::scenario_card(&run_id).exists());
+    for args in [
+        vec!["live", "--run-id", &run_id],
+        vec!["live", "--run-id", &run_id, "--scenario", "default"],
+    ] {
+        let late = common::bess_hil(&args);
+        let err = common::text(&late.stderr);
+        assert_eq!(late.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains("no run") && err.contains(&run_id), "{err}");
+        assert!(common::shm_files_of(&run_id).is_empty());
+    }
 }
 
 /// Debian's Chromium, installed if it is missing and we may (CI installs it up

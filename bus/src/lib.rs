@@ -65,7 +65,10 @@ pub use agent_to_observers::{
 pub use agent_to_plant::{setpoint_columns, SetpointColumns, SetpointMsg};
 pub use channel::{edge_readers, Channel, Wake};
 pub use header::{HasHeader, Header, SequenceGaps, LAUNCHER_ID, PLANT_ID, RECORDER_ID};
-pub use namespace::{remove_namespace_files, sanitize_run_id, send, stall_buffer, Ipc, Namespace};
+pub use namespace::{
+    read_scenario_card, remove_namespace_files, sanitize_run_id, scenario_card, send, stall_buffer,
+    write_scenario_card, Ipc, Namespace,
+};
 pub use plant_to_agent::MeasurementMsg;
 pub use plant_to_observers::{InForce, PlantTickMsg, AGE_SATURATED, NO_SETPOINT};
 pub use process::sys::{die_with_parent, monotonic_ns};

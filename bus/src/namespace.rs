@@ -425,6 +425,34 @@ fn wake_name(target: Option<u32>, batteries: usize) -> (String, usize) {
     }
 }
 
+/// Where iceoryx2 keeps its files besides `/dev/shm`.
+const ICEORYX2_ROOT: &str = "/tmp/iceoryx2";
+
+/// The card that names the scenario file a running run's processes read: how
+/// `bess-hil live --run-id ID` finds the run's batteries and graph. It is written
+/// among the run's namespace files, with their prefix, so it goes with them
+/// ([`remove_namespace_files`]) and is seen only where the run's iceoryx2 files are.
+pub fn scenario_card(run_id: &str) -> std::path::PathBuf {
+    std::path::Path::new(ICEORYX2_ROOT)
+        .join(format!("bess_{}_scenario_card", sanitize_run_id(run_id)))
+}
+
+/// Writes run `run_id`'s [`scenario_card`]: the absolute path of `scenario`.
+pub fn write_scenario_card(run_id: &str, scenario: &std::path::Path) -> Result<()> {
+    let absolute = std::path::absolute(scenario)
+        .with_context(|| format!("the path of {}", scenario.display()))?;
+    let card = scenario_card(run_id);
+    std::fs::create_dir_all(ICEORYX2_ROOT).with_context(|| format!("creating {ICEORYX2_ROOT}"))?;
+    std::fs::write(&card, absolute.as_os_str().as_encoded_bytes())
+        .with_context(|| format!("writing {}", card.display()))
+}
+
+/// The scenario file run `run_id` plays, if its card is there.
+pub fn read_scenario_card(run_id: &str) -> Option<std::path::PathBuf> {
+    let text = std::fs::read_to_string(scenario_card(run_id)).ok()?;
+    Some(std::path::PathBuf::from(text))
+}
+
 /// Removes every file iceoryx2 left for run `run_id` (it keeps a small global
 /// management segment per prefix even after a clean stop, and a SIGKILLed process
 /// leaves its segments behind). Call only when no process of the run is alive.
@@ -442,10 +470,10 @@ pub fn remove_namespace_files(run_id: &str) -> usize {
         removed += ok.is_ok() as usize;
     };
     for dir in [
-        "/dev/shm",
-        "/tmp/iceoryx2",
-        "/tmp/iceoryx2/services",
-        "/tmp/iceoryx2/nodes",
+        "/dev/shm".to_string(),
+        ICEORYX2_ROOT.to_string(),
+        format!("{ICEORYX2_ROOT}/services"),
+        format!("{ICEORYX2_ROOT}/nodes"),
     ] {
         for e in std::fs::read_dir(dir)
             .into_iter()
@@ -457,7 +485,7 @@ pub fn remove_namespace_files(run_id: &str) -> usize {
         }
     }
     // Node directories are named by node id and hold prefixed files.
-    for node_dir in std::fs::read_dir("/tmp/iceoryx2/nodes")
+    for node_dir in std::fs::read_dir(format!("{ICEORYX2_ROOT}/nodes"))
         .into_iter()
         .flatten()
         .flatten()

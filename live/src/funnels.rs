@@ -39,6 +39,10 @@ pub struct FunnelSample {
 /// The watch's account since it started (in `bess/live_stats`).
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct FunnelTotals {
+    /// The first plant tick the watch saw. Above 0 (an observer attached to a
+    /// running run) the funnel restarts before it were not seen: an edge restarted
+    /// then is judged against its initial funnel until its next restart.
+    pub first_tick: Option<u64>,
     /// Plant ticks judged.
     pub ticks_total: u64,
     /// Samples that came after their tick was judged (an agent event is then
@@ -65,6 +69,7 @@ pub struct FunnelWatch {
     /// Plant ticks not yet judged.
     plant_ticks: BTreeMap<u64, PlantTickMsg>,
     newest_plant_tick: Option<u64>,
+    first_tick: Option<u64>,
     /// The last tick judged.
     judged: Option<u64>,
     window: Vec<[Option<f64>; 2]>,
@@ -96,6 +101,7 @@ impl FunnelWatch {
             events: BTreeMap::new(),
             plant_ticks: BTreeMap::new(),
             newest_plant_tick: None,
+            first_tick: None,
             judged: None,
             window: vec![[None; 2]; edges],
             window_ticks: 0,
@@ -160,6 +166,7 @@ impl FunnelWatch {
         if !self.late(k) {
             self.plant_ticks.insert(k, *t);
             self.newest_plant_tick = Some(self.newest_plant_tick.map_or(k, |n| n.max(k)));
+            self.first_tick = Some(self.first_tick.map_or(k, |f| f.min(k)));
         }
     }
 
@@ -272,6 +279,7 @@ impl FunnelWatch {
 
     pub fn totals(&self) -> FunnelTotals {
         FunnelTotals {
+            first_tick: self.first_tick,
             ticks_total: self.ticks_total,
             late_total: self.late_total,
             ratio_max: self
@@ -390,7 +398,7 @@ mod tests {
         assert_eq!((s.tick, s.ticks), (2, 2));
         assert!(s.ratio_max.values().all(|r| r[1] == Some(0.0)));
         let t = w.totals();
-        assert_eq!((t.ticks_total, t.late_total), (3, 0));
+        assert_eq!((t.first_tick, t.ticks_total, t.late_total), (Some(0), 3, 0));
         assert_eq!(t.ratio_max.len(), v.graph.edges().len());
     }
 

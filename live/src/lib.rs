@@ -243,6 +243,7 @@ pub const LIVE_STATS_SCHEMA: &str = r#"{
     "interval_s": {"type": "number"},
     "cpu_utilisation": {"type": "number"},
     "funnels": {"type": "object", "properties": {
+      "first_tick": {"type": ["integer", "null"]},
       "ticks_total": {"type": "integer"}, "late_total": {"type": "integer"},
       "ratio_max": {"type": "object", "additionalProperties": {
         "type": "array", "items": {"type": "number"}

@@ -11,9 +11,11 @@ pub struct Args {
     pub run_id: String,
     /// The scenario the run plays: a built-in name, or the file the run read (with
     /// --ticks or --tick-rate-hz that is OUT/scenario.toml: the services' QoS
-    /// depend on the tick rate).
+    /// depend on the tick rate). Default: the one the run's card names (every
+    /// `bess-hil run` on this host leaves one with its namespace files while it
+    /// goes).
     #[arg(long)]
-    pub scenario: String,
+    pub scenario: Option<String>,
     /// Foxglove WebSocket address; the dashboard is served at port + 1. Anything
     /// but 127.0.0.1 exposes every sample of the run, unauthenticated.
     #[arg(long, default_value = bess_live::DEFAULT_ADDR)]
@@ -28,7 +30,25 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let (_, source) = bess_hil::scenarios::load(&a.scenario)?;
+    let scenario = match &a.scenario {
+        Some(s) => s.clone(),
+        None => {
+            let card = bess_bus::scenario_card(&a.run_id);
+            let Some(path) = bess_bus::read_scenario_card(&a.run_id) else {
+                return Err(bess_bus::fail(
+                    bess_bus::exit::ERROR,
+                    format!(
+                        "no run {:?} is going on this host: it has no scenario card ({}); \
+                         check the id bess-hil run printed, or name the scenario with --scenario",
+                        bess_bus::sanitize_run_id(&a.run_id),
+                        card.display()
+                    ),
+                ));
+            };
+            path.to_string_lossy().into_owned()
+        }
+    };
+    let (_, source) = bess_hil::scenarios::load(&scenario)?;
     // Ctrl-C reaches bess-live too (same process group); this process stays to
     // remove its scratch copy of a built-in scenario.
     bess_bus::process::sys::catch_stop_signals();

@@ -651,8 +651,12 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
             contracts[index].as_deref(),
         )
     };
-    // The launcher's own port: crash and respawn notices to the plant.
-    let ports = ns.node("bess_launcher").and_then(|node| {
+    // The launcher's own port: crash and respawn notices to the plant. With it
+    // the card `bess-hil live --run-id` reads to attach (it goes with the
+    // namespace files).
+    let ports = bess_bus::write_scenario_card(&run_id, o.scenario_path)
+        .and_then(|()| ns.node("bess_launcher"));
+    let ports = ports.and_then(|node| {
         let notices = ns.supervision_publisher(&node)?;
         let requests = ns.supervision_subscriber(&node)?;
         Ok((node, notices, requests))

@@ -224,6 +224,14 @@ function onLiveStats(s) {
     (a, c) => ({ d: a.d + c.downsampled, l: a.l + c.lost, f: a.f + c.forwarded }),
     { d: 0, l: 0, f: 0 },
   );
+  const first = s.funnels.first_tick;
+  if (first > 0) {
+    const notice = document.getElementById("notice");
+    notice.hidden = false;
+    notice.textContent =
+      `This observer attached at tick ${first}: funnel restarts before then were not seen, ` +
+      "so an edge restarted earlier is judged against its initial funnel until its next restart.";
+  }
   document.getElementById("dropped").textContent =
     `observer: ${total.f} forwarded, ${total.d} downsampled (rate ${s.rate_hz} Hz per series), ${total.l} lost`;
 }
