@@ -8,14 +8,13 @@ mod common;
 
 use bess_bus::{Channel, MeasurementMsg, SetpointMsg};
 use bess_recorder::Log;
+use common::procs::{address_after, spawn_lines, wait_exit, Reaped};
 use common::Scratch;
 use serde_json::Value;
 use std::collections::{BTreeMap, HashMap, HashSet};
-use std::io::BufRead;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use std::process::{Command, Stdio};
+use std::time::Duration;
 
 /// Realtime runs, Node.js and Chromium side by side on two cores would judge the
 /// machine, not the observer: one test at a time.
@@ -44,65 +43,6 @@ fn client_dir() -> PathBuf {
         }
     });
     dir
-}
-
-/// Kills a child when the test ends, also when it fails.
-struct Reaped(Child);
-impl Drop for Reaped {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-/// Spawns a process with its stdout read line by line in a thread; the lines
-/// arrive on the receiver (and are echoed, for the test's log).
-fn spawn_lines(c: &mut Command) -> (Reaped, mpsc::Receiver<String>) {
-    let mut child = c.stdout(Stdio::piped()).spawn().expect("spawn");
-    let stdout = child.stdout.take().expect("stdout");
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in std::io::BufReader::new(stdout)
-            .lines()
-            .map_while(|l| l.ok())
-        {
-            println!("| {line}");
-            let _ = tx.send(line);
-        }
-    });
-    (Reaped(child), rx)
-}
-
-/// Waits for a line containing `marker` and returns the address after it
-/// (`ws://ADDR` or `http://ADDR/`).
-fn address_after(rx: &mpsc::Receiver<String>, marker: &str) -> String {
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while Instant::now() < deadline {
-        if let Ok(line) = rx.recv_timeout(Duration::from_millis(200)) {
-            if let Some(rest) = line.split(marker).nth(1) {
-                return rest
-                    .split(|c: char| c.is_whitespace() || c == '/')
-                    .next()
-                    .unwrap_or_default()
-                    .to_string();
-            }
-        }
-    }
-    panic!("no line with {marker:?} within 60 s");
-}
-
-fn wait_exit(child: &mut Reaped, limit: Duration) -> std::process::ExitStatus {
-    let deadline = Instant::now() + limit;
-    loop {
-        if let Some(s) = child.0.try_wait().expect("wait") {
-            return s;
-        }
-        assert!(
-            Instant::now() < deadline,
-            "process did not end within {limit:?}"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
 }
 
 fn read_json(path: &Path) -> Value {
@@ -350,7 +290,10 @@ fn an_independent_foxglove_client_sees_the_logged_samples() {
     let report = read_json(&out.join("report.json"));
     let funnels = &stats["funnels"];
     assert_eq!(funnels["ticks_total"], report["ticks"], "{funnels}");
-    assert_eq!(funnels["first_tick"], 0, "started with the run, it saw tick 0");
+    assert_eq!(
+        funnels["first_tick"], 0,
+        "started with the run, it saw tick 0"
+    );
     let late = funnels["late_total"].as_u64().expect("late_total");
     let published = topics[&Channel::LiveFunnels.topic()]["messages"]
         .as_array()

@@ -2,6 +2,8 @@
 //! changed in code, and play it with the deterministic runner.
 #![allow(dead_code)]
 
+pub mod hosts;
+pub mod procs;
 pub mod proof;
 
 /// The scenario's graph edges `(a, b)` (battery indices) whose two agents are
