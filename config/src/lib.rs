@@ -16,6 +16,7 @@
 mod dynamics;
 mod error;
 pub mod graph;
+pub mod hosts;
 mod load;
 mod schema;
 mod validate;
@@ -23,6 +24,7 @@ mod validate;
 pub use dynamics::soc_step;
 pub use error::{ConfigError, Problem};
 pub use graph::Graph;
+pub use hosts::{placement, Placement};
 pub use load::{HermiteSpline, LoadProfile};
 pub use schema::*;
 pub use validate::{
