@@ -97,6 +97,7 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
                 require_space: false,
                 agent_programs: vec![(o.battery, o.program.clone())],
                 live: Default::default(),
+                hosts: None,
             },
         )
     };

@@ -1,7 +1,7 @@
 //! Runs across hosts, on hosts simulated on this machine (root only): network
 //! namespaces joined by veth pairs, each with private `/dev/shm` and
-//! `/tmp/iceoryx2` ([`common::hosts`]). This tier holds the harness's own test
-//! so far: the bridge that carries a run across hosts is issue 12's next step.
+//! `/tmp/iceoryx2` ([`common::hosts`]), a `bess-bridge` on each carrying the
+//! run's samples over zenoh on their veth.
 
 mod common;
 
@@ -122,4 +122,115 @@ fn namespaced_hosts_share_no_services_and_reach_each_other_only_over_their_link(
             "holder {pid} still runs"
         );
     }
+}
+
+/// The hosts file the tests use: `default` split over the harness's first link
+/// (plant, 1 and 2 on host a = 10.213.1.1; 3 and 4 on host b = 10.213.1.2).
+fn two_hosts_file() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("config/hosts/default-two-hosts.toml")
+}
+
+/// Lockstep `default` with batteries 3 and 4 on another host: every setpoint and
+/// the report bit-identical to `sim`, the log complete with nothing lost, and
+/// nothing left on either host or the machine.
+#[test]
+fn lockstep_across_two_hosts_is_bit_identical_to_sim() {
+    if !is_root() {
+        eprintln!("skipped: network namespaces need root (CI runs as root)");
+        return;
+    }
+    common::ensure_bridge_built();
+    let bin = env!("CARGO_BIN_EXE_bess-hil");
+    let file = two_hosts_file();
+    let out = Scratch::new("multihost-lockstep");
+    let run_id = format!("mhlock{}", std::process::id());
+    let hosts = Hosts::new("bml", 2);
+    // Host b first: its bridge and agents wait for the plant.
+    let (mut b, b_lines) = spawn_lines(
+        hosts
+            .command(1, bin)
+            .args(["host", "b", "--hosts"])
+            .arg(&file)
+            .args(["--scenario", "default", "--run-id", &run_id])
+            .args(["--mode", "lockstep"]),
+    );
+    address_after(&b_lines, "ready on tcp/");
+    let t0 = std::time::Instant::now();
+    let a = hosts
+        .command(0, bin)
+        .args(["run", "default", "--mode", "lockstep", "--hosts"])
+        .arg(&file)
+        .args(["--run-id", &run_id, "--out"])
+        .arg(&*out)
+        .output()
+        .expect("bess-hil run on host a");
+    let wall = t0.elapsed();
+    let said = format!(
+        "{}{}",
+        String::from_utf8_lossy(&a.stdout),
+        String::from_utf8_lossy(&a.stderr)
+    );
+    assert!(a.status.success(), "the run on host a:\n{said}");
+    let b_status = wait_exit(&mut b, Duration::from_secs(30));
+    assert!(b_status.success(), "host b: {b_status}");
+
+    let v = common::load("default");
+    let mut sim = bess_hil::Sim::new(&v);
+    sim.setpoint_log = Some(Vec::new());
+    while !sim.done() {
+        sim.step();
+    }
+    let expected = common::setpoint_log_of(&mut sim);
+    let (log, files) = bess_hil::replay::load(&[out.join("run.mcap")]).expect("a readable log");
+    let got = common::logged_setpoints(&log);
+    assert_eq!(got.len(), 4 * 20_000);
+    common::assert_setpoints_identical(&got, &expected);
+    let mut sim_r = serde_json::to_value(sim.report()).expect("json");
+    sim_r["scenario"] = serde_json::json!("default");
+    let strip = |mut r: serde_json::Value| {
+        if let Some(o) = r.as_object_mut() {
+            for k in ["timing", "agents", "recording", "schedulability"] {
+                o.remove(k);
+            }
+        }
+        r
+    };
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("report"))
+            .expect("JSON");
+    assert_eq!(strip(report.clone()), sim_r, "the run's report vs sim's");
+    let replayed = bess_hil::replay::report(&log, &files).expect("replay");
+    assert_eq!(
+        strip(serde_json::to_value(&replayed).expect("json")),
+        sim_r,
+        "replayed from the log"
+    );
+    assert!(log.complete);
+    assert_eq!(report["recording"]["lost"], 0, "{}", report["recording"]);
+    // Every edge message of the remote agents is in the log: the same count as sim's.
+    let edges_logged = log
+        .messages
+        .iter()
+        .filter(|m| m.topic.starts_with("bess/edge/"))
+        .count();
+    let sim_messages: u64 = sim_r["estimators"]
+        .as_array()
+        .expect("estimators")
+        .iter()
+        .flat_map(|e| e["events"].as_array().cloned().unwrap_or_default())
+        .map(|d| d["messages_on_wire"].as_u64().unwrap_or(0))
+        .sum();
+    assert_eq!(
+        edges_logged as u64, sim_messages,
+        "edge messages logged vs sim's"
+    );
+    println!(
+        "lockstep across 2 hosts: {} ticks in {:.2} s ({:.0} ticks/s), setpoints and report bit-identical to sim, {edges_logged} edge messages, 0 lost",
+        20_000,
+        wall.as_secs_f64(),
+        20_000.0 / wall.as_secs_f64()
+    );
+    drop(hosts);
+    assert!(Hosts::existing("bml").is_empty());
+    assert!(common::shm_files_of(&run_id).is_empty());
 }

@@ -89,6 +89,120 @@ pub fn routes(v: &ValidScenario, p: &Placement, from: usize, to: usize) -> Vec<R
     out
 }
 
+/// The zenoh key host `from` puts on for host `to` (host names), in run `run_id`:
+/// one ordered stream per pair, so a sample never overtakes one sent before it.
+pub fn link_key(run_id: &str, from: &str, to: &str) -> String {
+    format!("bess/{run_id}/link/{from}/{to}")
+}
+
+/// What host `me` subscribes to: every stream to it.
+pub fn inbox_key(run_id: &str, me: &str) -> String {
+    format!("bess/{run_id}/link/*/{me}")
+}
+
+/// The sending host's name in a [`link_key`].
+pub fn sender_of_key(key: &str) -> Option<&str> {
+    let mut parts = key.rsplitn(3, '/');
+    let _to = parts.next()?;
+    parts.next()
+}
+
+/// The channels a bridge carries and their tag on the wire.
+const TAGS: [(u8, &str); 5] = [
+    (1, "measurement"),
+    (2, "setpoint"),
+    (3, "edge"),
+    (4, "agent_event"),
+    (5, "telemetry"),
+];
+
+fn tag_of(c: Channel) -> Option<u8> {
+    let name = match c {
+        Channel::Measurement(_) => "measurement",
+        Channel::Setpoint => "setpoint",
+        Channel::Edge(_) => "edge",
+        Channel::AgentEvent => "agent_event",
+        Channel::Telemetry => "telemetry",
+        _ => return None,
+    };
+    TAGS.iter().find(|(_, n)| *n == name).map(|(t, _)| *t)
+}
+
+/// A sample on the wire between bridges: the channel's tag (u8), its id (u32 LE;
+/// 0 for a fixed channel), the sample's CDR encoding (the log's own, so the
+/// header with its sequence number crosses unchanged).
+pub fn envelope(c: Channel, cdr: &[u8]) -> Option<Vec<u8>> {
+    let id = match c {
+        Channel::Measurement(id) | Channel::Edge(id) => id,
+        _ => 0,
+    };
+    let mut out = Vec::with_capacity(5 + cdr.len());
+    out.push(tag_of(c)?);
+    out.extend_from_slice(&id.to_le_bytes());
+    out.extend_from_slice(cdr);
+    Some(out)
+}
+
+/// Why an envelope is refused.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum EnvelopeError {
+    Short(usize),
+    UnknownTag(u8),
+}
+
+impl std::fmt::Display for EnvelopeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            EnvelopeError::Short(n) => write!(f, "an envelope of {n} bytes (at least 5)"),
+            EnvelopeError::UnknownTag(t) => write!(f, "unknown channel tag {t}"),
+        }
+    }
+}
+
+impl std::error::Error for EnvelopeError {}
+
+/// The channel and the CDR bytes of an [`envelope`].
+pub fn open_envelope(bytes: &[u8]) -> Result<(Channel, &[u8]), EnvelopeError> {
+    let (&tag, rest) = bytes.split_first().ok_or(EnvelopeError::Short(0))?;
+    let (id, cdr) = rest
+        .split_first_chunk::<4>()
+        .ok_or(EnvelopeError::Short(bytes.len()))?;
+    let id = u32::from_le_bytes(*id);
+    let c = match TAGS.iter().find(|(t, _)| *t == tag).map(|(_, n)| *n) {
+        Some("measurement") => Channel::Measurement(id),
+        Some("setpoint") => Channel::Setpoint,
+        Some("edge") => Channel::Edge(id),
+        Some("agent_event") => Channel::AgentEvent,
+        Some("telemetry") => Channel::Telemetry,
+        _ => return Err(EnvelopeError::UnknownTag(tag)),
+    };
+    Ok((c, cdr))
+}
+
+/// Whether host `g`'s sample of `channel` from `sender` is read on host `x`.
+pub fn is_routed(
+    v: &ValidScenario,
+    p: &Placement,
+    g: usize,
+    x: usize,
+    channel: Channel,
+    sender: u32,
+) -> bool {
+    routes(v, p, g, x)
+        .iter()
+        .any(|r| r.channel == channel && r.senders.contains(&sender))
+}
+
+/// The host a sender's samples come from: the plant's for the plant, the agent's
+/// host for a battery.
+pub fn origin(p: &Placement, sender: u32) -> Option<usize> {
+    if sender == PLANT_ID {
+        Some(p.plant)
+    } else {
+        p.host_of(sender)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -145,6 +259,29 @@ mod tests {
         assert!(routes(&v, &p, 0, 7).is_empty());
         let wakes: Vec<_> = routes(&v, &p, 0, 1).iter().map(|r| r.wake).collect();
         assert_eq!(wakes, [Some(Wake::Agent(3)), Some(Wake::Agent(4)), None]);
+    }
+
+    #[test]
+    fn envelopes_round_trip_and_refuse_what_is_not_one() {
+        for c in [
+            Channel::Measurement(7),
+            Channel::Setpoint,
+            Channel::Edge(64),
+            Channel::AgentEvent,
+            Channel::Telemetry,
+        ] {
+            let e = envelope(c, b"cdr").expect("carried");
+            assert_eq!(open_envelope(&e), Ok((c, &b"cdr"[..])), "{c}");
+        }
+        assert_eq!(envelope(Channel::PlantTick, b""), None, "stays home");
+        assert_eq!(open_envelope(&[1, 0, 0]), Err(EnvelopeError::Short(3)));
+        assert_eq!(open_envelope(&[]), Err(EnvelopeError::Short(0)));
+        assert_eq!(
+            open_envelope(&[9, 0, 0, 0, 0]),
+            Err(EnvelopeError::UnknownTag(9))
+        );
+        assert_eq!(sender_of_key(&link_key("r1", "b", "a")), Some("b"));
+        assert_eq!(inbox_key("r1", "a"), "bess/r1/link/*/a");
     }
 
     #[test]

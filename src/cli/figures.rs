@@ -33,6 +33,7 @@ pub fn figures(out: &Path) -> Result<()> {
                 require_space: false,
                 agent_programs: Vec::new(),
                 live: Default::default(),
+                hosts: None,
             },
         )?;
         if outcome.code != bess_bus::exit::OK {

@@ -8,6 +8,7 @@ pub mod compare;
 pub mod conformance;
 pub mod figures;
 pub mod gates;
+pub mod host;
 pub mod live;
 pub mod recover;
 pub mod replay;
@@ -59,6 +60,9 @@ pub enum Command {
     /// (Foxglove, Lichtblick) and a built-in dashboard page, as a read-only observer
     /// the run never waits for (`bess-hil run --live` starts one with the run).
     Live(live::Args),
+    /// One other host of a run across hosts (`bess-hil run --hosts` on the plant's
+    /// host): starts this host's bridge and agents and waits for the run's end.
+    Host(host::Args),
     /// Rewrite a killed recorder's file (no summary, no index) as a complete MCAP
     /// file: every message up to the last complete chunk, indexed.
     Recover(recover::Args),
@@ -338,6 +342,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Check(a) => check::run(a)?,
         Command::Run(a) => run::run(*a)?,
         Command::Live(a) => live::run(a)?,
+        Command::Host(a) => host::run(a)?,
         Command::Recover(a) => recover::run(a)?,
         Command::Figures { out } => figures::figures(&out)?,
         Command::Baseline { what } => baseline::baseline(what)?,

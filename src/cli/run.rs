@@ -53,6 +53,12 @@ pub struct Args {
     pub agent_program: Vec<(u32, bess_config::AgentProgram)>,
     #[command(flatten)]
     pub live: bess_hil::launch::live::LiveArgs,
+    /// Run across hosts: this machine is the hosts file's plant host (plant,
+    /// recorder, its own agents and its bridge); start each other host with
+    /// `bess-hil host NAME --hosts FILE --scenario SCENARIO --run-id ID` (the same
+    /// run id). See config/README.md for the file.
+    #[arg(long, value_name = "FILE")]
+    pub hosts: Option<PathBuf>,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -73,6 +79,7 @@ pub fn run(a: Args) -> Result<()> {
         max_p99_lateness_us,
         agent_program,
         live,
+        hosts,
     } = a;
     let (mut v, source) = bess_hil::scenarios::load(&scenario)?;
     let mut path = bess_hil::scenarios::as_file(&source, &out)?;
@@ -86,6 +93,9 @@ pub fn run(a: Args) -> Result<()> {
         max_p99_lateness_us,
     };
     gates.check_values()?;
+    let hosts = hosts
+        .map(|h| bess_hil::launch::hosts::Hosts::load(&h, &v))
+        .transpose()?;
     let outcome = bess_hil::launch::run(
         &v,
         bess_hil::launch::RunOptions {
@@ -102,6 +112,7 @@ pub fn run(a: Args) -> Result<()> {
             require_space: supervision.require_space,
             agent_programs: agent_program,
             live,
+            hosts,
         },
     )?;
     let report = outcome.report;

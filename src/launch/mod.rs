@@ -10,6 +10,7 @@
 
 use bess_bus::{exit, fail, Mode, OverrunPolicy};
 pub mod agents;
+pub mod hosts;
 pub mod live;
 pub mod supervisor;
 
@@ -46,6 +47,9 @@ pub struct RunOptions<'a> {
     pub agent_programs: Vec<(u32, bess_config::AgentProgram)>,
     /// Start the live observer with the run.
     pub live: live::LiveArgs,
+    /// A run across hosts: this is the plant's host; only its agents start here,
+    /// with its bridge (`bess-hil host` starts the others').
+    pub hosts: Option<hosts::Hosts>,
 }
 
 /// `bess-hil run` real-time flags, handed to each child as its own flags.
@@ -420,6 +424,8 @@ struct AgentSupervisor {
     /// Batteries the timeline kills: their SIGKILL is planned, not a crash.
     planned_kills: Vec<u32>,
     ids: Vec<u32>,
+    /// Per battery: its agent runs on another host (not ours to restart).
+    remote: Vec<bool>,
 }
 
 impl AgentSupervisor {
@@ -537,6 +543,13 @@ impl AgentSupervisor {
             else {
                 continue;
             };
+            if self.remote[i] {
+                eprintln!(
+                    "bess-hil: battery {} runs on another host: restarting it there is not supported yet",
+                    m.battery
+                );
+                continue;
+            }
             let child = spawn(i)
                 .spawn()
                 .with_context(|| format!("restarting bess-agent {}", m.battery))?;
@@ -694,6 +707,26 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
             return Err(e);
         }
     };
+    // Across hosts: this host's bridge, before the plant announces anything.
+    let mut bridge = match o
+        .hosts
+        .as_ref()
+        .map(|h| hosts::start_bridge(h, h.placement.plant, scenario, &run_id))
+        .transpose()
+    {
+        Ok(b) => b,
+        Err(e) => {
+            if let Some(mut r) = recorder {
+                stop_recorder(&mut r);
+            }
+            if let Some(l) = observer.as_mut() {
+                l.stop();
+            }
+            drop((notices, requests, node));
+            bess_bus::remove_namespace_files(&run_id);
+            return Err(e);
+        }
+    };
     let plant = Command::new(&plant_bin)
         .args([
             "--scenario",
@@ -714,6 +747,9 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
     let plant = match plant {
         Ok(p) => p,
         Err(e) => {
+            if let Some(b) = bridge.as_mut() {
+                b.terminate(Duration::from_secs(2));
+            }
             if let Some(mut r) = recorder {
                 stop_recorder(&mut r);
             }
@@ -730,7 +766,19 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         agents: Vec::new(),
         recorder,
     };
-    for index in 0..v.len() {
+    // Agents on other hosts: `bess-hil host` starts and watches those.
+    let remote: Vec<bool> = (0..v.len())
+        .map(|i| {
+            o.hosts
+                .as_ref()
+                .is_some_and(|h| !h.runs_here(v, i, h.placement.plant))
+        })
+        .collect();
+    for (index, &elsewhere) in remote.iter().enumerate() {
+        if elsewhere {
+            procs.agents.push(None);
+            continue;
+        }
         match agent_command(index).spawn() {
             Ok(child) => procs.agents.push(Some(Proc::new(
                 format!("bess-agent {}", v.ids[index]),
@@ -738,6 +786,9 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
             ))),
             Err(e) => {
                 procs.stop(true);
+                if let Some(b) = bridge.as_mut() {
+                    b.terminate(Duration::from_secs(2));
+                }
                 if let Some(r) = procs.recorder.as_mut() {
                     stop_recorder(r);
                 }
@@ -770,6 +821,7 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         seq: 0,
         planned_kills,
         ids: v.ids.clone(),
+        remote,
     };
 
     // Supervise until the plant exits or the run must stop.
@@ -836,6 +888,14 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
     // told now. Either way every process is gone within STOP_WITHIN.
     let decided = stop.is_some() || procs.plant.status.is_some_and(|s| !s.success());
     let killed = procs.stop(decided);
+    // The bridge passes the remote agents' last samples on, then leaves.
+    if let Some(b) = bridge.as_mut() {
+        hosts::stop_bridge(b, Duration::from_secs(3));
+        if !b.status.is_some_and(|s| s.success()) {
+            let how = b.status.map_or("unknown".into(), describe);
+            failures.push(format!("{} ended ({how})", b.name));
+        }
+    }
     if let Some(r) = procs.recorder.as_mut() {
         if r.status.is_none() {
             stop_recorder(r);

@@ -100,6 +100,29 @@ pub fn bess_hil(args: &[&str]) -> Output {
         .expect("start bess-hil")
 }
 
+/// `bess-bridge` (zenoh: not in `cargo build`'s default members) for the
+/// multi-host tests, built once if it is missing.
+pub fn ensure_bridge_built() {
+    ensure_built();
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let exe = Path::new(env!("CARGO_BIN_EXE_bess-hil"));
+        if exe.with_file_name("bess-bridge").exists() {
+            return;
+        }
+        let mut c = Command::new(env!("CARGO"));
+        c.args(["build", "-p", "bess-bridge-process"])
+            .current_dir(env!("CARGO_MANIFEST_DIR"));
+        if exe.parent().is_some_and(|d| d.ends_with("release")) {
+            c.arg("--release");
+        }
+        assert!(
+            c.status().is_ok_and(|s| s.success()),
+            "building bess-bridge failed"
+        );
+    });
+}
+
 /// Battery `id`'s setpoints in a log (answers, not ready announcements), in order.
 pub fn setpoints_of(log: &bess_recorder::Log, id: u32) -> Vec<bess_bus::SetpointMsg> {
     bess_bus::schema::messages::<bess_bus::SetpointMsg>(log, bess_bus::Channel::Setpoint)

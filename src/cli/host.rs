@@ -1,0 +1,39 @@
+//! `bess-hil host`: one host of a run that spans hosts — its bridge and its
+//! agents — started on that machine beside `bess-hil run --hosts` on the plant's.
+
+use super::*;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// This host's name in the hosts file.
+    pub name: String,
+    /// The hosts file (the same on every host).
+    #[arg(long, value_name = "FILE")]
+    pub hosts: PathBuf,
+    /// The scenario file or built-in name the run plays (the same on every host).
+    #[arg(long)]
+    pub scenario: String,
+    /// The run's id, as given to `bess-hil run --run-id` on the plant's host.
+    #[arg(long)]
+    pub run_id: String,
+    /// The run's mode, as on the plant's host.
+    #[arg(long, value_enum, default_value = "realtime")]
+    pub mode: bess_bus::Mode,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let (v, source) = bess_hil::scenarios::load(&a.scenario)?;
+    let scratch = std::env::temp_dir().join(format!("bess-host-{}", std::process::id()));
+    let hosts = bess_hil::launch::hosts::Hosts::load(&a.hosts, &v)?;
+    let code = bess_hil::scenarios::as_file(&source, &scratch).and_then(|path| {
+        bess_hil::launch::hosts::run_host(&v, &path, &hosts, &a.name, &a.run_id, a.mode)
+    });
+    let _ = std::fs::remove_dir_all(&scratch);
+    match code? {
+        bess_bus::exit::OK => Ok(()),
+        code => Err(bess_bus::fail(
+            code,
+            format!("host {} did not end cleanly (exit {code})", a.name),
+        )),
+    }
+}
