@@ -17,12 +17,21 @@ fn is_root() -> bool {
     bess_bus::process::sys::is_root()
 }
 
+/// Realtime runs on two cores, two bridges each: one test at a time, so that each
+/// judges the link and not its neighbour test.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner())
+}
+
 /// A realtime run on host B: host A sees none of its iceoryx2 services (attaching
 /// by its id is refused there, as it is not on B), nor does the machine itself;
 /// A reaches B's live dashboard over their veth, the machine cannot; everything
 /// the harness made is gone afterwards.
 #[test]
 fn namespaced_hosts_share_no_services_and_reach_each_other_only_over_their_link() {
+    let _one = serial();
     if !is_root() {
         eprintln!("skipped: network namespaces need root (CI runs as root)");
         return;
@@ -135,6 +144,7 @@ fn two_hosts_file() -> std::path::PathBuf {
 /// nothing left on either host or the machine.
 #[test]
 fn lockstep_across_two_hosts_is_bit_identical_to_sim() {
+    let _one = serial();
     if !is_root() {
         eprintln!("skipped: network namespaces need root (CI runs as root)");
         return;
@@ -232,5 +242,269 @@ fn lockstep_across_two_hosts_is_bit_identical_to_sim() {
     );
     drop(hosts);
     assert!(Hosts::existing("bml").is_empty());
+    assert!(common::shm_files_of(&run_id).is_empty());
+}
+
+/// Starts host b of `default` (`mode`) and waits until its bridge is ready.
+fn start_host_b(
+    hosts: &Hosts,
+    run_id: &str,
+    mode: &str,
+) -> (common::procs::Reaped, std::sync::mpsc::Receiver<String>) {
+    let (b, lines) = spawn_lines(
+        hosts
+            .command(1, env!("CARGO_BIN_EXE_bess-hil"))
+            .args(["host", "b", "--hosts"])
+            .arg(two_hosts_file())
+            .args(["--scenario", "default", "--run-id", run_id, "--mode", mode]),
+    );
+    address_after(&lines, "ready on tcp/");
+    (b, lines)
+}
+
+/// `bess-hil run default --hosts … --ticks N` (realtime) on host a, with its
+/// output.
+fn run_on_a(hosts: &Hosts, run_id: &str, ticks: &str, out: &Path) -> std::process::Output {
+    hosts
+        .command(0, env!("CARGO_BIN_EXE_bess-hil"))
+        .args(["run", "default", "--hosts"])
+        .arg(two_hosts_file())
+        .args(["--ticks", ticks, "--run-id", run_id, "--out"])
+        .arg(out)
+        .output()
+        .expect("bess-hil run on host a")
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).expect("readable")).expect("JSON")
+}
+
+/// Realtime 1 kHz `default` with batteries 3 and 4 on host b: the run completes,
+/// every funnel holds, nothing is lost, and the schedulability report gives the
+/// chain latency and the late setpoints per host.
+#[test]
+fn realtime_across_two_hosts_holds_the_funnels_and_reports_each_host() {
+    let _one = serial();
+    if !is_root() {
+        eprintln!("skipped: network namespaces need root (CI runs as root)");
+        return;
+    }
+    common::ensure_bridge_built();
+    let out = Scratch::new("multihost-realtime");
+    let run_id = format!("mhrt{}", std::process::id());
+    let hosts = Hosts::new("bmr", 2);
+    let (mut b, _) = start_host_b(&hosts, &run_id, "realtime");
+    let a = run_on_a(&hosts, &run_id, "10000", &out);
+    let said = String::from_utf8_lossy(&a.stdout).into_owned();
+    assert!(
+        a.status.success(),
+        "{said}{}",
+        String::from_utf8_lossy(&a.stderr)
+    );
+    assert!(wait_exit(&mut b, Duration::from_secs(30)).success());
+    let report = json(&out.join("report.json"));
+    assert_eq!(report["ticks"], 10_000);
+    for e in report["estimators"].as_array().expect("estimators") {
+        assert!(
+            e["funnel_ratio_max"].as_f64() < Some(1.0),
+            "{}",
+            e["estimator"]
+        );
+    }
+    assert_eq!(report["recording"]["lost"], 0);
+    let per_host = report["schedulability"]["chain_per_host"]
+        .as_array()
+        .expect("chain latency per host");
+    let names: Vec<&str> = per_host.iter().filter_map(|h| h["host"].as_str()).collect();
+    assert_eq!(names, ["a", "b"]);
+    for h in per_host {
+        assert!(h["chain_us"]["p50"].as_f64() > Some(0.0), "{h}");
+    }
+    // Across the veth and two bridges, b's chain is the longer one.
+    let p50 = |i: usize| per_host[i]["chain_us"]["p50"].as_f64().unwrap_or(0.0);
+    assert!(p50(1) > p50(0), "a {} µs, b {} µs", p50(0), p50(1));
+    let lines: Vec<&str> = said.lines().filter(|l| l.contains("  host ")).collect();
+    println!(
+        "chain latency per host (p50 a {:.0} µs, b {:.0} µs):\n{}",
+        p50(0),
+        p50(1),
+        lines.join("\n")
+    );
+    assert_eq!(lines.len(), 2, "{said}");
+    drop(hosts);
+    assert!(common::shm_files_of(&run_id).is_empty());
+}
+
+/// 5 % packet loss on the veth, both ways (nftables in each host's own network
+/// namespace; this kernel has no netem for a fixed delay): TCP retransmits, so
+/// samples come late, not never. The run completes and says what it cost — late
+/// setpoints per host, and the funnels held or their violation reported (exit 1)
+/// — never silent.
+#[test]
+fn a_lossy_link_between_hosts_is_reported_not_silent() {
+    let _one = serial();
+    if !is_root() {
+        eprintln!("skipped: network namespaces need root (CI runs as root)");
+        return;
+    }
+    common::ensure_bridge_built();
+    let out = Scratch::new("multihost-lossy");
+    let run_id = format!("mhloss{}", std::process::id());
+    let hosts = Hosts::new("bmn", 2);
+    for (host, dev) in [(0, hosts.veth(1).0), (1, hosts.veth(1).1)] {
+        let rules = format!(
+            "add table inet bess\n\
+             add chain inet bess out {{ type filter hook output priority 0; }}\n\
+             add rule inet bess out oifname \"{dev}\" numgen random mod 100 < 5 counter drop\n"
+        );
+        let mut nft = hosts
+            .command(host, "/usr/sbin/nft")
+            .args(["-f", "-"])
+            .stdin(std::process::Stdio::piped())
+            .spawn()
+            .expect("nft (nftables) runs");
+        nft.stdin
+            .take()
+            .expect("stdin")
+            .write_all(rules.as_bytes())
+            .expect("rules");
+        assert!(nft.wait().is_ok_and(|s| s.success()), "nft on {dev}");
+    }
+    let (mut b, _) = start_host_b(&hosts, &run_id, "realtime");
+    let a = run_on_a(&hosts, &run_id, "6000", &out);
+    let said = String::from_utf8_lossy(&a.stdout).into_owned();
+    let code = a.status.code();
+    assert!(
+        code == Some(0) || code == Some(1),
+        "{code:?}: {said}{}",
+        String::from_utf8_lossy(&a.stderr)
+    );
+    let _ = wait_exit(&mut b, Duration::from_secs(30));
+    // The fault happened: each end dropped packets.
+    let dropped: Vec<u64> = (0..2)
+        .map(|host| {
+            let list = hosts
+                .command(host, "/usr/sbin/nft")
+                .args(["list", "table", "inet", "bess"])
+                .output()
+                .expect("nft list");
+            let text = String::from_utf8_lossy(&list.stdout).into_owned();
+            text.split("packets ")
+                .nth(1)
+                .and_then(|r| r.split_whitespace().next())
+                .and_then(|n| n.parse().ok())
+                .unwrap_or(0)
+        })
+        .collect();
+    assert!(
+        dropped.iter().all(|&d| d > 0),
+        "packets dropped: {dropped:?}"
+    );
+    let report = json(&out.join("report.json"));
+    let held = report["estimators"]
+        .as_array()
+        .expect("estimators")
+        .iter()
+        .all(|e| e["funnel_ratio_max"].as_f64() < Some(1.0));
+    // Held: exit 0; left: the violation is the verdict (exit 1).
+    assert_eq!(code == Some(0), held, "exit {code:?}, funnels held: {held}");
+    let per_host = report["schedulability"]["chain_per_host"]
+        .as_array()
+        .expect("per host");
+    let late_b = per_host[1]["late_setpoints"].as_u64().expect("late");
+    assert!(
+        late_b > 0,
+        "a slow link makes b's setpoints late: {per_host:?}"
+    );
+    println!(
+        "5 % loss both ways ({dropped:?} packets dropped): exit {code:?}, funnels held {held}, host b: {late_b} late setpoints, chain p50 {} µs p99 {} µs; recorder lost {}",
+        per_host[1]["chain_us"]["p50"], per_host[1]["chain_us"]["p99"], report["recording"]["lost"]
+    );
+    drop(hosts);
+    assert!(common::shm_files_of(&run_id).is_empty());
+}
+
+/// Host b's bridge SIGKILLed mid-run: the plant finds b's agents silent and
+/// reports them lost, the run goes on with a and ends, host b says its bridge
+/// ended and exits non-zero, and nothing is left behind.
+#[test]
+fn a_killed_bridge_loses_its_hosts_agents_and_says_so() {
+    let _one = serial();
+    if !is_root() {
+        eprintln!("skipped: network namespaces need root (CI runs as root)");
+        return;
+    }
+    common::ensure_bridge_built();
+    let out = Scratch::new("multihost-bridge-kill");
+    let run_id = format!("mhkill{}", std::process::id());
+    let hosts = Hosts::new("bmk", 2);
+    let (mut b, _) = start_host_b(&hosts, &run_id, "realtime");
+    let run = std::thread::scope(|s| {
+        let a = s.spawn(|| run_on_a(&hosts, &run_id, "10000", &out));
+        std::thread::sleep(Duration::from_secs(4));
+        let bridges = common::pids_of(&run_id, &["bess-bridge"]);
+        assert_eq!(bridges.len(), 2, "{bridges:?}");
+        // b's: the one whose command line names host b.
+        let b_bridge = bridges
+            .into_iter()
+            .find(|pid| {
+                std::fs::read(format!("/proc/{pid}/cmdline"))
+                    .is_ok_and(|c| String::from_utf8_lossy(&c).contains("\0b\0"))
+            })
+            .expect("host b's bridge");
+        assert!(bess_bus::process::sys::signal(
+            b_bridge,
+            bess_bus::process::sys::SIGKILL
+        ));
+        a.join().expect("run thread")
+    });
+    let said = format!(
+        "{}{}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let b_status = wait_exit(&mut b, Duration::from_secs(60));
+    assert!(!b_status.success(), "host b lost its bridge: {b_status}");
+    let report = json(&out.join("report.json"));
+    // The plant's bridge saw host b go and told the plant, as the launcher tells
+    // a crash: b's batteries departed at once, each crash says how.
+    let crashes = report["supervision"]["crashes"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    let lost: Vec<u64> = crashes
+        .iter()
+        .filter(|c| {
+            c["how"]
+                .as_str()
+                .is_some_and(|h| h.contains("host was lost"))
+        })
+        .filter_map(|c| c["battery"].as_u64())
+        .collect();
+    assert_eq!(lost, [3, 4], "{crashes:?}\n{said}");
+    let deaths = serde_json::to_string(&crashes).unwrap_or_default();
+    assert_eq!(report["ticks"], 10_000, "the run went on with host a");
+    // A fault of the rig: exit 8, and the report's failures say which batteries.
+    assert_eq!(run.status.code(), Some(8), "{said}");
+    assert!(
+        report["failures"]
+            .to_string()
+            .contains("battery 3: its host was lost"),
+        "{}",
+        report["failures"]
+    );
+    for e in report["estimators"].as_array().expect("estimators") {
+        assert!(
+            e["funnel_ratio_max"].as_f64() < Some(1.0),
+            "{}",
+            e["estimator"]
+        );
+    }
+    println!(
+        "bridge of host b killed: the plant departed {deaths}; run exit {:?}",
+        run.status.code()
+    );
+    drop(hosts);
+    assert!(common::pids_of(&run_id, &["bess-agent", "bess-bridge", "bess-plant"]).is_empty());
     assert!(common::shm_files_of(&run_id).is_empty());
 }

@@ -100,6 +100,17 @@ pub fn inbox_key(run_id: &str, me: &str) -> String {
     format!("bess/{run_id}/link/*/{me}")
 }
 
+/// The liveliness token a host's bridge holds while it runs: the plant's host
+/// sees it go when the host does (its process ended, its link closed or timed out).
+pub fn host_token(run_id: &str, name: &str) -> String {
+    format!("bess/{run_id}/host/{name}")
+}
+
+/// The host name of a [`host_token`].
+pub fn host_of_token(key: &str) -> Option<&str> {
+    key.rsplit('/').next()
+}
+
 /// The sending host's name in a [`link_key`].
 pub fn sender_of_key(key: &str) -> Option<&str> {
     let mut parts = key.rsplitn(3, '/');

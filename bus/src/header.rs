@@ -28,6 +28,15 @@ pub const PLANT_ID: u32 = 0;
 /// Sender id of the launcher's samples.
 pub const LAUNCHER_ID: u32 = u32::MAX - 1;
 
+/// Sender id of a bridge's own samples (a run across hosts: a host that went away).
+pub const BRIDGE_ID: u32 = u32::MAX - 2;
+
+/// Whether `sender` speaks for the agents' processes to the plant: the launcher
+/// (a crash it saw), or a bridge (the agents' host went away).
+pub fn is_supervisor(sender: u32) -> bool {
+    sender == LAUNCHER_ID || sender == BRIDGE_ID
+}
+
 /// Sender id of the recorder's own samples.
 pub const RECORDER_ID: u32 = u32::MAX;
 

@@ -64,7 +64,9 @@ pub use agent_to_observers::{
 };
 pub use agent_to_plant::{setpoint_columns, SetpointColumns, SetpointMsg};
 pub use channel::{edge_readers, Channel, Wake};
-pub use header::{HasHeader, Header, SequenceGaps, LAUNCHER_ID, PLANT_ID, RECORDER_ID};
+pub use header::{
+    is_supervisor, HasHeader, Header, SequenceGaps, BRIDGE_ID, LAUNCHER_ID, PLANT_ID, RECORDER_ID,
+};
 pub use namespace::{
     read_scenario_card, remove_namespace_files, sanitize_run_id, scenario_card, send, stall_buffer,
     write_scenario_card, Ipc, Namespace,
@@ -74,7 +76,7 @@ pub use plant_to_observers::{InForce, PlantTickMsg, AGE_SATURATED, NO_SETPOINT};
 pub use process::sys::{die_with_parent, monotonic_ns};
 pub use process::{code_of, exit, fail, Exit, Mode, OverrunPolicy};
 pub use recorder_to_observers::{RecorderProgressMsg, RecorderStatusMsg};
-pub use supervision::{SupervisionKind, SupervisionMsg};
+pub use supervision::{SupervisionKind, SupervisionMsg, HOST_LOST};
 
 /// A kind byte that names no known kind: a corrupt sample, or a peer built from a
 /// different layout. Never mapped to a default.

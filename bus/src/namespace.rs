@@ -284,10 +284,10 @@ impl Namespace {
     ) -> Result<Subscriber<ipc::Service, RecorderProgressMsg, ()>> {
         self.subscriber(node, self.recorder_progress())
     }
-    /// The launcher and the plant publish; the plant and the launcher (and
-    /// observers) read. Rare.
+    /// The launcher, the plant and a bridge (a host that went away) publish; the
+    /// plant and the launcher (and observers) read. Rare.
     fn supervision(&self) -> Service {
-        Service::new(Channel::Supervision, 2, 2, 4)
+        Service::new(Channel::Supervision, 3, 2, 4)
     }
     pub fn supervision_publisher(
         &self,

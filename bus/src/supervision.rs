@@ -58,10 +58,16 @@ pub struct SupervisionMsg {
     pub _reserved2: u32,
 }
 
+/// [`SupervisionMsg::exit_code`] of a crash a bridge reports: the agent's host
+/// went away (its bridge's zenoh session ended), how the process ended is unknown.
+pub const HOST_LOST: u32 = u32::MAX;
+
 impl SupervisionMsg {
-    /// "signal 9" or "exit code 3".
+    /// "signal 9", "exit code 3", or that its host was lost.
     pub fn how(&self) -> String {
-        if self.signal != 0 {
+        if self.signal == 0 && self.exit_code == HOST_LOST {
+            "its host was lost (the bridge's session ended)".into()
+        } else if self.signal != 0 {
             format!("signal {}", self.signal)
         } else {
             format!("exit code {}", self.exit_code)

@@ -146,8 +146,14 @@ pub fn run_host(
         if agents.iter().all(|a| a.status.is_some()) {
             break;
         }
-        if bridge.poll()?.is_some() && agents.iter().any(|a| a.status.is_none()) {
-            eprintln!("bess-hil host {name}: bess-bridge ended before the agents");
+        // Cut off from the run: the agents would only wait for measurements that
+        // cannot come. The plant finds them silent and reports them lost.
+        if let Some(status) = bridge.poll()? {
+            eprintln!(
+                "bess-hil host {name}: bess-bridge ended ({}) while the run went on; stopping this host's agents",
+                describe(status)
+            );
+            break;
         }
         if sys::stop_requested() {
             signalled = true;

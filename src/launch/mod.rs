@@ -950,7 +950,23 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         o.record,
         plant_ok,
         stop.as_ref().map(|s| s.1.as_str()),
+        o.hosts.as_ref(),
     );
+    // Agents a bridge reported gone with their host: a fault of the rig, as a
+    // crash the launcher saw is.
+    let host_lost = bess_bus::SupervisionMsg {
+        exit_code: bess_bus::HOST_LOST,
+        ..Default::default()
+    }
+    .how();
+    for c in report.supervision.iter().flat_map(|s| &s.crashes) {
+        if c.how == host_lost {
+            failures.push(format!(
+                "battery {}: its host was lost at tick {}",
+                c.battery, c.tick
+            ));
+        }
+    }
     report.failures = failures;
     report.agents = launches.iter().map(agents::AgentLaunch::run).collect();
     // CPU of every process of the run over its ticks: the plant measured its own,
@@ -1031,6 +1047,7 @@ fn report_of_run(
     recorded: bool,
     plant_ok: bool,
     stopped: Option<&str>,
+    hosts: Option<&hosts::Hosts>,
 ) -> Report {
     let planned = v.scenario.time.ticks();
     let plant_timing = std::fs::read_to_string(out.join(run_dir::PLANT_TIMING))
@@ -1074,7 +1091,15 @@ fn report_of_run(
         recording.unfinished = !l.complete;
         report.recording = Some(recording);
         match crate::replay::timing::from_log(l) {
-            Ok(s) => report.schedulability = Some(s),
+            Ok(mut s) => {
+                if let Some(h) = hosts {
+                    match crate::replay::timing::per_host(l, v, &h.placement, &s.late_setpoints) {
+                        Ok(per) => s.chain_per_host = per,
+                        Err(e) => eprintln!("bess-hil: no chain latency per host: {e:#}"),
+                    }
+                }
+                report.schedulability = Some(s)
+            }
             Err(e) => eprintln!("bess-hil: no schedulability report from the log: {e:#}"),
         }
     }

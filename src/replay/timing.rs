@@ -12,7 +12,7 @@
 //!   (from the run's result and the recorder's stats).
 
 use crate::replay::{decode, messages, scenario_of};
-use crate::report::schedulability::{AgentCompute, Bucket, Schedulability, BUCKETS_US};
+use crate::report::schedulability::{AgentCompute, Bucket, HostChain, Schedulability, BUCKETS_US};
 use anyhow::Result;
 use bess_bus::run_dir::log_keys;
 use bess_bus::timing::{percentiles, PercentilesUs, ProcessCpu, TimingReport};
@@ -111,30 +111,14 @@ pub fn from_log(log: &Log) -> Result<Schedulability> {
         })
         .collect();
 
-    // Chain: the plant's send stamp of (agent, tick) → the setpoint's receive time.
-    let mut sent: HashMap<(u32, u64), u64> = HashMap::new();
-    let mut chain = Vec::new();
-    let mut edge_latency = Vec::new();
-    for m in &log.messages {
-        match Channel::parse(&m.topic) {
-            Some(Channel::Measurement(id)) => {
-                let msg: MeasurementMsg = decode(&m.data, &m.topic)?;
-                sent.insert((id, msg.header.tick), msg.header.send_stamp_ns);
-            }
-            Some(Channel::Setpoint) => {
-                let s: SetpointMsg = decode(&m.data, &m.topic)?;
-                if s.ready == 0 {
-                    if let Some(&t0) = sent.get(&(s.header.sender, s.header.tick)) {
-                        chain.push(m.log_time.saturating_sub(t0));
-                    }
-                }
-            }
-            Some(Channel::Edge(_)) => {
-                edge_latency.push(m.log_time.saturating_sub(m.publish_time));
-            }
-            _ => {}
-        }
-    }
+    let chains = chain_samples(log)?;
+    let chain: Vec<u64> = chains.values().flatten().copied().collect();
+    let edge_latency: Vec<u64> = log
+        .messages
+        .iter()
+        .filter(|m| matches!(Channel::parse(&m.topic), Some(Channel::Edge(_))))
+        .map(|m| m.log_time.saturating_sub(m.publish_time))
+        .collect();
     let status: Vec<RecorderStatusMsg> = messages(log, Channel::RecorderStatus)?;
     let mut cpu = timing.as_ref().map_or(Vec::new(), |t| t.cpu.clone());
     if let Some(stats) = log
@@ -176,11 +160,72 @@ pub fn from_log(log: &Log) -> Result<Schedulability> {
         agent_compute_worst_us: all_compute.max_us,
         agent_compute_p999_us: all_compute.p999_us,
         chain_us: percentiles(chain).into(),
+        chain_per_host: Vec::new(),
         edge_latency_us: percentiles(edge_latency).into(),
         recorder_lag_us: percentiles(status.iter().map(|s| s.lag_max_ns)).into(),
         recorder_backlog_max: status.iter().map(|s| s.backlog_max).max().unwrap_or(0),
         cpu,
     })
+}
+
+/// Chain latency samples per battery: the plant's send stamp of (battery, tick)
+/// → that setpoint's receive time as the recorder (on the plant's host, on the
+/// plant's clock) logged it — valid for agents on other hosts too.
+fn chain_samples(log: &Log) -> Result<BTreeMap<u32, Vec<u64>>> {
+    let mut sent: HashMap<(u32, u64), u64> = HashMap::new();
+    let mut chain: BTreeMap<u32, Vec<u64>> = BTreeMap::new();
+    for m in &log.messages {
+        match Channel::parse(&m.topic) {
+            Some(Channel::Measurement(id)) => {
+                let msg: MeasurementMsg = decode(&m.data, &m.topic)?;
+                sent.insert((id, msg.header.tick), msg.header.send_stamp_ns);
+            }
+            Some(Channel::Setpoint) => {
+                let s: SetpointMsg = decode(&m.data, &m.topic)?;
+                if s.ready == 0 {
+                    if let Some(&t0) = sent.get(&(s.header.sender, s.header.tick)) {
+                        chain
+                            .entry(s.header.sender)
+                            .or_default()
+                            .push(m.log_time.saturating_sub(t0));
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(chain)
+}
+
+/// A run across hosts: chain latency and late setpoints per host of `p`.
+pub fn per_host(
+    log: &Log,
+    v: &bess_config::ValidScenario,
+    p: &bess_config::Placement,
+    late: &[u64],
+) -> Result<Vec<HostChain>> {
+    let chains = chain_samples(log)?;
+    Ok(p.hosts
+        .iter()
+        .map(|h| {
+            let samples = h
+                .agents
+                .iter()
+                .filter_map(|id| chains.get(id))
+                .flatten()
+                .copied();
+            HostChain {
+                host: h.name.clone(),
+                agents: h.agents.clone(),
+                chain_us: percentiles(samples).into(),
+                late_setpoints: h
+                    .agents
+                    .iter()
+                    .filter_map(|&id| v.index_of(id).and_then(|i| late.get(i)))
+                    .sum(),
+            }
+        })
+        .collect())
 }
 
 /// Why the plant ticks of `log` cover less than the `planned` ticks of the run

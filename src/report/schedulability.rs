@@ -47,6 +47,9 @@ pub struct Schedulability {
     pub agent_compute_p999_us: f64,
     /// Measurement sent → that tick's setpoint received, over every setpoint.
     pub chain_us: PercentilesUs,
+    /// A run across hosts: the chain and the late setpoints of each host's agents.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub chain_per_host: Vec<HostChain>,
     /// Edge sample sent → received.
     pub edge_latency_us: PercentilesUs,
     /// The recorder's lag per 100 ms status interval (its worst in each).
@@ -58,6 +61,17 @@ pub struct Schedulability {
     /// the log holds only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub partial: Option<String>,
+}
+
+/// One host's share of a run across hosts.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct HostChain {
+    pub host: String,
+    pub agents: Vec<u32>,
+    /// Measurement sent → setpoint received on the plant's host, its agents' ticks.
+    pub chain_us: PercentilesUs,
+    /// Ticks whose setpoint from one of its agents was not there at the deadline.
+    pub late_setpoints: u64,
 }
 
 impl std::fmt::Display for Schedulability {
@@ -116,6 +130,16 @@ impl std::fmt::Display for Schedulability {
                 .join(", ")
         )?;
         writeln!(f, "chain latency       {}", p(&self.chain_us))?;
+        for h in &self.chain_per_host {
+            writeln!(
+                f,
+                "  host {:<14} {} (agents {:?}; {} late setpoints)",
+                h.host,
+                p(&h.chain_us),
+                h.agents,
+                h.late_setpoints
+            )?;
+        }
         writeln!(f, "edge latency        {}", p(&self.edge_latency_us))?;
         writeln!(
             f,

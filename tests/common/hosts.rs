@@ -29,6 +29,8 @@ pub struct Hosts {
     /// veth pairs made so far (their root-namespace ends, should a move fail).
     veths: Vec<String>,
     pub hosts: Vec<Host>,
+    /// Which of this process's [`Hosts`] it is (in its interface names).
+    serial: usize,
 }
 
 fn ip(args: &[&str]) {
@@ -49,10 +51,12 @@ impl Hosts {
     pub fn new(tag: &str, n: usize) -> Hosts {
         assert!((1..=200).contains(&n), "1..=200 hosts");
         let pid = std::process::id();
+        static MADE: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
         let mut h = Hosts {
             netns: Vec::new(),
             veths: Vec::new(),
             hosts: Vec::new(),
+            serial: MADE.fetch_add(1, std::sync::atomic::Ordering::Relaxed) % 100,
         };
         for i in 0..n {
             let name = format!("{tag}{pid}h{i}");
@@ -62,7 +66,7 @@ impl Hosts {
         }
         for i in 1..n {
             // Interface names have at most 15 bytes.
-            let (a, b) = (format!("bv{pid}a{i}"), format!("bv{pid}b{i}"));
+            let (a, b) = h.veth(i);
             ip(&["link", "add", &a, "type", "veth", "peer", "name", &b]);
             h.veths.push(a.clone());
             let (hub, host) = (h.netns[0].clone(), h.netns[i].clone());
@@ -124,6 +128,13 @@ impl Hosts {
     pub fn link(i: usize) -> (Ipv4Addr, Ipv4Addr) {
         let i = u8::try_from(i).expect("at most 255 links");
         (Ipv4Addr::new(10, 213, i, 1), Ipv4Addr::new(10, 213, i, 2))
+    }
+
+    /// Link `i`'s veth interface names: (host 0's end, host `i`'s end); unique
+    /// per [`Hosts`] of this process (at most 15 bytes).
+    pub fn veth(&self, i: usize) -> (String, String) {
+        let (pid, k) = (std::process::id(), self.serial);
+        (format!("b{pid}{k}a{i}"), format!("b{pid}{k}b{i}"))
     }
 
     /// `program` to run on host `i` (in its namespaces; the working directory

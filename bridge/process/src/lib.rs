@@ -27,7 +27,10 @@
 //! `idle_exit_s` without a sample.
 
 use anyhow::{anyhow, Context, Result};
-use bess_bridge::{envelope, inbox_key, link_key, open_envelope, origin, routes, sender_of_key};
+use bess_bridge::{
+    envelope, host_of_token, host_token, inbox_key, link_key, open_envelope, origin, routes,
+    sender_of_key,
+};
 use bess_bus::{
     exit, AgentEventMsg, Channel, EdgeMsg, HasHeader, Ipc, MeasurementMsg, Namespace, SetpointMsg,
     TelemetryMsg,
@@ -279,6 +282,9 @@ impl Ending {
             *t = Instant::now();
         }
     }
+    fn stopped(&self) -> bool {
+        self.stop_at.lock().ok().is_some_and(|s| s.is_some())
+    }
     fn done(&self) -> bool {
         let stopped = self
             .stop_at
@@ -321,6 +327,31 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
             .map_err(|e| anyhow!("zenoh publisher {key}: {e}"))?;
         links.insert(x, publisher);
     }
+    // Every other host holds a token while it runs; the plant's host watches them:
+    // a host that goes before the run's stop is the crash of its agents.
+    let _token = if me != p.plant {
+        Some(
+            session
+                .liveliness()
+                .declare_token(host_token(o.run_id, &name))
+                .wait()
+                .map_err(|e| anyhow!("zenoh liveliness token: {e}"))?,
+        )
+    } else {
+        None
+    };
+    let host_watch = if me == p.plant {
+        Some(
+            session
+                .liveliness()
+                .declare_subscriber(host_token(o.run_id, "*"))
+                .with(zenoh::handlers::FifoChannel::new(256))
+                .wait()
+                .map_err(|e| anyhow!("zenoh liveliness subscriber: {e}"))?,
+        )
+    } else {
+        None
+    };
     let inbox = session
         .declare_subscriber(inbox_key(o.run_id, &name))
         .with(zenoh::handlers::FifoChannel::new(1 << 16))
@@ -404,7 +435,48 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
                 .enumerate()
                 .map(|(i, h)| (h.name.as_str(), i))
                 .collect();
+            let supervision = match me == plant {
+                true => Some(ns.supervision_publisher(&node)?),
+                false => None,
+            };
+            let mut seq = 0;
+            let mut gone: HashSet<usize> = HashSet::new();
             while !ending.done() {
+                // A host whose token went before the run's stop: its agents crashed,
+                // as far as the plant can know (told as the launcher tells a crash).
+                if let (Some(watch), Some(notices)) = (&host_watch, &supervision) {
+                    while let Ok(Some(s)) = watch.try_recv() {
+                        let lost =
+                            s.kind() == zenoh::sample::SampleKind::Delete && !ending.stopped();
+                        let x = host_of_token(s.key_expr().as_str())
+                            .and_then(|n| hosts.get(n).copied());
+                        let Some(x) = x.filter(|&x| lost && gone.insert(x)) else {
+                            continue;
+                        };
+                        eprintln!(
+                            "bess-bridge: host {} is gone; its agents {:?} count as crashed",
+                            p.hosts[x].name, p.hosts[x].agents
+                        );
+                        for &battery in &p.hosts[x].agents {
+                            seq += 1;
+                            bess_bus::send(
+                                notices,
+                                bess_bus::SupervisionMsg {
+                                    header: bess_bus::Header {
+                                        sender: bess_bus::BRIDGE_ID,
+                                        seq,
+                                        send_stamp_ns: bess_bus::monotonic_ns(),
+                                        ..Default::default()
+                                    },
+                                    battery,
+                                    kind: bess_bus::SupervisionKind::Crashed as u8,
+                                    exit_code: bess_bus::HOST_LOST,
+                                    ..Default::default()
+                                },
+                            )?;
+                        }
+                    }
+                }
                 let sample = match inbox.recv_timeout(Duration::from_millis(50)) {
                     Ok(Some(s)) => s,
                     Ok(None) => continue,

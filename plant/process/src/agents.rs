@@ -75,7 +75,7 @@ impl Agents {
                 .flatten()
             {
                 let m = *s.payload();
-                let crashed = m.header.sender == bess_bus::LAUNCHER_ID
+                let crashed = bess_bus::is_supervisor(m.header.sender)
                     && bess_bus::SupervisionKind::try_from(m.kind)
                         == Ok(bess_bus::SupervisionKind::Crashed);
                 if crashed && v.index_of(m.battery).is_some_and(|i| !self.ready[i]) {

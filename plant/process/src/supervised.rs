@@ -10,7 +10,7 @@
 use super::agents::Agents;
 use super::ports::Ports;
 use anyhow::{anyhow, Result};
-use bess_bus::{self as ipc, Header, SupervisionKind, SupervisionMsg, LAUNCHER_ID, PLANT_ID};
+use bess_bus::{self as ipc, Header, SupervisionKind, SupervisionMsg, PLANT_ID};
 use bess_config::ValidScenario;
 use bess_plant::{Plant, TopologyChange};
 
@@ -68,7 +68,7 @@ impl Supervised {
             let Some(i) = v.index_of(m.battery) else {
                 continue;
             };
-            if m.header.sender != LAUNCHER_ID {
+            if !ipc::is_supervisor(m.header.sender) {
                 continue; // our own departures and rejoins
             }
             match SupervisionKind::try_from(m.kind) {
