@@ -245,6 +245,79 @@ fn lockstep_across_two_hosts_is_bit_identical_to_sim() {
     assert!(common::shm_files_of(&run_id).is_empty());
 }
 
+/// Lockstep `default` over three hosts — the plant alone on a, {1, 3} on b,
+/// {2, 4} on c — so every edge message crosses b ⇄ c through a's bridge: every
+/// setpoint bit-identical to `sim`, nothing lost.
+#[test]
+fn lockstep_across_three_hosts_relays_every_edge_bit_identically() {
+    let _one = serial();
+    if !is_root() {
+        eprintln!("skipped: network namespaces need root (CI runs as root)");
+        return;
+    }
+    common::ensure_bridge_built();
+    let bin = env!("CARGO_BIN_EXE_bess-hil");
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/hosts/default-three-hosts.toml");
+    let out = Scratch::new("multihost-three");
+    let run_id = format!("mh3{}", std::process::id());
+    let hosts = Hosts::new("bm3", 3);
+    let mut others = Vec::new();
+    for (i, name) in [(1, "b"), (2, "c")] {
+        let (p, lines) = spawn_lines(
+            hosts
+                .command(i, bin)
+                .args(["host", name, "--hosts"])
+                .arg(&file)
+                .args(["--scenario", "default", "--run-id", &run_id])
+                .args(["--mode", "lockstep"]),
+        );
+        address_after(&lines, "ready on tcp/");
+        others.push(p);
+    }
+    let a = hosts
+        .command(0, bin)
+        .args(["run", "default", "--mode", "lockstep", "--hosts"])
+        .arg(&file)
+        .args(["--ticks", "5000", "--run-id", &run_id, "--out"])
+        .arg(&*out)
+        .output()
+        .expect("bess-hil run on host a");
+    assert!(
+        a.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&a.stdout),
+        String::from_utf8_lossy(&a.stderr)
+    );
+    for p in &mut others {
+        assert!(wait_exit(p, Duration::from_secs(30)).success());
+    }
+    let v = common::load("default");
+    let mut sim = bess_hil::Sim::new(&v);
+    sim.setpoint_log = Some(Vec::new());
+    for _ in 0..5000 {
+        sim.step();
+    }
+    let expected = common::setpoint_log_of(&mut sim);
+    let (log, _) = bess_hil::replay::load(&[out.join("run.mcap")]).expect("a readable log");
+    let got = common::logged_setpoints(&log);
+    assert_eq!(got.len(), 4 * 5000);
+    common::assert_setpoints_identical(&got, &expected);
+    let report = json(&out.join("report.json"));
+    assert_eq!(report["recording"]["lost"], 0);
+    let relayed = String::from_utf8_lossy(&a.stdout)
+        .lines()
+        .find(|l| l.contains("bess-bridge: host a:"))
+        .map(str::to_string)
+        .unwrap_or_default();
+    assert!(
+        !relayed.contains("relayed 0,"),
+        "a relayed b ⇄ c: {relayed}"
+    );
+    println!("three hosts, lockstep, 5000 ticks bit-identical to sim; {relayed}");
+    drop(hosts);
+    assert!(common::shm_files_of(&run_id).is_empty());
+}
+
 /// Starts host b of `default` (`mode`) and waits until its bridge is ready.
 fn start_host_b(
     hosts: &Hosts,

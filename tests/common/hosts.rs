@@ -3,8 +3,8 @@
 //! Each host is a network namespace with its own IPC and mount namespace and
 //! private tmpfs on `/dev/shm` and `/tmp/iceoryx2`, so no two hosts share an
 //! iceoryx2 service. Host 0 is joined to every other host `i` by a veth pair on
-//! 10.213.`i`.0/30 (host 0 at .1, host `i` at .2) and nothing else: no route
-//! leads out of them. A holder process (`sleep`) owns each host's namespaces, and
+//! 10.213.`i`.0/30 (host 0 at .1, host `i` at .2; host `i` reaches host 0's
+//! other addresses through it) and nothing else: no route leads out of them. A holder process (`sleep`) owns each host's namespaces, and
 //! every process of a host enters them with `nsenter`.
 //!
 //! Everything is made under names with this test process's id and removed on
@@ -93,6 +93,9 @@ impl Hosts {
             ]);
             ip(&["-n", &hub, "link", "set", &a, "up"]);
             ip(&["-n", &host, "link", "set", &b, "up"]);
+            // Host i reaches every address of host 0 (not only its link's).
+            let via = hub_addr.to_string();
+            ip(&["-n", &host, "route", "add", "10.213.0.0/16", "via", &via]);
         }
         for i in 0..n {
             let netns = h.netns[i].clone();
