@@ -14,6 +14,12 @@
 //!    and a connected WebSocket client (tests/live/client.mjs), each against its
 //!    own same-run bare loop; and what the observer forwarded and dropped.
 //!
+//! 7. Across hosts (root; two simulated hosts, `tests/common/hosts.rs`): lockstep
+//!    `default` with its 4 agents on the plant's host vs on another host behind
+//!    two bridges, and the bridges' share of a tick's round trip vs a raw zenoh
+//!    ping-pong (`bess-zenoh-pingpong`) over the same veth. Needs
+//!    `cargo build --release -p bess-bridge-process` first.
+//!
 //! Flags (after `--`): `--quick` (shorter runs), `--only 1,3`, `--out FILE`
 //! (default target/bench-hil.json), `--fifo PRIO` (SCHED_FIFO for the plant and the
 //! baselines in 2 and 5, if the OS allows it).
@@ -24,6 +30,11 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 const HIL: &str = env!("CARGO_BIN_EXE_bess-hil");
+
+/// Simulated hosts, shared with the multi-host tests.
+#[path = "../tests/common/hosts.rs"]
+#[allow(dead_code)]
+mod hosts;
 /// The recorder binary, built next to bess-hil (`cargo build --release` builds both).
 fn recorder_bin() -> PathBuf {
     Path::new(HIL).with_file_name("bess-recorder")
@@ -616,6 +627,105 @@ fn scale(o: &Opts) -> Value {
     json!(rows)
 }
 
+/// `bess-hil run default --mode lockstep --no-record --ticks N` on host 0 of `h`
+/// (with `hosts_file`: across hosts); its ticks per second.
+fn lockstep_on(h: &hosts::Hosts, hosts_file: Option<&Path>, ticks: u64, tag: &str) -> f64 {
+    let dir = tmp(tag);
+    let summary = dir.join("summary.json");
+    let mut c = h.command(0, HIL);
+    c.args(["run", "default", "--mode", "lockstep", "--no-record"])
+        .args(["--ticks", &ticks.to_string(), "--run-id", tag, "--out"])
+        .arg(&dir)
+        .arg("--json")
+        .arg(&summary);
+    if let Some(f) = hosts_file {
+        c.arg("--hosts").arg(f);
+    }
+    let out = c.output().expect("bess-hil run");
+    assert!(
+        out.status.success(),
+        "{tag}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let wall = f(&read(&summary)["timing"]["wall_s"]);
+    std::fs::remove_dir_all(&dir).ok();
+    ticks as f64 / wall
+}
+
+/// Benchmark 7: lockstep with the agents on another host, and the bridge's
+/// round trip against raw zenoh's.
+fn multi_host(o: &Opts) -> Value {
+    if !bess_bus::process::sys::is_root() {
+        println!("7. across hosts: skipped (network namespaces need root)");
+        return json!({"skipped": "needs root"});
+    }
+    let bridge = Path::new(HIL).with_file_name("bess-bridge");
+    let pingpong = Path::new(HIL).with_file_name("bess-zenoh-pingpong");
+    if !bridge.exists() || !pingpong.exists() {
+        println!("7. across hosts: skipped (cargo build --release -p bess-bridge-process first)");
+        return json!({"skipped": "bess-bridge not built"});
+    }
+    let ticks: u64 = if o.quick { 3_000 } else { 10_000 };
+    let h = hosts::Hosts::new("bbh", 2);
+    let dir = tmp("bhosts");
+    let file = dir.join("remote.toml");
+    std::fs::write(
+        &file,
+        "[[hosts]]\nname = \"a\"\nendpoint = \"tcp/10.213.1.1:7447\"\nplant = true\n\n\
+         [[hosts]]\nname = \"b\"\nendpoint = \"tcp/10.213.1.2:7447\"\nagents = [1, 2, 3, 4]\n",
+    )
+    .expect("hosts file");
+    let local = lockstep_on(&h, None, ticks, "bhlocal");
+    let mut b = h
+        .command(1, HIL)
+        .args(["host", "b", "--hosts"])
+        .arg(&file)
+        .args([
+            "--scenario",
+            "default",
+            "--run-id",
+            "bhremote",
+            "--mode",
+            "lockstep",
+        ])
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("bess-hil host b");
+    // Its bridge listens within a second; the run's bridge connects to it.
+    std::thread::sleep(Duration::from_secs(2));
+    let remote = lockstep_on(&h, Some(&file), ticks, "bhremote");
+    let _ = b.wait();
+    // Raw zenoh over the same veth, a sample of a measurement's size.
+    let mut pong = h
+        .command(1, &pingpong)
+        .args(["pong", "tcp/10.213.1.2:7448"])
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("pong");
+    std::thread::sleep(Duration::from_millis(500));
+    let ping = h
+        .command(0, &pingpong)
+        .args(["ping", "tcp/10.213.1.2:7448", &ticks.to_string(), "120"])
+        .output()
+        .expect("ping");
+    let _ = pong.kill();
+    let _ = pong.wait();
+    let raw: Value = serde_json::from_slice(&ping.stdout).unwrap_or(Value::Null);
+    std::fs::remove_dir_all(&dir).ok();
+    let (local_us, remote_us) = (1e6 / local, 1e6 / remote);
+    let bridged_us = remote_us - local_us;
+    let raw_p50 = f(&raw["p50_us"]);
+    println!(
+        "7. lockstep default, 4 agents on the plant's host: {local:.0} ticks/s ({local_us:.0} µs/tick); on another host: {remote:.0} ticks/s ({remote_us:.0} µs/tick) = {:.2}× the local rate; the bridges add {bridged_us:.0} µs per tick's round trip vs raw zenoh ping-pong p50 {raw_p50:.0} µs (p99 {:.0}) on the same veth: {:.2}× (goal ≤ 1.3×)",
+        remote / local,
+        f(&raw["p99_us"]),
+        ratio(bridged_us, raw_p50)
+    );
+    json!({"ticks": ticks, "local_ticks_per_s": local, "remote_ticks_per_s": remote,
+           "bridged_us_per_tick": bridged_us, "raw_zenoh": raw,
+           "bridge_vs_raw_zenoh": ratio(bridged_us, raw_p50)})
+}
+
 fn main() {
     let o = parse();
     let want = |k: u32| o.only.is_empty() || o.only.contains(&k);
@@ -650,6 +760,9 @@ fn main() {
     }
     if want(6) {
         results["live_view"] = live_view(&o);
+    }
+    if want(7) {
+        results["multi_host"] = multi_host(&o);
     }
     if let Some(dir) = o.out.parent() {
         let _ = std::fs::create_dir_all(dir);

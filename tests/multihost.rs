@@ -581,3 +581,69 @@ fn a_killed_bridge_loses_its_hosts_agents_and_says_so() {
     assert!(common::pids_of(&run_id, &["bess-agent", "bess-bridge", "bess-plant"]).is_empty());
     assert!(common::shm_files_of(&run_id).is_empty());
 }
+
+/// Placement mistakes stop a run before anything starts (no root needed): a
+/// hosts file with a wrong field names it, and a timeline that kills or restarts
+/// an agent on another host is refused (the plant can signal only its own host's
+/// processes).
+#[test]
+fn bad_placements_are_refused_before_anything_starts() {
+    let dir = Scratch::new("multihost-bad");
+    std::fs::create_dir_all(&*dir).expect("scratch dir");
+    let bad = dir.join("bad.toml");
+    let out = dir.join("out");
+    let out = out.to_str().unwrap_or("");
+    std::fs::write(
+        &bad,
+        "[[hosts]]\nname = \"a\"\nendpoint = \"tcp/0.0.0.0:7447\"\nplant = true\nagents = [1, 2, 3, 4]\n",
+    )
+    .expect("write");
+    let run = common::bess_hil(&[
+        "run",
+        "default",
+        "--hosts",
+        bad.to_str().unwrap_or(""),
+        "--out",
+        out,
+    ]);
+    let err = common::text(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("hosts[0].endpoint") && err.contains("every interface"),
+        "{err}"
+    );
+    assert!(
+        !Path::new(out).exists(),
+        "refused before anything is written"
+    );
+    let three = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/hosts/default-three-hosts.toml");
+    let run = common::bess_hil(&[
+        "run",
+        "fault-kill-restart",
+        "--hosts",
+        three.to_str().unwrap_or(""),
+        "--out",
+        out,
+    ]);
+    let err = common::text(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{err}");
+    assert!(err.contains("runs on another host"), "{err}");
+    // `host` on the plant's host, or a name the file lacks: refused, saying why.
+    let two = two_hosts_file();
+    let two = two.to_str().unwrap_or("");
+    for (name, why) in [("a", "runs the plant"), ("z", "no host \"z\"")] {
+        let out = common::bess_hil(&[
+            "host",
+            name,
+            "--hosts",
+            two,
+            "--scenario",
+            "default",
+            "--run-id",
+            "x",
+        ]);
+        let err = common::text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert!(err.contains(why), "{name}: {err}");
+    }
+}

@@ -190,6 +190,38 @@ pub fn open_envelope(bytes: &[u8]) -> Result<(Channel, &[u8]), EnvelopeError> {
     Ok((c, cdr))
 }
 
+/// Appends one envelope to a batch: what one put between bridges carries (every
+/// sample a pass took for that host, in order), each as its length (u32 LE) and
+/// its bytes.
+pub fn frame(batch: &mut Vec<u8>, envelope: &[u8]) {
+    batch.extend_from_slice(&(envelope.len() as u32).to_le_bytes());
+    batch.extend_from_slice(envelope);
+}
+
+/// The envelopes of a batch, in order; a batch cut short ends with an error.
+pub fn frames(batch: &[u8]) -> impl Iterator<Item = Result<&[u8], EnvelopeError>> {
+    let mut rest = batch;
+    std::iter::from_fn(move || {
+        if rest.is_empty() {
+            return None;
+        }
+        let Some((len, tail)) = rest.split_first_chunk::<4>() else {
+            let n = rest.len();
+            rest = &[];
+            return Some(Err(EnvelopeError::Short(n)));
+        };
+        let len = u32::from_le_bytes(*len) as usize;
+        if tail.len() < len {
+            let n = tail.len();
+            rest = &[];
+            return Some(Err(EnvelopeError::Short(n)));
+        }
+        let (one, next) = tail.split_at(len);
+        rest = next;
+        Some(Ok(one))
+    })
+}
+
 /// Whether host `g`'s sample of `channel` from `sender` is read on host `x`.
 pub fn is_routed(
     v: &ValidScenario,
@@ -292,6 +324,18 @@ mod tests {
             Err(EnvelopeError::UnknownTag(9))
         );
         assert_eq!(sender_of_key(&link_key("r1", "b", "a")), Some("b"));
+        let mut batch = Vec::new();
+        for e in [&b"one"[..], b"", b"three"] {
+            frame(&mut batch, e);
+        }
+        let got: Vec<_> = frames(&batch).collect();
+        assert_eq!(got, [Ok(&b"one"[..]), Ok(&b""[..]), Ok(&b"three"[..])]);
+        let cut: Vec<_> = frames(&batch[..batch.len() - 2]).collect();
+        assert_eq!(cut.last(), Some(&Err(EnvelopeError::Short(3))));
+        assert_eq!(
+            frames(&[1, 0]).collect::<Vec<_>>(),
+            [Err(EnvelopeError::Short(2))]
+        );
         assert_eq!(inbox_key("r1", "a"), "bess/r1/link/*/a");
     }
 

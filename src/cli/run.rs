@@ -82,6 +82,10 @@ pub fn run(a: Args) -> Result<()> {
         hosts,
     } = a;
     let (mut v, source) = bess_hil::scenarios::load(&scenario)?;
+    // A placement that cannot run is refused before anything is written.
+    let hosts = hosts
+        .map(|h| bess_hil::launch::hosts::Hosts::load(&h, &v))
+        .transpose()?;
     let mut path = bess_hil::scenarios::as_file(&source, &out)?;
     if tick_rate_hz.is_some() || ticks.is_some() {
         // The processes read the scenario file: they get the changed one.
@@ -93,9 +97,6 @@ pub fn run(a: Args) -> Result<()> {
         max_p99_lateness_us,
     };
     gates.check_values()?;
-    let hosts = hosts
-        .map(|h| bess_hil::launch::hosts::Hosts::load(&h, &v))
-        .transpose()?;
     let outcome = bess_hil::launch::run(
         &v,
         bess_hil::launch::RunOptions {

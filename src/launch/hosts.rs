@@ -22,6 +22,30 @@ impl Hosts {
             std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
         let placement = bess_config::placement(&text, &path.display().to_string(), v)
             .map_err(|e| fail(exit::ERROR, e.to_string()))?;
+        // The plant kills and restarts agent processes it can see: on its own host.
+        for e in &v.scenario.events {
+            let process_event = matches!(
+                e.action,
+                bess_config::EventAction::Kill | bess_config::EventAction::Restart
+            );
+            let elsewhere = e
+                .battery
+                .and_then(|b| placement.host_of(b))
+                .is_some_and(|host| host != placement.plant);
+            if process_event && elsewhere {
+                return Err(fail(
+                    exit::ERROR,
+                    format!(
+                        "the timeline's {:?} of battery {} at t = {} h: its agent runs on another host, \
+                         where the plant cannot kill or restart processes (not supported yet); \
+                         place it on the plant's host or use isolate/restore",
+                        e.action,
+                        e.battery.unwrap_or(0),
+                        e.at
+                    ),
+                ));
+            }
+        }
         Ok(Hosts {
             path: path.to_path_buf(),
             placement,

@@ -28,8 +28,8 @@
 
 use anyhow::{anyhow, Context, Result};
 use bess_bridge::{
-    envelope, host_of_token, host_token, inbox_key, link_key, open_envelope, origin, routes,
-    sender_of_key,
+    envelope, frame, frames, host_of_token, host_token, inbox_key, link_key, open_envelope, origin,
+    routes, sender_of_key,
 };
 use bess_bus::{
     exit, AgentEventMsg, Channel, EdgeMsg, HasHeader, Ipc, MeasurementMsg, Namespace, SetpointMsg,
@@ -41,6 +41,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::CallbackProgression;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
@@ -482,53 +483,68 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
                     Ok(None) => continue,
                     Err(e) => return Err(anyhow!("zenoh inbox: {e}")),
                 };
-                counts.received.fetch_add(1, Ordering::Relaxed);
                 ending.saw_sample();
-                let bytes = sample.payload().to_bytes();
+                let batch = sample.payload().to_bytes();
                 let key = sample.key_expr().as_str();
-                let from = sender_of_key(key).and_then(|n| hosts.get(n).copied());
-                let opened = open_envelope(&bytes);
-                let (Some(_from), Ok((c, cdr))) = (from, opened) else {
+                if sender_of_key(key).and_then(|n| hosts.get(n)).is_none() {
                     counts.refused.fetch_add(1, Ordering::Relaxed);
                     continue;
-                };
-                let Ok(sender) = sender_of(c, cdr) else {
-                    counts.refused.fetch_add(1, Ordering::Relaxed);
-                    continue;
-                };
-                let Some(g) = origin(p, sender) else {
-                    counts.refused.fetch_add(1, Ordering::Relaxed);
-                    continue;
-                };
-                // On the plant's host: on to every other host that reads it.
-                if me == plant {
-                    for (&x, link) in &links {
-                        if x != g && set.contains(&(g, x, c, sender)) {
-                            link.put(bytes.to_vec())
-                                .wait()
-                                .map_err(|e| anyhow!("relaying to {}: {e}", p.hosts[x].name))?;
-                            counts.relayed.fetch_add(1, Ordering::Relaxed);
-                        }
-                    }
                 }
-                if set.contains(&(g, me, c, sender)) {
-                    let Some(sink) = sinks.get(&c) else {
+                // What goes on to other hosts (the plant's host relays), per host,
+                // in the order it came.
+                let mut relay: BTreeMap<usize, Vec<u8>> = BTreeMap::new();
+                for one in frames(&batch) {
+                    counts.received.fetch_add(1, Ordering::Relaxed);
+                    let Ok(one) = one else {
                         counts.refused.fetch_add(1, Ordering::Relaxed);
                         continue;
                     };
-                    let (_, stop) = sink.publish(c, cdr)?;
-                    counts.published.fetch_add(1, Ordering::Relaxed);
-                    // Published first, then the reader is woken.
-                    let wake = match c {
-                        Channel::Measurement(id) => notifiers.get(&Some(id)),
-                        Channel::Setpoint => notifiers.get(&None),
-                        _ => None,
+                    let Ok((c, cdr)) = open_envelope(one) else {
+                        counts.refused.fetch_add(1, Ordering::Relaxed);
+                        continue;
                     };
-                    if let Some(n) = wake {
-                        let _ = n.notify();
+                    let Some(sender) = sender_of(c, cdr).ok() else {
+                        counts.refused.fetch_add(1, Ordering::Relaxed);
+                        continue;
+                    };
+                    let Some(g) = origin(p, sender) else {
+                        counts.refused.fetch_add(1, Ordering::Relaxed);
+                        continue;
+                    };
+                    if me == plant {
+                        for &x in links.keys() {
+                            if x != g && set.contains(&(g, x, c, sender)) {
+                                frame(relay.entry(x).or_default(), one);
+                                counts.relayed.fetch_add(1, Ordering::Relaxed);
+                            }
+                        }
                     }
-                    if stop {
-                        ending.saw_stop();
+                    if set.contains(&(g, me, c, sender)) {
+                        let Some(sink) = sinks.get(&c) else {
+                            counts.refused.fetch_add(1, Ordering::Relaxed);
+                            continue;
+                        };
+                        let (_, stop) = sink.publish(c, cdr)?;
+                        counts.published.fetch_add(1, Ordering::Relaxed);
+                        // Published first, then the reader is woken.
+                        let wake = match c {
+                            Channel::Measurement(id) => notifiers.get(&Some(id)),
+                            Channel::Setpoint => notifiers.get(&None),
+                            _ => None,
+                        };
+                        if let Some(n) = wake {
+                            let _ = n.notify();
+                        }
+                        if stop {
+                            ending.saw_stop();
+                        }
+                    }
+                }
+                for (x, batch) in relay {
+                    if let Some(link) = links.get(&x) {
+                        link.put(batch)
+                            .wait()
+                            .map_err(|e| anyhow!("relaying to {}: {e}", p.hosts[x].name))?;
                     }
                 }
             }
@@ -545,6 +561,14 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
                 .iter()
                 .map(|&t| ns.wake_listener(&node, t))
                 .collect::<Result<_>>()?;
+            let waitset = iceoryx2::prelude::WaitSetBuilder::new()
+                .create::<Ipc>()
+                .map_err(|e| anyhow!("creating a wait set: {e:?}"))?;
+            let _guards = listeners
+                .iter()
+                .map(|l| waitset.attach_notification(l))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|e| anyhow!("waiting on the wakes: {e:?}"))?;
             println!(
                 "bess-bridge: host {name} ready on tcp/{} ({} peer(s))",
                 p.hosts[me].endpoint,
@@ -557,14 +581,14 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
                     ending.quit.store(true, Ordering::Relaxed);
                     break;
                 }
-                match listeners.split_first() {
-                    Some((l, others)) => {
-                        let _ = l.timed_wait(|_| {}, Duration::from_millis(1));
-                        for o in others {
-                            let _ = o.try_wait(|_| {});
-                        }
-                    }
-                    None => std::thread::sleep(Duration::from_millis(1)),
+                // Any of the wakes (the plant wakes each remote agent in turn), at
+                // most a millisecond; the notifications are consumed.
+                let _ = waitset.wait_and_process_once_with_timeout(
+                    |_| CallbackProgression::Continue,
+                    Duration::from_millis(1),
+                );
+                for l in &listeners {
+                    let _ = l.try_wait(|_| {});
                 }
                 // The samples that wake a reader are taken first and sent last.
                 for (c, s) in sources.iter().filter(|(_, s)| s.wakes()) {
@@ -573,22 +597,27 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
                 for (c, s) in sources.iter().filter(|(_, s)| !s.wakes()) {
                     s.take(*c, &mut rest)?;
                 }
+                // One put per host and pass, the samples in the order above.
+                let mut batches: BTreeMap<usize, Vec<u8>> = BTreeMap::new();
                 for t in rest.drain(..).chain(first.drain(..)) {
                     ending.saw_sample();
-                    for to in destinations
+                    for &to in destinations
                         .get(&(t.channel, t.sender))
                         .into_iter()
                         .flatten()
                     {
-                        if let Some(link) = links.get(to) {
-                            link.put(t.bytes.clone())
-                                .wait()
-                                .map_err(|e| anyhow!("sending to {}: {e}", p.hosts[*to].name))?;
-                            counts.sent.fetch_add(1, Ordering::Relaxed);
-                        }
+                        frame(batches.entry(to).or_default(), &t.bytes);
+                        counts.sent.fetch_add(1, Ordering::Relaxed);
                     }
                     if t.stop {
                         ending.saw_stop();
+                    }
+                }
+                for (to, batch) in batches {
+                    if let Some(link) = links.get(&to) {
+                        link.put(batch)
+                            .wait()
+                            .map_err(|e| anyhow!("sending to {}: {e}", p.hosts[to].name))?;
                     }
                 }
             }
