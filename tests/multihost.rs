@@ -217,6 +217,12 @@ fn lockstep_across_two_hosts_is_bit_identical_to_sim() {
     );
     assert!(log.complete);
     assert_eq!(report["recording"]["lost"], 0, "{}", report["recording"]);
+    // replay verify: every step of every agent, wherever it ran, re-executed from
+    // the log bit for bit.
+    let verified = bess_hil::replay::verify::verify(&log).expect("verify");
+    assert_eq!(verified.divergence, None);
+    assert_eq!(verified.unverifiable, 0);
+    assert!(verified.identical >= 4 * 20_000, "{verified:?}");
     // Every edge message of the remote agents is in the log: the same count as sim's.
     let edges_logged = log
         .messages
@@ -235,10 +241,11 @@ fn lockstep_across_two_hosts_is_bit_identical_to_sim() {
         "edge messages logged vs sim's"
     );
     println!(
-        "lockstep across 2 hosts: {} ticks in {:.2} s ({:.0} ticks/s), setpoints and report bit-identical to sim, {edges_logged} edge messages, 0 lost",
+        "lockstep across 2 hosts: {} ticks in {:.2} s ({:.0} ticks/s), setpoints and report bit-identical to sim, replay verify {} steps identical, {edges_logged} edge messages, 0 lost",
         20_000,
         wall.as_secs_f64(),
-        20_000.0 / wall.as_secs_f64()
+        20_000.0 / wall.as_secs_f64(),
+        verified.identical
     );
     drop(hosts);
     assert!(Hosts::existing("bml").is_empty());
