@@ -40,22 +40,27 @@ fn bare_loop(dir: &Path, seconds: u32) -> Value {
     json(&out)
 }
 
-/// A 10 s realtime run at 1 kHz against the bare loop measured just before it.
+/// A 10 s realtime run at 1 kHz against the bare loop measured at the same time:
+/// a host stall hits both (measured one after the other, a noisy stretch during
+/// the run alone once gave the run 3.7 % misses against the bare loop's 0.13 %).
 fn realtime_against_the_bare_loop(scenario: &str, tag: &str) {
     let _serial = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
     let dir = Scratch::new(tag);
     std::fs::create_dir_all(&dir).expect("dir");
-    let base = bare_loop(&dir, 10);
-    let o = bess_hil(&[
-        "run",
-        scenario,
-        "--ticks",
-        "10000",
-        "--run-id",
-        tag,
-        "--out",
-        dir.to_str().unwrap_or(""),
-    ]);
+    let (base, o) = std::thread::scope(|s| {
+        let bare = s.spawn(|| bare_loop(&dir, 10));
+        let o = bess_hil(&[
+            "run",
+            scenario,
+            "--ticks",
+            "10000",
+            "--run-id",
+            tag,
+            "--out",
+            dir.to_str().unwrap_or(""),
+        ]);
+        (bare.join().expect("the bare loop"), o)
+    });
     let stdout = text(&o.stdout);
     assert!(o.status.success(), "{stdout}{}", text(&o.stderr));
     let r = json(&dir.join("report.json"));
