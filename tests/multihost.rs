@@ -21,8 +21,16 @@ fn is_root() -> bool {
 /// judges the link and not its neighbour test.
 static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner())
+/// The start of a test that builds hosts: one at a time, as root (else it says it
+/// is skipped and gives `None`), with every binary it spawns built.
+fn hosts_test() -> Option<std::sync::MutexGuard<'static, ()>> {
+    let one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+    if !is_root() {
+        eprintln!("skipped: network namespaces need root (CI runs as root)");
+        return None;
+    }
+    common::ensure_bridge_built();
+    Some(one)
 }
 
 /// A realtime run on host B: host A sees none of its iceoryx2 services (attaching
@@ -31,12 +39,9 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 /// the harness made is gone afterwards.
 #[test]
 fn namespaced_hosts_share_no_services_and_reach_each_other_only_over_their_link() {
-    let _one = serial();
-    if !is_root() {
-        eprintln!("skipped: network namespaces need root (CI runs as root)");
+    let Some(_one) = hosts_test() else {
         return;
-    }
-    common::ensure_built();
+    };
     let bin = env!("CARGO_BIN_EXE_bess-hil");
     let out = Scratch::new("multihost-isolation");
     let run_id = format!("mhiso{}", std::process::id());
@@ -144,12 +149,9 @@ fn two_hosts_file() -> std::path::PathBuf {
 /// nothing left on either host or the machine.
 #[test]
 fn lockstep_across_two_hosts_is_bit_identical_to_sim() {
-    let _one = serial();
-    if !is_root() {
-        eprintln!("skipped: network namespaces need root (CI runs as root)");
+    let Some(_one) = hosts_test() else {
         return;
-    }
-    common::ensure_bridge_built();
+    };
     let bin = env!("CARGO_BIN_EXE_bess-hil");
     let file = two_hosts_file();
     let out = Scratch::new("multihost-lockstep");
@@ -257,12 +259,9 @@ fn lockstep_across_two_hosts_is_bit_identical_to_sim() {
 /// setpoint bit-identical to `sim`, nothing lost.
 #[test]
 fn lockstep_across_three_hosts_relays_every_edge_bit_identically() {
-    let _one = serial();
-    if !is_root() {
-        eprintln!("skipped: network namespaces need root (CI runs as root)");
+    let Some(_one) = hosts_test() else {
         return;
-    }
-    common::ensure_bridge_built();
+    };
     let bin = env!("CARGO_BIN_EXE_bess-hil");
     let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/hosts/default-three-hosts.toml");
     let out = Scratch::new("multihost-three");
@@ -364,12 +363,9 @@ fn json(path: &Path) -> serde_json::Value {
 /// chain latency and the late setpoints per host.
 #[test]
 fn realtime_across_two_hosts_holds_the_funnels_and_reports_each_host() {
-    let _one = serial();
-    if !is_root() {
-        eprintln!("skipped: network namespaces need root (CI runs as root)");
+    let Some(_one) = hosts_test() else {
         return;
-    }
-    common::ensure_bridge_built();
+    };
     let out = Scratch::new("multihost-realtime");
     let run_id = format!("mhrt{}", std::process::id());
     let hosts = Hosts::new("bmr", 2);
@@ -422,12 +418,9 @@ fn realtime_across_two_hosts_holds_the_funnels_and_reports_each_host() {
 /// — never silent.
 #[test]
 fn a_lossy_link_between_hosts_is_reported_not_silent() {
-    let _one = serial();
-    if !is_root() {
-        eprintln!("skipped: network namespaces need root (CI runs as root)");
+    let Some(_one) = hosts_test() else {
         return;
-    }
-    common::ensure_bridge_built();
+    };
     let out = Scratch::new("multihost-lossy");
     let run_id = format!("mhloss{}", std::process::id());
     let hosts = Hosts::new("bmn", 2);
@@ -504,17 +497,15 @@ fn a_lossy_link_between_hosts_is_reported_not_silent() {
     assert!(common::shm_files_of(&run_id).is_empty());
 }
 
-/// Host b's bridge SIGKILLed mid-run: the plant finds b's agents silent and
-/// reports them lost, the run goes on with a and ends, host b says its bridge
+/// Host b's bridge SIGKILLed mid-run: the plant's bridge sees b's liveliness
+/// token go and the plant takes b's batteries out at once as crashed ("its host
+/// was lost"), the run goes on with a, ends and exits 8, host b says its bridge
 /// ended and exits non-zero, and nothing is left behind.
 #[test]
 fn a_killed_bridge_loses_its_hosts_agents_and_says_so() {
-    let _one = serial();
-    if !is_root() {
-        eprintln!("skipped: network namespaces need root (CI runs as root)");
+    let Some(_one) = hosts_test() else {
         return;
-    }
-    common::ensure_bridge_built();
+    };
     let out = Scratch::new("multihost-bridge-kill");
     let run_id = format!("mhkill{}", std::process::id());
     let hosts = Hosts::new("bmk", 2);

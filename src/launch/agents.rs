@@ -118,6 +118,29 @@ pub fn plan(
         .collect())
 }
 
+/// The command line of battery `id`'s agent in run `run_id`: the contract's
+/// arguments (scenario, id, run id, mode) through [`command`]. The one place they
+/// are spelled: the launcher's first starts, its respawns and `bess-hil host`.
+pub fn for_battery(
+    launch: &AgentLaunch,
+    controls: &[String],
+    (scenario, id, run_id, mode): (&str, u32, &str, Mode),
+    contract_file: Option<&Path>,
+) -> Command {
+    let id = id.to_string();
+    let contract_args = [
+        "--scenario",
+        scenario,
+        "--id",
+        &id,
+        "--run-id",
+        run_id,
+        "--mode",
+        mode.as_str(),
+    ];
+    command(launch, controls, &contract_args, contract_file)
+}
+
 /// The command for one launch: `bess-agent` with the real-time flags, or the
 /// external program with its own arguments and the contract file.
 pub fn command(

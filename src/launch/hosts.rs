@@ -135,18 +135,8 @@ pub fn run_host(
         if !h.runs_here(v, i, me) {
             continue;
         }
-        let id = v.ids[i].to_string();
-        let args = [
-            "--scenario",
-            scenario,
-            "--id",
-            &id,
-            "--run-id",
-            &run_id,
-            "--mode",
-            mode.as_str(),
-        ];
-        match agents::command(launch, &[], &args, None).spawn() {
+        let id = v.ids[i];
+        match agents::for_battery(launch, &[], (scenario, id, &run_id, mode), None).spawn() {
             Ok(child) => agents.push(Proc::new(format!("bess-agent {id}"), child)),
             Err(e) => {
                 for a in &mut agents {

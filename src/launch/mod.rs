@@ -646,21 +646,10 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         .collect::<Result<Vec<_>>>()?;
     // The one builder of an agent's command line: first starts and respawns alike.
     let agent_command = |index: usize| {
-        let id = v.ids[index].to_string();
-        let contract_args = [
-            "--scenario",
-            scenario,
-            "--id",
-            &id,
-            "--run-id",
-            &run_id,
-            "--mode",
-            mode.as_str(),
-        ];
-        agents::command(
+        agents::for_battery(
             &launches[index],
             &o.controls.agent(index),
-            &contract_args,
+            (scenario, v.ids[index], &run_id, mode),
             contracts[index].as_deref(),
         )
     };

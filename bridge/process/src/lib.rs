@@ -493,6 +493,8 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
                 // What goes on to other hosts (the plant's host relays), per host,
                 // in the order it came.
                 let mut relay: BTreeMap<usize, Vec<u8>> = BTreeMap::new();
+                // What this host reads, published once the relays are on the wire.
+                let mut local: Vec<(Channel, &[u8])> = Vec::new();
                 for one in frames(&batch) {
                     counts.received.fetch_add(1, Ordering::Relaxed);
                     let Ok(one) = one else {
@@ -520,31 +522,36 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
                         }
                     }
                     if set.contains(&(g, me, c, sender)) {
-                        let Some(sink) = sinks.get(&c) else {
-                            counts.refused.fetch_add(1, Ordering::Relaxed);
-                            continue;
-                        };
-                        let (_, stop) = sink.publish(c, cdr)?;
-                        counts.published.fetch_add(1, Ordering::Relaxed);
-                        // Published first, then the reader is woken.
-                        let wake = match c {
-                            Channel::Measurement(id) => notifiers.get(&Some(id)),
-                            Channel::Setpoint => notifiers.get(&None),
-                            _ => None,
-                        };
-                        if let Some(n) = wake {
-                            let _ = n.notify();
-                        }
-                        if stop {
-                            ending.saw_stop();
-                        }
+                        local.push((c, cdr));
                     }
                 }
+                // What goes on first: a sample published here can wake the plant,
+                // whose next measurement must not overtake what this batch relays.
                 for (x, batch) in relay {
                     if let Some(link) = links.get(&x) {
                         link.put(batch)
                             .wait()
                             .map_err(|e| anyhow!("relaying to {}: {e}", p.hosts[x].name))?;
+                    }
+                }
+                for (c, cdr) in local {
+                    let Some(sink) = sinks.get(&c) else {
+                        counts.refused.fetch_add(1, Ordering::Relaxed);
+                        continue;
+                    };
+                    let (_, stop) = sink.publish(c, cdr)?;
+                    counts.published.fetch_add(1, Ordering::Relaxed);
+                    // Published first, then the reader is woken.
+                    let wake = match c {
+                        Channel::Measurement(id) => notifiers.get(&Some(id)),
+                        Channel::Setpoint => notifiers.get(&None),
+                        _ => None,
+                    };
+                    if let Some(n) = wake {
+                        let _ = n.notify();
+                    }
+                    if stop {
+                        ending.saw_stop();
                     }
                 }
             }
