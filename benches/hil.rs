@@ -15,9 +15,11 @@
 //!    own same-run bare loop; and what the observer forwarded and dropped.
 //!
 //! 7. Across hosts (root; two simulated hosts, `tests/common/hosts.rs`): lockstep
-//!    `default` with its 4 agents on the plant's host vs on another host behind
-//!    two bridges, and the bridges' share of a tick's round trip vs a raw zenoh
-//!    ping-pong (`bess-zenoh-pingpong`) over the same veth. Needs
+//!    `default` with its 4 agents on the plant's host vs with battery 4 alone on
+//!    another host (a tick is then one bridged round trip plant → agent → plant)
+//!    and with all 4 there (a tick's whole fan-out through the bridges); what the
+//!    bridges add to a tick vs a raw zenoh ping-pong (`bess-zenoh-pingpong`) over
+//!    the same veth. Needs
 //!    `cargo build --release -p bess-bridge-process` first.
 //!
 //! Flags (after `--`): `--quick` (shorter runs), `--only 1,3`, `--out FILE`
@@ -35,6 +37,10 @@ const HIL: &str = env!("CARGO_BIN_EXE_bess-hil");
 #[path = "../tests/common/hosts.rs"]
 #[allow(dead_code)]
 mod hosts;
+/// The tests' child-process helpers (the hosts' link emulator uses them).
+#[path = "../tests/common/procs.rs"]
+#[allow(dead_code)]
+mod procs;
 /// The recorder binary, built next to bess-hil (`cargo build --release` builds both).
 fn recorder_bin() -> PathBuf {
     Path::new(HIL).with_file_name("bess-recorder")
@@ -668,33 +674,45 @@ fn multi_host(o: &Opts) -> Value {
     let ticks: u64 = if o.quick { 3_000 } else { 10_000 };
     let h = hosts::Hosts::new("bbh", 2);
     let dir = tmp("bhosts");
-    let file = dir.join("remote.toml");
-    std::fs::write(
-        &file,
-        "[[hosts]]\nname = \"a\"\nendpoint = \"tcp/10.213.1.1:7447\"\nplant = true\n\n\
-         [[hosts]]\nname = \"b\"\nendpoint = \"tcp/10.213.1.2:7447\"\nagents = [1, 2, 3, 4]\n",
-    )
-    .expect("hosts file");
     let local = lockstep_on(&h, None, ticks, "bhlocal");
-    let mut b = h
-        .command(1, HIL)
-        .args(["host", "b", "--hosts"])
-        .arg(&file)
-        .args([
-            "--scenario",
-            "default",
-            "--run-id",
-            "bhremote",
-            "--mode",
-            "lockstep",
-        ])
-        .stdout(Stdio::null())
-        .spawn()
-        .expect("bess-hil host b");
-    // Its bridge listens within a second; the run's bridge connects to it.
-    std::thread::sleep(Duration::from_secs(2));
-    let remote = lockstep_on(&h, Some(&file), ticks, "bhremote");
-    let _ = b.wait();
+    // Battery 4 alone on host b: a tick is then one bridged round trip
+    // plant → remote agent → plant (the local agents' chains run beside it);
+    // all four on b: a tick's whole fan-out through the bridges.
+    let mut remote = Vec::new();
+    for (tag, plant_agents, agents) in [
+        ("bhone", "[1, 2, 3]", "[4]"),
+        ("bhall", "[]", "[1, 2, 3, 4]"),
+    ] {
+        let file = dir.join(format!("{tag}.toml"));
+        std::fs::write(
+            &file,
+            format!(
+                "[[hosts]]\nname = \"a\"\nendpoint = \"tcp/10.213.1.1:7447\"\nplant = true\nagents = {plant_agents}\n\n\
+                 [[hosts]]\nname = \"b\"\nendpoint = \"tcp/10.213.1.2:7447\"\nagents = {agents}\n"
+            ),
+        )
+        .expect("hosts file");
+        let mut b = h
+            .command(1, HIL)
+            .args(["host", "b", "--hosts"])
+            .arg(&file)
+            .args([
+                "--scenario",
+                "default",
+                "--run-id",
+                tag,
+                "--mode",
+                "lockstep",
+            ])
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("bess-hil host b");
+        // Its bridge listens within a second; the run's bridge connects to it.
+        std::thread::sleep(Duration::from_secs(2));
+        remote.push(lockstep_on(&h, Some(&file), ticks, tag));
+        let _ = b.wait();
+    }
+    let (one, all) = (remote[0], remote[1]);
     // Raw zenoh over the same veth, a sample of a measurement's size.
     let mut pong = h
         .command(1, &pingpong)
@@ -712,18 +730,23 @@ fn multi_host(o: &Opts) -> Value {
     let _ = pong.wait();
     let raw: Value = serde_json::from_slice(&ping.stdout).unwrap_or(Value::Null);
     std::fs::remove_dir_all(&dir).ok();
-    let (local_us, remote_us) = (1e6 / local, 1e6 / remote);
-    let bridged_us = remote_us - local_us;
+    let us = |rate: f64| 1e6 / rate;
+    let (one_us, all_us) = (us(one) - us(local), us(all) - us(local));
     let raw_p50 = f(&raw["p50_us"]);
     println!(
-        "7. lockstep default, 4 agents on the plant's host: {local:.0} ticks/s ({local_us:.0} µs/tick); on another host: {remote:.0} ticks/s ({remote_us:.0} µs/tick) = {:.2}× the local rate; the bridges add {bridged_us:.0} µs per tick's round trip vs raw zenoh ping-pong p50 {raw_p50:.0} µs (p99 {:.0}) on the same veth: {:.2}× (goal ≤ 1.3×)",
-        remote / local,
+        "7. lockstep default on the plant's host: {local:.0} ticks/s ({:.0} µs/tick); battery 4 on another host: {one:.0} ticks/s, the bridged round trip plant → agent 4 → plant adds {one_us:.0} µs vs raw zenoh ping-pong p50 {raw_p50:.0} µs (p99 {:.0}) on the same veth: {:.2}× (goal ≤ 1.3×); all 4 on another host: {all:.0} ticks/s = {:.2}× the local rate, the bridges add {all_us:.0} µs per tick = {:.2}× the raw round trip",
+        us(local),
         f(&raw["p99_us"]),
-        ratio(bridged_us, raw_p50)
+        ratio(one_us, raw_p50),
+        all / local,
+        ratio(all_us, raw_p50)
     );
-    json!({"ticks": ticks, "local_ticks_per_s": local, "remote_ticks_per_s": remote,
-           "bridged_us_per_tick": bridged_us, "raw_zenoh": raw,
-           "bridge_vs_raw_zenoh": ratio(bridged_us, raw_p50)})
+    json!({"ticks": ticks, "local_ticks_per_s": local,
+           "one_remote_ticks_per_s": one, "one_remote_bridged_us": one_us,
+           "all_remote_ticks_per_s": all, "all_remote_bridged_us": all_us,
+           "raw_zenoh": raw,
+           "round_trip_vs_raw_zenoh": ratio(one_us, raw_p50),
+           "fan_out_vs_raw_zenoh": ratio(all_us, raw_p50)})
 }
 
 fn main() {

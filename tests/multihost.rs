@@ -144,34 +144,60 @@ fn two_hosts_file() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("config/hosts/default-two-hosts.toml")
 }
 
-/// Lockstep `default` with batteries 3 and 4 on another host: every setpoint and
-/// the report bit-identical to `sim`, the log complete with nothing lost, and
-/// nothing left on either host or the machine.
-#[test]
-fn lockstep_across_two_hosts_is_bit_identical_to_sim() {
-    let Some(_one) = hosts_test() else {
-        return;
-    };
+/// A lockstep run across hosts and what it left.
+struct Across {
+    log: bess_recorder::Log,
+    files: Vec<std::path::PathBuf>,
+    report: serde_json::Value,
+    /// `sim`'s report of the same ticks (its `scenario` named as the run's).
+    sim: serde_json::Value,
+    /// Host a's output.
+    said: String,
+    wall: Duration,
+}
+
+/// The report without what only a run of processes has.
+fn strip(mut r: serde_json::Value) -> serde_json::Value {
+    if let Some(o) = r.as_object_mut() {
+        for k in ["timing", "agents", "recording", "schedulability"] {
+            o.remove(k);
+        }
+    }
+    r
+}
+
+/// Lockstep `scenario` placed by the hosts file `file` (`config/hosts/`) on
+/// `n` simulated hosts — host 0 the plant's, `bess-hil host` started first on
+/// the others — for `ticks` ticks (all when `None`): both ends exit 0, every
+/// setpoint the log holds is bit-identical to `sim`'s, and (the whole run) so
+/// is the report. Nothing is left behind.
+fn lockstep_across(scenario: &str, file: &str, n: usize, ticks: Option<u64>, tag: &str) -> Across {
     let bin = env!("CARGO_BIN_EXE_bess-hil");
-    let file = two_hosts_file();
-    let out = Scratch::new("multihost-lockstep");
-    let run_id = format!("mhlock{}", std::process::id());
-    let hosts = Hosts::new("bml", 2);
-    // Host b first: its bridge and agents wait for the plant.
-    let (mut b, b_lines) = spawn_lines(
-        hosts
-            .command(1, bin)
-            .args(["host", "b", "--hosts"])
-            .arg(&file)
-            .args(["--scenario", "default", "--run-id", &run_id])
-            .args(["--mode", "lockstep"]),
-    );
-    address_after(&b_lines, "ready on tcp/");
+    let file = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("config/hosts")
+        .join(file);
+    let out = Scratch::new(&format!("multihost-{tag}"));
+    let run_id = format!("mh{tag}{}", std::process::id());
+    let hosts = Hosts::new(&format!("b{tag}"), n);
+    let mut others = Vec::new();
+    for (i, name) in ["b", "c"].into_iter().enumerate().take(n - 1) {
+        let (p, lines) = spawn_lines(
+            hosts
+                .command(i + 1, bin)
+                .args(["host", name, "--hosts"])
+                .arg(&file)
+                .args(["--scenario", scenario, "--run-id", &run_id])
+                .args(["--mode", "lockstep"]),
+        );
+        address_after(&lines, "ready on tcp/");
+        others.push(p);
+    }
     let t0 = std::time::Instant::now();
     let a = hosts
         .command(0, bin)
-        .args(["run", "default", "--mode", "lockstep", "--hosts"])
+        .args(["run", scenario, "--mode", "lockstep", "--hosts"])
         .arg(&file)
+        .args(ticks.map(|t| format!("--ticks={t}")))
         .args(["--run-id", &run_id, "--out"])
         .arg(&*out)
         .output()
@@ -183,34 +209,60 @@ fn lockstep_across_two_hosts_is_bit_identical_to_sim() {
         String::from_utf8_lossy(&a.stderr)
     );
     assert!(a.status.success(), "the run on host a:\n{said}");
-    let b_status = wait_exit(&mut b, Duration::from_secs(30));
-    assert!(b_status.success(), "host b: {b_status}");
-
-    let v = common::load("default");
+    for p in &mut others {
+        let status = wait_exit(p, Duration::from_secs(30));
+        assert!(status.success(), "another host: {status}");
+    }
+    let v = common::load(scenario);
     let mut sim = bess_hil::Sim::new(&v);
     sim.setpoint_log = Some(Vec::new());
-    while !sim.done() {
+    let mut stepped = 0;
+    while !sim.done() && ticks.is_none_or(|t| stepped < t) {
         sim.step();
+        stepped += 1;
     }
     let expected = common::setpoint_log_of(&mut sim);
     let (log, files) = bess_hil::replay::load(&[out.join("run.mcap")]).expect("a readable log");
     let got = common::logged_setpoints(&log);
-    assert_eq!(got.len(), 4 * 20_000);
+    assert_eq!(got.len(), expected.len(), "setpoints logged vs sim's");
     common::assert_setpoints_identical(&got, &expected);
     let mut sim_r = serde_json::to_value(sim.report()).expect("json");
-    sim_r["scenario"] = serde_json::json!("default");
-    let strip = |mut r: serde_json::Value| {
-        if let Some(o) = r.as_object_mut() {
-            for k in ["timing", "agents", "recording", "schedulability"] {
-                o.remove(k);
-            }
-        }
-        r
+    sim_r["scenario"] = serde_json::json!(scenario);
+    let report = json(&out.join("report.json"));
+    if ticks.is_none() {
+        assert_eq!(strip(report.clone()), sim_r, "the run's report vs sim's");
+    }
+    assert_eq!(report["recording"]["lost"], 0, "{}", report["recording"]);
+    drop(hosts);
+    assert!(Hosts::existing(&format!("b{tag}")).is_empty());
+    assert!(common::shm_files_of(&run_id).is_empty());
+    Across {
+        log,
+        files,
+        report,
+        sim: sim_r,
+        said,
+        wall,
+    }
+}
+
+/// Lockstep `default` with batteries 3 and 4 on another host: every setpoint and
+/// the report bit-identical to `sim`, the log complete with nothing lost, and
+/// nothing left on either host or the machine.
+#[test]
+fn lockstep_across_two_hosts_is_bit_identical_to_sim() {
+    let Some(_one) = hosts_test() else {
+        return;
     };
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("report"))
-            .expect("JSON");
-    assert_eq!(strip(report.clone()), sim_r, "the run's report vs sim's");
+    let Across {
+        log,
+        files,
+        report,
+        sim: sim_r,
+        wall,
+        ..
+    } = lockstep_across("default", "default-two-hosts.toml", 2, None, "lk");
+    assert_eq!(report["ticks"], 20_000);
     let replayed = bess_hil::replay::report(&log, &files).expect("replay");
     assert_eq!(
         strip(serde_json::to_value(&replayed).expect("json")),
@@ -218,7 +270,6 @@ fn lockstep_across_two_hosts_is_bit_identical_to_sim() {
         "replayed from the log"
     );
     assert!(log.complete);
-    assert_eq!(report["recording"]["lost"], 0, "{}", report["recording"]);
     // replay verify: every step of every agent, wherever it ran, re-executed from
     // the log bit for bit.
     let verified = bess_hil::replay::verify::verify(&log).expect("verify");
@@ -249,9 +300,6 @@ fn lockstep_across_two_hosts_is_bit_identical_to_sim() {
         20_000.0 / wall.as_secs_f64(),
         verified.identical
     );
-    drop(hosts);
-    assert!(Hosts::existing("bml").is_empty());
-    assert!(common::shm_files_of(&run_id).is_empty());
 }
 
 /// Lockstep `default` over three hosts — the plant alone on a, {1, 3} on b,
@@ -262,55 +310,9 @@ fn lockstep_across_three_hosts_relays_every_edge_bit_identically() {
     let Some(_one) = hosts_test() else {
         return;
     };
-    let bin = env!("CARGO_BIN_EXE_bess-hil");
-    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/hosts/default-three-hosts.toml");
-    let out = Scratch::new("multihost-three");
-    let run_id = format!("mh3{}", std::process::id());
-    let hosts = Hosts::new("bm3", 3);
-    let mut others = Vec::new();
-    for (i, name) in [(1, "b"), (2, "c")] {
-        let (p, lines) = spawn_lines(
-            hosts
-                .command(i, bin)
-                .args(["host", name, "--hosts"])
-                .arg(&file)
-                .args(["--scenario", "default", "--run-id", &run_id])
-                .args(["--mode", "lockstep"]),
-        );
-        address_after(&lines, "ready on tcp/");
-        others.push(p);
-    }
-    let a = hosts
-        .command(0, bin)
-        .args(["run", "default", "--mode", "lockstep", "--hosts"])
-        .arg(&file)
-        .args(["--ticks", "5000", "--run-id", &run_id, "--out"])
-        .arg(&*out)
-        .output()
-        .expect("bess-hil run on host a");
-    assert!(
-        a.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&a.stdout),
-        String::from_utf8_lossy(&a.stderr)
-    );
-    for p in &mut others {
-        assert!(wait_exit(p, Duration::from_secs(30)).success());
-    }
-    let v = common::load("default");
-    let mut sim = bess_hil::Sim::new(&v);
-    sim.setpoint_log = Some(Vec::new());
-    for _ in 0..5000 {
-        sim.step();
-    }
-    let expected = common::setpoint_log_of(&mut sim);
-    let (log, _) = bess_hil::replay::load(&[out.join("run.mcap")]).expect("a readable log");
-    let got = common::logged_setpoints(&log);
-    assert_eq!(got.len(), 4 * 5000);
-    common::assert_setpoints_identical(&got, &expected);
-    let report = json(&out.join("report.json"));
-    assert_eq!(report["recording"]["lost"], 0);
-    let relayed = String::from_utf8_lossy(&a.stdout)
+    let run = lockstep_across("default", "default-three-hosts.toml", 3, Some(5000), "l3");
+    let relayed = run
+        .said
         .lines()
         .find(|l| l.contains("bess-bridge: host a:"))
         .map(str::to_string)
@@ -320,22 +322,23 @@ fn lockstep_across_three_hosts_relays_every_edge_bit_identically() {
         "a relayed b ⇄ c: {relayed}"
     );
     println!("three hosts, lockstep, 5000 ticks bit-identical to sim; {relayed}");
-    drop(hosts);
-    assert!(common::shm_files_of(&run_id).is_empty());
 }
 
-/// Starts host b of `default` (`mode`) and waits until its bridge is ready.
+/// Starts host b of `default` (`mode`, and `more` flags) and waits until its
+/// bridge is ready.
 fn start_host_b(
     hosts: &Hosts,
     run_id: &str,
     mode: &str,
+    more: &[&str],
 ) -> (common::procs::Reaped, std::sync::mpsc::Receiver<String>) {
     let (b, lines) = spawn_lines(
         hosts
             .command(1, env!("CARGO_BIN_EXE_bess-hil"))
             .args(["host", "b", "--hosts"])
             .arg(two_hosts_file())
-            .args(["--scenario", "default", "--run-id", run_id, "--mode", mode]),
+            .args(["--scenario", "default", "--run-id", run_id, "--mode", mode])
+            .args(more),
     );
     address_after(&lines, "ready on tcp/");
     (b, lines)
@@ -369,7 +372,7 @@ fn realtime_across_two_hosts_holds_the_funnels_and_reports_each_host() {
     let out = Scratch::new("multihost-realtime");
     let run_id = format!("mhrt{}", std::process::id());
     let hosts = Hosts::new("bmr", 2);
-    let (mut b, _) = start_host_b(&hosts, &run_id, "realtime");
+    let (mut b, _) = start_host_b(&hosts, &run_id, "realtime", &[]);
     let a = run_on_a(&hosts, &run_id, "10000", &out);
     let said = String::from_utf8_lossy(&a.stdout).into_owned();
     assert!(
@@ -383,8 +386,9 @@ fn realtime_across_two_hosts_holds_the_funnels_and_reports_each_host() {
     for e in report["estimators"].as_array().expect("estimators") {
         assert!(
             e["funnel_ratio_max"].as_f64() < Some(1.0),
-            "{}",
-            e["estimator"]
+            "{}: funnel ratio max {}",
+            e["estimator"],
+            e["funnel_ratio_max"]
         );
     }
     assert_eq!(report["recording"]["lost"], 0);
@@ -411,39 +415,22 @@ fn realtime_across_two_hosts_holds_the_funnels_and_reports_each_host() {
     assert!(common::shm_files_of(&run_id).is_empty());
 }
 
-/// 5 % packet loss on the veth, both ways (nftables in each host's own network
-/// namespace; this kernel has no netem for a fixed delay): TCP retransmits, so
-/// samples come late, not never. The run completes and says what it cost — late
-/// setpoints per host, and the funnels held or their violation reported (exit 1)
-/// — never silent.
+/// The issue's `netem delay 2ms loss 5%` on the veth, each way: this kernel has
+/// no netem, so `link_emulator.py` holds every packet leaving either end for
+/// 2 ms and drops 5 % of them (NFQUEUE). TCP retransmits, so samples come late,
+/// not never. The run completes and says what it cost — late setpoints per
+/// host, the longer chain, and the funnels held or their violation reported
+/// (exit 1) — never silent.
 #[test]
-fn a_lossy_link_between_hosts_is_reported_not_silent() {
+fn a_slow_lossy_link_between_hosts_is_reported_not_silent() {
     let Some(_one) = hosts_test() else {
         return;
     };
     let out = Scratch::new("multihost-lossy");
     let run_id = format!("mhloss{}", std::process::id());
     let hosts = Hosts::new("bmn", 2);
-    for (host, dev) in [(0, hosts.veth(1).0), (1, hosts.veth(1).1)] {
-        let rules = format!(
-            "add table inet bess\n\
-             add chain inet bess out {{ type filter hook output priority 0; }}\n\
-             add rule inet bess out oifname \"{dev}\" numgen random mod 100 < 5 counter drop\n"
-        );
-        let mut nft = hosts
-            .command(host, "/usr/sbin/nft")
-            .args(["-f", "-"])
-            .stdin(std::process::Stdio::piped())
-            .spawn()
-            .expect("nft (nftables) runs");
-        nft.stdin
-            .take()
-            .expect("stdin")
-            .write_all(rules.as_bytes())
-            .expect("rules");
-        assert!(nft.wait().is_ok_and(|s| s.success()), "nft on {dev}");
-    }
-    let (mut b, _) = start_host_b(&hosts, &run_id, "realtime");
+    let link = hosts.emulate_link(1, 2.0, 5.0);
+    let (mut b, _) = start_host_b(&hosts, &run_id, "realtime", &[]);
     let a = run_on_a(&hosts, &run_id, "6000", &out);
     let said = String::from_utf8_lossy(&a.stdout).into_owned();
     let code = a.status.code();
@@ -453,26 +440,12 @@ fn a_lossy_link_between_hosts_is_reported_not_silent() {
         String::from_utf8_lossy(&a.stderr)
     );
     let _ = wait_exit(&mut b, Duration::from_secs(30));
-    // The fault happened: each end dropped packets.
-    let dropped: Vec<u64> = (0..2)
-        .map(|host| {
-            let list = hosts
-                .command(host, "/usr/sbin/nft")
-                .args(["list", "table", "inet", "bess"])
-                .output()
-                .expect("nft list");
-            let text = String::from_utf8_lossy(&list.stdout).into_owned();
-            text.split("packets ")
-                .nth(1)
-                .and_then(|r| r.split_whitespace().next())
-                .and_then(|n| n.parse().ok())
-                .unwrap_or(0)
-        })
-        .collect();
-    assert!(
-        dropped.iter().all(|&d| d > 0),
-        "packets dropped: {dropped:?}"
-    );
+    // The fault happened: each end took the link's packets and dropped some.
+    let ends = link.finish();
+    for e in &ends {
+        assert!(e.packets > 100 && e.dropped > 0, "{ends:?}");
+    }
+    let dropped: Vec<u64> = ends.iter().map(|e| e.dropped).collect();
     let report = json(&out.join("report.json"));
     let held = report["estimators"]
         .as_array()
@@ -489,9 +462,18 @@ fn a_lossy_link_between_hosts_is_reported_not_silent() {
         late_b > 0,
         "a slow link makes b's setpoints late: {per_host:?}"
     );
+    // And the delay is on the wire: b's chain crosses the link twice, 2 ms each
+    // way, so it is at least 4 ms (the plant's host's own chain is far below).
+    let chain_p50 = |i: usize| per_host[i]["chain_us"]["p50"].as_f64().unwrap_or(0.0);
+    assert!(
+        chain_p50(1) >= 4000.0 && chain_p50(0) < chain_p50(1),
+        "chain p50 a {} µs, b {} µs",
+        chain_p50(0),
+        chain_p50(1)
+    );
     println!(
-        "5 % loss both ways ({dropped:?} packets dropped): exit {code:?}, funnels held {held}, host b: {late_b} late setpoints, chain p50 {} µs p99 {} µs; recorder lost {}",
-        per_host[1]["chain_us"]["p50"], per_host[1]["chain_us"]["p99"], report["recording"]["lost"]
+        "2 ms delay and 5 % loss each way (held p50 {:.0}/{:.0} µs, {dropped:?} packets dropped): exit {code:?}, funnels held {held}, host b: {late_b} late setpoints, chain p50 {} µs p99 {} µs; recorder lost {}",
+        ends[0].hold_p50_us, ends[1].hold_p50_us, per_host[1]["chain_us"]["p50"], per_host[1]["chain_us"]["p99"], report["recording"]["lost"]
     );
     drop(hosts);
     assert!(common::shm_files_of(&run_id).is_empty());
@@ -509,7 +491,7 @@ fn a_killed_bridge_loses_its_hosts_agents_and_says_so() {
     let out = Scratch::new("multihost-bridge-kill");
     let run_id = format!("mhkill{}", std::process::id());
     let hosts = Hosts::new("bmk", 2);
-    let (mut b, _) = start_host_b(&hosts, &run_id, "realtime");
+    let (mut b, _) = start_host_b(&hosts, &run_id, "realtime", &[]);
     let run = std::thread::scope(|s| {
         let a = s.spawn(|| run_on_a(&hosts, &run_id, "10000", &out));
         std::thread::sleep(Duration::from_secs(4));
@@ -567,8 +549,9 @@ fn a_killed_bridge_loses_its_hosts_agents_and_says_so() {
     for e in report["estimators"].as_array().expect("estimators") {
         assert!(
             e["funnel_ratio_max"].as_f64() < Some(1.0),
-            "{}",
-            e["estimator"]
+            "{}: funnel ratio max {}",
+            e["estimator"],
+            e["funnel_ratio_max"]
         );
     }
     println!(
@@ -580,10 +563,139 @@ fn a_killed_bridge_loses_its_hosts_agents_and_says_so() {
     assert!(common::shm_files_of(&run_id).is_empty());
 }
 
+/// `fault-kill-restart` with battery 2 on host b
+/// (`config/hosts/fault-kill-restart-two-hosts.toml`), lockstep: the plant asks
+/// b's launcher to SIGKILL agent 2 at 0.5 h and to start a new one at 1.0 h (over
+/// `bess/supervision`, through the bridges), and every setpoint and the report
+/// are bit-identical to `sim` — as on one host.
+#[test]
+fn lockstep_kill_and_restart_of_a_remote_agent_is_bit_identical_to_sim() {
+    let Some(_one) = hosts_test() else {
+        return;
+    };
+    let Across { log, .. } = lockstep_across(
+        "fault-kill-restart",
+        "fault-kill-restart-two-hosts.toml",
+        2,
+        None,
+        "kr",
+    );
+    // The kill and the restart were b's launcher's work, at the plant's request:
+    // the plant asked over supervision, and battery 2 announced two processes.
+    let supervision: Vec<bess_bus::SupervisionMsg> = log
+        .messages
+        .iter()
+        .filter(|m| m.topic == bess_bus::Channel::Supervision.topic())
+        .map(|m| bess_hil::replay::decode(&m.data, &m.topic).expect("supervision"))
+        .collect();
+    let asked: Vec<(u8, u32)> = supervision
+        .iter()
+        .filter(|s| s.header.sender == bess_bus::PLANT_ID)
+        .map(|s| (s.kind, s.battery))
+        .collect();
+    assert!(
+        asked.contains(&(bess_bus::SupervisionKind::KillRequested as u8, 2))
+            && asked.contains(&(bess_bus::SupervisionKind::RestartRequested as u8, 2)),
+        "{asked:?}"
+    );
+    let mut pids: Vec<u32> = log
+        .messages
+        .iter()
+        .filter(|m| m.topic == bess_bus::Channel::Setpoint.topic())
+        .filter_map(|m| bess_hil::replay::decode::<bess_bus::SetpointMsg>(&m.data, &m.topic).ok())
+        .filter(|s| s.ready != 0 && s.header.sender == 2)
+        .map(|s| s.pid)
+        .collect();
+    pids.dedup();
+    assert_eq!(pids.len(), 2, "battery 2's processes: {pids:?}");
+    println!(
+        "lockstep fault-kill-restart, battery 2 on host b: killed and restarted there at the plant's request (pids {pids:?}); every setpoint and the report bit-identical to sim"
+    );
+}
+
+/// `fault-lossy-links` (seeded drops, duplicates and delays of edge messages,
+/// injected by each agent's driver) with batteries 3 and 4 on host b, lockstep:
+/// the same faults wherever an agent runs, so every setpoint and the report are
+/// bit-identical to `sim`.
+#[test]
+fn lockstep_lossy_links_across_two_hosts_are_bit_identical_to_sim() {
+    let Some(_one) = hosts_test() else {
+        return;
+    };
+    let run = lockstep_across("fault-lossy-links", "default-two-hosts.toml", 2, None, "ll");
+    println!(
+        "lockstep fault-lossy-links, 3 and 4 on host b: {} ticks in {:.1} s, every setpoint and the report bit-identical to sim",
+        run.report["ticks"],
+        run.wall.as_secs_f64()
+    );
+}
+
+/// Realtime `default` with 3 and 4 on host b, agent 3's process SIGKILLed there
+/// mid-run (unplanned): b's launcher tells the plant (a crash, "signal 9"), starts
+/// a new process by its `--restart on-failure`, and the plant takes battery 3
+/// out and back in — the report names the crash with its pid and the restart,
+/// the run exits 8 (an agent crashed), and b says what it did.
+#[test]
+fn a_crashed_remote_agent_is_reported_and_restarted_by_its_host() {
+    let Some(_one) = hosts_test() else {
+        return;
+    };
+    let out = Scratch::new("multihost-crash");
+    let run_id = format!("mhcr{}", std::process::id());
+    let hosts = Hosts::new("bmc", 2);
+    let (mut b, b_lines) = start_host_b(&hosts, &run_id, "realtime", &["--restart", "on-failure"]);
+    let (run, pid) = std::thread::scope(|s| {
+        let a = s.spawn(|| run_on_a(&hosts, &run_id, "12000", &out));
+        std::thread::sleep(Duration::from_secs(4));
+        let pid = common::agent_pid(&run_id, 3).expect("agent 3 runs on b");
+        assert!(bess_bus::process::sys::signal(
+            pid,
+            bess_bus::process::sys::SIGKILL
+        ));
+        (a.join().expect("run thread"), pid)
+    });
+    let said = format!(
+        "{}{}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert_eq!(run.status.code(), Some(8), "{said}");
+    assert!(
+        said.contains(&format!(
+            "battery 3: its agent on another host (pid {pid}) crashed"
+        )),
+        "{said}"
+    );
+    let b_status = wait_exit(&mut b, Duration::from_secs(30));
+    let b_said: Vec<String> = b_lines.try_iter().collect();
+    assert_eq!(b_status.code(), Some(8), "host b: {b_said:?}");
+    assert!(
+        b_said
+            .iter()
+            .any(|l| l.contains(&format!("bess-agent 3 (pid {pid})")) && l.contains("signal 9")),
+        "{b_said:?}"
+    );
+    let report = json(&out.join("report.json"));
+    let sup = &report["supervision"];
+    let crashes = sup["crashes"].as_array().expect("crashes");
+    assert_eq!(crashes.len(), 1, "{sup}");
+    assert_eq!(crashes[0]["battery"], 3);
+    assert_eq!(crashes[0]["pid"], pid);
+    assert_eq!(crashes[0]["how"], "signal 9");
+    let restarts = sup["restarts"].as_array().expect("restarts");
+    assert_eq!(restarts.len(), 1, "battery 3 rejoined: {sup}");
+    assert_eq!(report["recording"]["lost"], 0, "{}", report["recording"]);
+    println!(
+        "agent 3 (pid {pid}) SIGKILLed on host b: crash reported (signal 9), restarted by b, rejoined at {}; run exit 8",
+        restarts[0]
+    );
+    drop(hosts);
+    assert!(common::shm_files_of(&run_id).is_empty());
+}
+
 /// Placement mistakes stop a run before anything starts (no root needed): a
-/// hosts file with a wrong field names it, and a timeline that kills or restarts
-/// an agent on another host is refused (the plant can signal only its own host's
-/// processes).
+/// hosts file with a wrong field names it, and `host` given the plant's host or a
+/// name the file lacks is refused, saying why.
 #[test]
 fn bad_placements_are_refused_before_anything_starts() {
     let dir = Scratch::new("multihost-bad");
@@ -614,18 +726,6 @@ fn bad_placements_are_refused_before_anything_starts() {
         !Path::new(out).exists(),
         "refused before anything is written"
     );
-    let three = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/hosts/default-three-hosts.toml");
-    let run = common::bess_hil(&[
-        "run",
-        "fault-kill-restart",
-        "--hosts",
-        three.to_str().unwrap_or(""),
-        "--out",
-        out,
-    ]);
-    let err = common::text(&run.stderr);
-    assert_eq!(run.status.code(), Some(2), "{err}");
-    assert!(err.contains("runs on another host"), "{err}");
     // `host` on the plant's host, or a name the file lacks: refused, saying why.
     let two = two_hosts_file();
     let two = two.to_str().unwrap_or("");

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{out_dir, pids_of, processes_of, shm_files_of, text, Scratch};
+use common::{agent_pid, out_dir, pids_of, processes_of, shm_files_of, text, Scratch};
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -61,16 +61,7 @@ fn start(run_id: &str, dir: &Path, scenario: &str, args: &[&str], agents: usize)
     Launcher(Some(child))
 }
 
-/// The live agent process of battery `id` in run `run_id`.
-fn agent_pid(run_id: &str, id: u32) -> Option<u32> {
-    pids_of(run_id, &["bess-agent"]).into_iter().find(|pid| {
-        let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
-        String::from_utf8_lossy(&cmd)
-            .replace('\0', " ")
-            .contains(&format!("--id {id} "))
-    })
-}
-
+/// SIGKILLs `pid`.
 fn sigkill(pid: u32) {
     // SIGKILL to an agent process of a run this test started.
     bess_bus::process::sys::signal(pid, bess_bus::process::sys::SIGKILL);

@@ -10,12 +10,15 @@
 //! recorder (on the plant's host) everything. A bridge forwards only samples whose
 //! header sender is one of its own host's (so what it publishes for a remote
 //! sender never goes back), and wakes the reader after the sample is in
-//! ([`Route::wake`]). The plant's ticks, supervision and the recorder's channels
-//! stay on the plant's host.
+//! ([`Route::wake`]). Supervision crosses too: the plant's requests (kill or
+//! start a battery's agent) go to every agent host, whose launcher
+//! ([`bess_bus::host_launcher_id`]) answers with its crash, respawn and give-up
+//! notices. The plant's ticks and the recorder's channels stay on the plant's
+//! host.
 
 #![forbid(unsafe_code)]
 
-use bess_bus::{Channel, Wake, PLANT_ID};
+use bess_bus::{host_launcher_id, Channel, Wake, PLANT_ID};
 use bess_config::{Placement, ValidScenario};
 
 /// What host `from`'s bridge sends to host `to` on one channel.
@@ -86,6 +89,19 @@ pub fn routes(v: &ValidScenario, p: &Placement, from: usize, to: usize) -> Vec<R
             });
         }
     }
+    // The plant's requests to each host's launcher, and its notices back.
+    let supervisor = if from == p.plant {
+        PLANT_ID
+    } else {
+        host_launcher_id(from)
+    };
+    if from == p.plant || to == p.plant {
+        out.push(Route {
+            channel: Channel::Supervision,
+            senders: vec![supervisor],
+            wake: None,
+        });
+    }
     out
 }
 
@@ -119,12 +135,13 @@ pub fn sender_of_key(key: &str) -> Option<&str> {
 }
 
 /// The channels a bridge carries and their tag on the wire.
-const TAGS: [(u8, &str); 5] = [
+const TAGS: [(u8, &str); 6] = [
     (1, "measurement"),
     (2, "setpoint"),
     (3, "edge"),
     (4, "agent_event"),
     (5, "telemetry"),
+    (6, "supervision"),
 ];
 
 fn tag_of(c: Channel) -> Option<u8> {
@@ -134,6 +151,7 @@ fn tag_of(c: Channel) -> Option<u8> {
         Channel::Edge(_) => "edge",
         Channel::AgentEvent => "agent_event",
         Channel::Telemetry => "telemetry",
+        Channel::Supervision => "supervision",
         _ => return None,
     };
     TAGS.iter().find(|(_, n)| *n == name).map(|(t, _)| *t)
@@ -185,6 +203,7 @@ pub fn open_envelope(bytes: &[u8]) -> Result<(Channel, &[u8]), EnvelopeError> {
         Some("edge") => Channel::Edge(id),
         Some("agent_event") => Channel::AgentEvent,
         Some("telemetry") => Channel::Telemetry,
+        Some("supervision") => Channel::Supervision,
         _ => return Err(EnvelopeError::UnknownTag(tag)),
     };
     Ok((c, cdr))
@@ -237,12 +256,13 @@ pub fn is_routed(
 }
 
 /// The host a sender's samples come from: the plant's for the plant, the agent's
-/// host for a battery.
+/// host for a battery, the launcher's host for another host's launcher.
 pub fn origin(p: &Placement, sender: u32) -> Option<usize> {
     if sender == PLANT_ID {
         Some(p.plant)
     } else {
         p.host_of(sender)
+            .or_else(|| (0..p.hosts.len()).find(|&x| x != p.plant && host_launcher_id(x) == sender))
     }
 }
 
@@ -285,6 +305,8 @@ mod tests {
                 (Channel::Measurement(4), vec![PLANT_ID]),
                 // Only 2 has a neighbour on b (3); 1's messages stay home.
                 (Channel::Edge(2), vec![2]),
+                // The plant's kill and start requests to b's launcher.
+                (Channel::Supervision, vec![PLANT_ID]),
             ]
         );
         assert_eq!(
@@ -296,12 +318,24 @@ mod tests {
                 (Channel::Edge(4), vec![4]),
                 (Channel::AgentEvent, vec![3, 4]),
                 (Channel::Telemetry, vec![3, 4]),
+                // b's launcher's notices: crashes, respawns, give-ups.
+                (Channel::Supervision, vec![bess_bus::host_launcher_id(1)]),
             ]
         );
+        assert_eq!(origin(&p, bess_bus::host_launcher_id(1)), Some(1));
+        assert_eq!(
+            origin(&p, bess_bus::host_launcher_id(0)),
+            None,
+            "a's is LAUNCHER_ID"
+        );
+        assert_eq!(origin(&p, bess_bus::LAUNCHER_ID), None, "stays on a");
         assert!(routes(&v, &p, 1, 1).is_empty());
         assert!(routes(&v, &p, 0, 7).is_empty());
         let wakes: Vec<_> = routes(&v, &p, 0, 1).iter().map(|r| r.wake).collect();
-        assert_eq!(wakes, [Some(Wake::Agent(3)), Some(Wake::Agent(4)), None]);
+        assert_eq!(
+            wakes,
+            [Some(Wake::Agent(3)), Some(Wake::Agent(4)), None, None]
+        );
     }
 
     #[test]
@@ -312,6 +346,7 @@ mod tests {
             Channel::Edge(64),
             Channel::AgentEvent,
             Channel::Telemetry,
+            Channel::Supervision,
         ] {
             let e = envelope(c, b"cdr").expect("carried");
             assert_eq!(open_envelope(&e), Ok((c, &b"cdr"[..])), "{c}");
@@ -385,12 +420,7 @@ mod tests {
             for to in 0..3 {
                 for r in routes(&v, &p, from, to) {
                     for s in &r.senders {
-                        let origin = if *s == PLANT_ID {
-                            Some(p.plant)
-                        } else {
-                            p.host_of(*s)
-                        };
-                        assert_eq!(origin, Some(from), "{r:?} from {from} to {to}");
+                        assert_eq!(origin(&p, *s), Some(from), "{r:?} from {from} to {to}");
                     }
                 }
             }

@@ -31,10 +31,28 @@ pub const LAUNCHER_ID: u32 = u32::MAX - 1;
 /// Sender id of a bridge's own samples (a run across hosts: a host that went away).
 pub const BRIDGE_ID: u32 = u32::MAX - 2;
 
-/// Whether `sender` speaks for the agents' processes to the plant: the launcher
+/// Sender id of the launcher of host `host` (its index in the hosts file) of a
+/// run across hosts, `bess-hil host`, where it watches that host's agents; the
+/// plant's host's launcher is [`LAUNCHER_ID`]. Each launcher numbers its own
+/// notices, so each has its own id.
+pub fn host_launcher_id(host: usize) -> u32 {
+    let last = MAX_HOSTS as u32 - 1;
+    let host = u32::try_from(host).unwrap_or(last).min(last);
+    LAUNCHER_ID - 2 - host
+}
+
+/// Hosts a hosts file may have: each gets its own [`host_launcher_id`].
+pub use bess_config::MAX_HOSTS;
+
+/// Whether `sender` is a launcher: the plant host's or another host's.
+pub fn is_launcher(sender: u32) -> bool {
+    sender == LAUNCHER_ID || (host_launcher_id(MAX_HOSTS - 1)..BRIDGE_ID).contains(&sender)
+}
+
+/// Whether `sender` speaks for the agents' processes to the plant: a launcher
 /// (a crash it saw), or a bridge (the agents' host went away).
 pub fn is_supervisor(sender: u32) -> bool {
-    sender == LAUNCHER_ID || sender == BRIDGE_ID
+    is_launcher(sender) || sender == BRIDGE_ID
 }
 
 /// Sender id of the recorder's own samples.
@@ -99,5 +117,25 @@ mod tests {
         assert_eq!(g.note(RECORDER_ID, 9), 3, "ids beyond the batteries");
         assert_eq!(g.note(1, u64::MAX), u64::MAX - 2, "no overflow");
         assert_eq!(g.note(1, u64::MAX), 0);
+    }
+
+    #[test]
+    fn every_host_launcher_has_its_own_id_and_speaks_for_its_agents() {
+        let ids: std::collections::BTreeSet<u32> = (0..MAX_HOSTS).map(host_launcher_id).collect();
+        assert_eq!(ids.len(), MAX_HOSTS, "one id per host");
+        for id in ids.iter().copied().chain([LAUNCHER_ID]) {
+            assert!(is_launcher(id) && is_supervisor(id), "{id}");
+            assert!(![PLANT_ID, BRIDGE_ID, RECORDER_ID].contains(&id));
+        }
+        assert!(!is_launcher(BRIDGE_ID) && is_supervisor(BRIDGE_ID));
+        for other in [
+            PLANT_ID,
+            RECORDER_ID,
+            1,
+            64,
+            host_launcher_id(MAX_HOSTS - 1) - 1,
+        ] {
+            assert!(!is_supervisor(other), "{other}");
+        }
     }
 }

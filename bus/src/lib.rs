@@ -15,7 +15,7 @@
 //! | `bess/agent_event` | [`AgentEventMsg`] | every agent → observers | [`agent_to_observers`] |
 //! | `bess/telemetry` | [`TelemetryMsg`] | every agent → observers | [`agent_to_observers`] |
 //! | `bess/plant_tick` | [`PlantTickMsg`] | plant → observers | [`plant_to_observers`] |
-//! | `bess/supervision` | [`SupervisionMsg`] | launcher → plant: crashes, respawns; plant → observers: departures, rejoins | [`supervision`] |
+//! | `bess/supervision` | [`SupervisionMsg`] | launchers → plant: crashes, respawns; plant → the agent's launcher: start or kill it; plant → observers: departures, rejoins | [`supervision`] |
 //! | `bess/recorder_status` | [`RecorderStatusMsg`] | recorder → observers, every 100 ms | [`recorder_to_observers`] |
 //! | `bess/recorder_progress` | [`RecorderProgressMsg`] | recorder → plant (lockstep back-pressure; not logged) | [`recorder_to_observers`] |
 //! | `bess/live_stats` | JSON | the live observer → its WebSocket clients only (no iceoryx2 service; not logged) | `bess-live` |
@@ -65,7 +65,8 @@ pub use agent_to_observers::{
 pub use agent_to_plant::{setpoint_columns, SetpointColumns, SetpointMsg};
 pub use channel::{edge_readers, Channel, Wake};
 pub use header::{
-    is_supervisor, HasHeader, Header, SequenceGaps, BRIDGE_ID, LAUNCHER_ID, PLANT_ID, RECORDER_ID,
+    host_launcher_id, is_launcher, is_supervisor, HasHeader, Header, SequenceGaps, BRIDGE_ID,
+    LAUNCHER_ID, MAX_HOSTS, PLANT_ID, RECORDER_ID,
 };
 pub use namespace::{
     read_scenario_card, remove_namespace_files, sanitize_run_id, scenario_card, send, stall_buffer,

@@ -284,10 +284,11 @@ impl Namespace {
     ) -> Result<Subscriber<ipc::Service, RecorderProgressMsg, ()>> {
         self.subscriber(node, self.recorder_progress())
     }
-    /// The launcher, the plant and a bridge (a host that went away) publish; the
-    /// plant and the launcher (and observers) read. Rare.
+    /// The launcher, the plant and a bridge (the other hosts' launchers' notices,
+    /// a host that went away) publish; the plant, the launcher and a bridge (the
+    /// plant's requests to other hosts) read, and observers. Rare.
     fn supervision(&self) -> Service {
-        Service::new(Channel::Supervision, 3, 2, 4)
+        Service::new(Channel::Supervision, 3, 3, 4)
     }
     pub fn supervision_publisher(
         &self,

@@ -1,6 +1,7 @@
 //! Launcher ⇄ plant: crashes, respawns and give-ups of agent processes (launcher
-//! → plant), and the ticks at which the plant took a battery out or back in
-//! (plant → observers).
+//! → plant), the plant's requests to start or kill one (plant → the launcher of
+//! the agent's host), and the ticks at which the plant took a battery out or back
+//! in (plant → observers).
 
 use crate::header::{has_header, HasHeader, Header};
 use iceoryx2::prelude::*;
@@ -22,6 +23,10 @@ pub enum SupervisionKind {
     /// Plant → launcher: a scenario `restart` of the battery at this tick; the
     /// launcher, the one builder of agent command lines, starts the process.
     RestartRequested = 5,
+    /// Plant → the agent's host: a scenario `kill` (or a silent agent) of a
+    /// battery whose process runs on another host, where the plant cannot signal
+    /// it; that host's launcher SIGKILLs it.
+    KillRequested = 6,
 }
 
 crate::kind_codes!(
@@ -31,12 +36,16 @@ crate::kind_codes!(
     Departed,
     Rejoined,
     RestartRequested,
+    KillRequested,
 );
 
 /// Launcher → plant (+ observers): an agent process crashed, was respawned, or is
 /// given up; plant → observers: the tick at which it took the battery out or back
-/// in (a replay applies exactly these). Header sender: [`LAUNCHER_ID`] or
-/// [`PLANT_ID`]; the header's tick is the plant's tick (0 from the launcher).
+/// in (a replay applies exactly these), and its requests to start or kill an
+/// agent (to the launcher of the agent's host). Header sender: a launcher
+/// ([`LAUNCHER_ID`], or another host's [`crate::host_launcher_id`]), a bridge
+/// ([`crate::BRIDGE_ID`]: a host was lost) or [`PLANT_ID`]; the header's tick is
+/// the plant's tick (0 from a launcher or a bridge).
 #[derive(
     Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
 )]

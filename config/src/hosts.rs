@@ -21,6 +21,9 @@
 //! can reach it.
 
 use crate::{ConfigError, Problem, ValidScenario};
+
+/// The most hosts a hosts file may place a run on.
+pub const MAX_HOSTS: usize = 256;
 use serde::Deserialize;
 use std::net::SocketAddr;
 
@@ -184,6 +187,13 @@ fn check(f: HostsFile, file: &str, v: &ValidScenario) -> Result<Placement, Confi
             });
         }
     }
+    if f.hosts.len() > MAX_HOSTS {
+        problem(
+            "hosts".into(),
+            format!("{} hosts", f.hosts.len()),
+            format!("at most {MAX_HOSTS} (each host's launcher has its own sender id)"),
+        );
+    }
     let plants: Vec<usize> = (0..f.hosts.len()).filter(|&i| f.hosts[i].plant).collect();
     if plants.len() != 1 {
         problem(
@@ -251,6 +261,33 @@ mod tests {
         // The shipped example is valid for the scenario it splits.
         let shipped = include_str!("../hosts/default-two-hosts.toml");
         placement(shipped, "default-two-hosts.toml", &default()).expect("shipped is valid");
+    }
+
+    #[test]
+    fn more_hosts_than_sender_ids_are_refused() {
+        let mut text = String::from(
+            "[[hosts]]\nname = \"a\"\nendpoint = \"tcp/10.0.0.1:7447\"\nplant = true\nagents = [1, 2, 3, 4]\n",
+        );
+        for i in 1..=MAX_HOSTS {
+            text += &format!(
+                "[[hosts]]\nname = \"h{i}\"\nendpoint = \"tcp/10.{}.{}.2:7447\"\n",
+                i / 256,
+                i % 256
+            );
+        }
+        let p = problems(&text);
+        assert!(
+            p.iter()
+                .any(|p| p.field == "hosts" && p.value == format!("{} hosts", MAX_HOSTS + 1)),
+            "{p:?}"
+        );
+        // At the limit it is fine.
+        let at_limit: String = text
+            .split("[[hosts]]")
+            .take(MAX_HOSTS + 1)
+            .collect::<Vec<_>>()
+            .join("[[hosts]]");
+        placement(&at_limit, "limit.toml", &default()).expect("MAX_HOSTS hosts are fine");
     }
 
     fn problems(text: &str) -> Vec<Problem> {

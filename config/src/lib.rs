@@ -24,7 +24,7 @@ mod validate;
 pub use dynamics::soc_step;
 pub use error::{ConfigError, Problem};
 pub use graph::Graph;
-pub use hosts::{placement, Placement};
+pub use hosts::{placement, Placement, MAX_HOSTS};
 pub use load::{HermiteSpline, LoadProfile};
 pub use schema::*;
 pub use validate::{

@@ -19,14 +19,25 @@ pub struct Args {
     /// The run's mode, as on the plant's host.
     #[arg(long, value_enum, default_value = "realtime")]
     pub mode: bess_bus::Mode,
+    /// What this host does when one of its agents exits unplanned (the plant's
+    /// host decides for its own agents with the same flags of `bess-hil run`).
+    #[command(flatten)]
+    pub supervision: bess_hil::launch::SupervisionArgs,
 }
 
 pub fn run(a: Args) -> Result<()> {
     let (v, source) = bess_hil::scenarios::load(&a.scenario)?;
     let scratch = std::env::temp_dir().join(format!("bess-host-{}", std::process::id()));
     let hosts = bess_hil::launch::hosts::Hosts::load(&a.hosts, &v)?;
+    let supervision = a.supervision.over(v.scenario.supervision)?;
     let code = bess_hil::scenarios::as_file(&source, &scratch).and_then(|path| {
-        bess_hil::launch::hosts::run_host(&v, &path, &hosts, &a.name, &a.run_id, a.mode)
+        let here = bess_hil::launch::hosts::Here {
+            name: &a.name,
+            run_id: &a.run_id,
+            mode: a.mode,
+            supervision,
+        };
+        bess_hil::launch::hosts::run_host(&v, &path, &hosts, here)
     });
     let _ = std::fs::remove_dir_all(&scratch);
     match code? {

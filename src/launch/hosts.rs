@@ -3,7 +3,10 @@
 //! `bess-bridge` that carries the samples between them. `bess-hil run --hosts`
 //! is the plant's host: it starts what [`super::run`] starts, but only its own
 //! agents, and its bridge. `bess-hil host NAME` ([`run_host`]) is what each other
-//! host runs: its bridge, then its agents, until the run's stop reaches them.
+//! host runs: its bridge, then its agents, which it supervises as the launcher
+//! does its own (the plant's kill and start requests reach it through the
+//! bridges; its crash and respawn notices go back), until the run's stop reaches
+//! them.
 
 use super::*;
 use bess_config::Placement;
@@ -22,30 +25,6 @@ impl Hosts {
             std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
         let placement = bess_config::placement(&text, &path.display().to_string(), v)
             .map_err(|e| fail(exit::ERROR, e.to_string()))?;
-        // The plant kills and restarts agent processes it can see: on its own host.
-        for e in &v.scenario.events {
-            let process_event = matches!(
-                e.action,
-                bess_config::EventAction::Kill | bess_config::EventAction::Restart
-            );
-            let elsewhere = e
-                .battery
-                .and_then(|b| placement.host_of(b))
-                .is_some_and(|host| host != placement.plant);
-            if process_event && elsewhere {
-                return Err(fail(
-                    exit::ERROR,
-                    format!(
-                        "the timeline's {:?} of battery {} at t = {} h: its agent runs on another host, \
-                         where the plant cannot kill or restart processes (not supported yet); \
-                         place it on the plant's host or use isolate/restore",
-                        e.action,
-                        e.battery.unwrap_or(0),
-                        e.at
-                    ),
-                ));
-            }
-        }
         Ok(Hosts {
             path: path.to_path_buf(),
             placement,
@@ -86,16 +65,25 @@ pub(super) fn stop_bridge(p: &mut Proc, within: Duration) {
     p.terminate(Duration::from_secs(5));
 }
 
+/// What `bess-hil host` is told about its part of the run.
+pub struct Here<'a> {
+    /// This host's name in the hosts file.
+    pub name: &'a str,
+    pub run_id: &'a str,
+    pub mode: Mode,
+    /// The restart policy for this host's agents.
+    pub supervision: bess_config::SupervisionConfig,
+}
+
 /// `bess-hil host NAME`: this host's bridge and agents for run `run_id`, until
 /// they are done. Returns the exit code.
-pub fn run_host(
-    v: &ValidScenario,
-    scenario_path: &Path,
-    h: &Hosts,
-    name: &str,
-    run_id: &str,
-    mode: Mode,
-) -> Result<u8> {
+pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) -> Result<u8> {
+    let Here {
+        name,
+        run_id,
+        mode,
+        supervision,
+    } = here;
     let p = &h.placement;
     let me = p.index_of(name).ok_or_else(|| {
         let names: Vec<&str> = p.hosts.iter().map(|h| h.name.as_str()).collect();
@@ -129,44 +117,116 @@ pub fn run_host(
             "external agent programs on other hosts are not supported yet".into(),
         ));
     }
-    let mut bridge = start_bridge(h, me, scenario, &run_id)?;
-    let mut agents: Vec<Proc> = Vec::new();
-    for (i, launch) in launches.iter().enumerate() {
-        if !h.runs_here(v, i, me) {
+    // This host's launcher port: the plant's kill and start requests come in
+    // through the bridge, crash, respawn and give-up notices go back.
+    let ns = bess_bus::Namespace::new(&run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+    let (node, ports) = match launcher_ports(&ns) {
+        Ok(p) => p,
+        Err(e) => {
+            bess_bus::remove_namespace_files(&run_id);
+            return Err(e);
+        }
+    };
+    let mut bridge = match start_bridge(h, me, scenario, &run_id) {
+        Ok(b) => b,
+        Err(e) => {
+            drop((ports, node));
+            bess_bus::remove_namespace_files(&run_id);
+            return Err(e);
+        }
+    };
+    // The one builder of an agent's command line: first starts and respawns alike.
+    let spawn = |i: usize| {
+        agents::for_battery(&launches[i], &[], (scenario, v.ids[i], &run_id, mode), None)
+    };
+    let remote: Vec<bool> = (0..v.len()).map(|i| !h.runs_here(v, i, me)).collect();
+    let mut slots: Vec<Option<Proc>> = Vec::new();
+    let mut failure: Option<anyhow::Error> = None;
+    for (i, &elsewhere) in remote.iter().enumerate() {
+        if elsewhere || failure.is_some() {
+            slots.push(None);
             continue;
         }
-        let id = v.ids[i];
-        match agents::for_battery(launch, &[], (scenario, id, &run_id, mode), None).spawn() {
-            Ok(child) => agents.push(Proc::new(format!("bess-agent {id}"), child)),
+        match spawn(i).spawn() {
+            Ok(child) => slots.push(Some(Proc::new(format!("bess-agent {}", v.ids[i]), child))),
             Err(e) => {
-                for a in &mut agents {
-                    a.terminate(Duration::from_secs(2));
-                }
-                bridge.terminate(Duration::from_secs(2));
-                bess_bus::remove_namespace_files(&run_id);
-                return Err(anyhow!(e).context(format!("starting bess-agent {id}")));
+                failure = Some(anyhow!(e).context(format!("starting bess-agent {}", v.ids[i])));
+                slots.push(None);
             }
         }
     }
-    println!(
-        "bess-hil host {name}: bridge and {} agent(s) of run {run_id} started",
-        agents.len()
+    let mut supervisor = AgentSupervisor::new(
+        v,
+        supervision,
+        ports,
+        remote,
+        bess_bus::host_launcher_id(me),
     );
+    if failure.is_none() {
+        println!(
+            "bess-hil host {name}: bridge and {} agent(s) of run {run_id} started",
+            slots.iter().flatten().count()
+        );
+    }
+    // Until the bridge leaves (it does once the run's stop went through it):
+    // serve the plant's requests, restart crashed agents by the scenario's
+    // [supervision] policy.
     let mut signalled = false;
-    loop {
-        for a in &mut agents {
-            a.poll()?;
-        }
-        if agents.iter().all(|a| a.status.is_some()) {
-            break;
+    let mut cut_off = false;
+    while failure.is_none() {
+        let step = (|| -> Result<bool> {
+            supervisor.serve_requests(&mut slots, &spawn)?;
+            for a in slots.iter_mut().flatten() {
+                a.poll()?;
+            }
+            // An agent that gave up on the plant (no measurement within its
+            // deadline): the run is over for this host, whatever the bridge
+            // still holds open; a restart would only wait the same way.
+            let plant_lost = slots
+                .iter()
+                .flatten()
+                .any(|a| a.status.and_then(|s| s.code()) == Some(i32::from(exit::PLANT_LOST)));
+            if plant_lost {
+                return Ok(true);
+            }
+            let now = Instant::now();
+            for (i, slot) in slots.iter_mut().enumerate() {
+                supervisor.watch(i, slot, now, &spawn)?;
+            }
+            Ok(false)
+        })();
+        match step {
+            Ok(false) => {}
+            Ok(true) => {
+                cut_off = true;
+                eprintln!(
+                    "bess-hil host {name}: an agent lost the plant (exit {}); stopping this host",
+                    exit::PLANT_LOST
+                );
+                break;
+            }
+            Err(e) => {
+                failure = Some(e.context("supervising this host's agents"));
+                break;
+            }
         }
         // Cut off from the run: the agents would only wait for measurements that
-        // cannot come. The plant finds them silent and reports them lost.
-        if let Some(status) = bridge.poll()? {
-            eprintln!(
-                "bess-hil host {name}: bess-bridge ended ({}) while the run went on; stopping this host's agents",
-                describe(status)
-            );
+        // cannot come. The plant's host counts them crashed (its host was lost).
+        let bridge_status = match bridge.poll() {
+            Ok(s) => s,
+            Err(e) => {
+                failure = Some(e.context("watching bess-bridge"));
+                break;
+            }
+        };
+        if let Some(status) = bridge_status {
+            if !status.success() {
+                cut_off = true;
+                eprintln!(
+                    "bess-hil host {name}: bess-bridge ended ({}) while the run went on; stopping this host's agents",
+                    describe(status)
+                );
+            }
             break;
         }
         if sys::stop_requested() {
@@ -175,17 +235,33 @@ pub fn run_host(
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-    for a in &mut agents {
+    for a in slots.iter_mut().flatten() {
         a.terminate(STOP_WITHIN);
     }
     stop_bridge(&mut bridge, Duration::from_secs(3));
+    let AgentSupervisor {
+        failures,
+        notices,
+        requests,
+        ..
+    } = supervisor;
+    drop((notices, requests, node));
     bess_bus::remove_namespace_files(&run_id);
+    if let Some(e) = failure {
+        return Err(e);
+    }
     let mut code = if signalled {
         exit::TERMINATED
     } else {
         exit::OK
     };
-    for a in agents.iter().chain([&bridge]) {
+    for text in &failures {
+        println!("bess-hil host {name}: {text} before the run ended");
+    }
+    if !signalled && (cut_off || !failures.is_empty()) {
+        code = exit::PROCESS_FAILED;
+    }
+    for a in slots.iter().flatten().chain([&bridge]) {
         let status = a.status.map_or("unknown".into(), describe);
         println!("bess-hil host {name}: {}: {status}", a.name);
         if !signalled && !a.status.is_some_and(|s| s.success()) {

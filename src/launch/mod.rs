@@ -426,9 +426,60 @@ struct AgentSupervisor {
     ids: Vec<u32>,
     /// Per battery: its agent runs on another host (not ours to restart).
     remote: Vec<bool>,
+    /// The header sender of its notices: [`bess_bus::LAUNCHER_ID`] on the plant's
+    /// host, [`bess_bus::host_launcher_id`] on another.
+    sender: u32,
+}
+
+/// A launcher's port on `bess/supervision`: its notices out, the plant's
+/// requests in.
+type SupervisionPorts = (
+    iceoryx2::port::publisher::Publisher<bess_bus::Ipc, SupervisionMsg, ()>,
+    iceoryx2::port::subscriber::Subscriber<bess_bus::Ipc, SupervisionMsg, ()>,
+);
+
+/// A launcher's node and its port on `bess/supervision` (every host's launcher).
+fn launcher_ports(
+    ns: &bess_bus::Namespace,
+) -> Result<(iceoryx2::node::Node<bess_bus::Ipc>, SupervisionPorts)> {
+    let node = ns.node("bess_launcher")?;
+    let notices = ns.supervision_publisher(&node)?;
+    let requests = ns.supervision_subscriber(&node)?;
+    Ok((node, (notices, requests)))
 }
 
 impl AgentSupervisor {
+    /// Watches the agents of `v` not `remote` here, telling the plant as `sender`.
+    fn new(
+        v: &ValidScenario,
+        config: bess_config::SupervisionConfig,
+        (notices, requests): SupervisionPorts,
+        remote: Vec<bool>,
+        sender: u32,
+    ) -> AgentSupervisor {
+        AgentSupervisor {
+            budget: supervisor::RestartBudget::new(config, v.len()),
+            respawn_at: vec![None; v.len()],
+            clean_exit: vec![None; v.len()],
+            failures: Vec::new(),
+            notices,
+            requests,
+            retired_cpu: vec![0.0; v.len()],
+            seq: 0,
+            // Agents the timeline kills: their SIGKILL is planned, not a failure.
+            planned_kills: v
+                .scenario
+                .events
+                .iter()
+                .filter(|e| e.action == bess_config::EventAction::Kill)
+                .filter_map(|e| e.battery)
+                .collect(),
+            ids: v.ids.clone(),
+            remote,
+            sender,
+        }
+    }
+
     fn notify(
         &mut self,
         kind: bess_bus::SupervisionKind,
@@ -442,7 +493,7 @@ impl AgentSupervisor {
             &self.notices,
             bess_bus::SupervisionMsg {
                 header: bess_bus::Header {
-                    sender: bess_bus::LAUNCHER_ID,
+                    sender: self.sender,
                     seq: self.seq,
                     send_stamp_ns: bess_bus::monotonic_ns(),
                     ..Default::default()
@@ -520,8 +571,10 @@ impl AgentSupervisor {
         Ok(())
     }
 
-    /// Starts the processes the plant asked for (scenario `restart` events), with
-    /// the same command line as the first start.
+    /// Does what the plant asked for: starts a process (scenario `restart`
+    /// events) with the same command line as the first start, or SIGKILLs one
+    /// (a `kill`, or a silent agent, on a host where the plant cannot signal).
+    /// Requests about agents on other hosts are their launcher's.
     fn serve_requests(
         &mut self,
         agents: &mut [Option<Proc>],
@@ -533,21 +586,26 @@ impl AgentSupervisor {
             .map_err(|e| anyhow!("receive: {e:?}"))?
         {
             let m = *s.payload();
+            let kind = SupervisionKind::try_from(m.kind);
             let asked = m.header.sender == PLANT_ID
-                && SupervisionKind::try_from(m.kind) == Ok(SupervisionKind::RestartRequested);
+                && matches!(
+                    kind,
+                    Ok(SupervisionKind::RestartRequested | SupervisionKind::KillRequested)
+                );
             let Some(i) = self
                 .ids
                 .iter()
                 .position(|&id| id == m.battery)
-                .filter(|_| asked)
+                .filter(|&i| asked && !self.remote[i])
             else {
                 continue;
             };
-            if self.remote[i] {
-                eprintln!(
-                    "bess-hil: battery {} runs on another host: restarting it there is not supported yet",
-                    m.battery
-                );
+            if kind == Ok(SupervisionKind::KillRequested) {
+                // The exit is then noticed by `watch` as any other (planned when
+                // the timeline kills the battery).
+                if let Some(p) = agents[i].as_ref().filter(|p| p.status.is_none()) {
+                    p.signal(sys::SIGKILL);
+                }
                 continue;
             }
             let child = spawn(i)
@@ -657,12 +715,8 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
     // the card `bess-hil live --run-id` reads to attach (it goes with the
     // namespace files).
     let ports = bess_bus::write_scenario_card(&run_id, o.scenario_path)
-        .and_then(|()| ns.node("bess_launcher"));
-    let ports = ports.and_then(|node| {
-        let notices = ns.supervision_publisher(&node)?;
-        let requests = ns.supervision_subscriber(&node)?;
-        Ok((node, notices, requests))
-    });
+        .and_then(|()| launcher_ports(&ns))
+        .map(|(node, (notices, requests))| (node, notices, requests));
     let (node, notices, requests) = match ports {
         Ok(ports) => ports,
         Err(e) => {
@@ -716,6 +770,19 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
             return Err(e);
         }
     };
+    // Agents on other hosts: `bess-hil host` starts and watches those; the plant
+    // asks it to kill them.
+    let remote: Vec<bool> = (0..v.len())
+        .map(|i| {
+            o.hosts
+                .as_ref()
+                .is_some_and(|h| !h.runs_here(v, i, h.placement.plant))
+        })
+        .collect();
+    let remote_ids: Vec<String> = (0..v.len())
+        .filter(|&i| remote[i])
+        .map(|i| v.ids[i].to_string())
+        .collect();
     let plant = Command::new(&plant_bin)
         .args([
             "--scenario",
@@ -730,6 +797,12 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
             out,
         ])
         .args(o.record.then_some("--recorded"))
+        .args(
+            (!remote_ids.is_empty())
+                .then(|| ["--remote-agents".to_string(), remote_ids.join(",")])
+                .into_iter()
+                .flatten(),
+        )
         .args(o.controls.plant())
         .spawn()
         .context("starting bess-plant");
@@ -755,14 +828,6 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         agents: Vec::new(),
         recorder,
     };
-    // Agents on other hosts: `bess-hil host` starts and watches those.
-    let remote: Vec<bool> = (0..v.len())
-        .map(|i| {
-            o.hosts
-                .as_ref()
-                .is_some_and(|h| !h.runs_here(v, i, h.placement.plant))
-        })
-        .collect();
     for (index, &elsewhere) in remote.iter().enumerate() {
         if elsewhere {
             procs.agents.push(None);
@@ -791,27 +856,13 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         }
     }
 
-    // Agents the timeline kills: their SIGKILL is planned, not a failure.
-    let planned_kills: Vec<u32> = v
-        .scenario
-        .events
-        .iter()
-        .filter(|e| e.action == bess_config::EventAction::Kill)
-        .filter_map(|e| e.battery)
-        .collect();
-    let mut supervisor = AgentSupervisor {
-        budget: supervisor::RestartBudget::new(o.supervision, v.len()),
-        respawn_at: vec![None; v.len()],
-        clean_exit: vec![None; v.len()],
-        failures: Vec::new(),
-        notices,
-        requests,
-        retired_cpu: vec![0.0; v.len()],
-        seq: 0,
-        planned_kills,
-        ids: v.ids.clone(),
+    let mut supervisor = AgentSupervisor::new(
+        v,
+        o.supervision,
+        (notices, requests),
         remote,
-    };
+        bess_bus::LAUNCHER_ID,
+    );
 
     // Supervise until the plant exits or the run must stop.
     let mut stop: Option<(u8, String)> = None;
@@ -871,6 +922,7 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         notices,
         requests,
         retired_cpu,
+        remote,
         ..
     } = supervisor;
     // Stop: after a clean end the plant has told the agents; otherwise everyone is
@@ -941,18 +993,24 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         stop.as_ref().map(|s| s.1.as_str()),
         o.hosts.as_ref(),
     );
-    // Agents a bridge reported gone with their host: a fault of the rig, as a
-    // crash the launcher saw is.
+    // Agents a bridge reported gone with their host, and crashes another host's
+    // launcher saw: a fault of the rig, as a crash this launcher saw is.
     let host_lost = bess_bus::SupervisionMsg {
         exit_code: bess_bus::HOST_LOST,
         ..Default::default()
     }
     .how();
     for c in report.supervision.iter().flat_map(|s| &s.crashes) {
+        let elsewhere = v.index_of(c.battery).is_some_and(|i| remote[i]);
         if c.how == host_lost {
             failures.push(format!(
                 "battery {}: its host was lost at tick {}",
                 c.battery, c.tick
+            ));
+        } else if elsewhere {
+            failures.push(format!(
+                "battery {}: its agent on another host (pid {}) crashed at tick {} ({})",
+                c.battery, c.pid, c.tick, c.how
             ));
         }
     }
@@ -986,6 +1044,10 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
     // equals the in-process one).
     if let Some(sup) = report.supervision.as_mut() {
         sup.policy = budget.policy().as_str().into();
+        if remote.iter().any(|&r| r) {
+            // Each host restarts its own agents by its own `--restart`.
+            sup.policy += " (the plant's host; the others' by their bess-hil host)";
+        }
     }
     if let Some(text) = &recorder_failed {
         let at = crate::replay::load_with(

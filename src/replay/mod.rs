@@ -20,7 +20,7 @@ use anyhow::{anyhow, Context, Result};
 use bess_bus::run_dir::{ChannelCount, RecordingReport};
 use bess_bus::{
     AgentEventMsg, Channel, EdgeMsg, InForce, PlantTickMsg, SetpointMsg, SupervisionKind,
-    SupervisionMsg, LAUNCHER_ID, NO_SETPOINT, PLANT_ID,
+    SupervisionMsg, NO_SETPOINT, PLANT_ID,
 };
 use bess_config::ValidScenario;
 use bess_plant::Plant;
@@ -174,8 +174,8 @@ impl Inputs {
         let mut last: HashMap<(String, u32), (u32, u64)> = HashMap::new();
         let mut note =
             |topic: String, h: &bess_bus::Header, seq: u32, gaps: &mut Vec<ChannelGap>| {
-                // The launcher's notices carry no plant tick: their gaps cannot place a cut.
-                if h.sender == LAUNCHER_ID {
+                // A launcher's notices carry no plant tick: their gaps cannot place a cut.
+                if bess_bus::is_launcher(h.sender) {
                     return;
                 }
                 let prev = last.insert((topic.clone(), h.sender), (seq, h.tick));
@@ -226,7 +226,9 @@ impl Inputs {
                         (PLANT_ID, Ok(SupervisionKind::Departed | SupervisionKind::Rejoined)) => {
                             x.supervision.entry(s.header.tick).or_default().push(s);
                         }
-                        (LAUNCHER_ID, Ok(SupervisionKind::GivenUp)) => x.given_up.push(s.battery),
+                        (sender, Ok(SupervisionKind::GivenUp)) if bess_bus::is_launcher(sender) => {
+                            x.given_up.push(s.battery)
+                        }
                         _ => {}
                     }
                 }

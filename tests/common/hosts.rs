@@ -187,3 +187,87 @@ impl Drop for Hosts {
         }
     }
 }
+
+/// A netem stand-in on one link (`link_emulator.py`): every packet leaving
+/// either end of the veth is held for a fixed delay and a share of them dropped,
+/// by an NFQUEUE rule in each end's namespace and the emulator beside it. The
+/// rules go with the namespaces; the emulators are killed on drop.
+pub struct LinkEmulator {
+    ends: Vec<(super::procs::Reaped, std::sync::mpsc::Receiver<String>)>,
+}
+
+/// What one end's emulator did (its closing line).
+#[derive(Debug, Clone, Copy)]
+pub struct Emulated {
+    pub packets: u64,
+    pub dropped: u64,
+    pub hold_p50_us: f64,
+}
+
+impl Hosts {
+    /// Delays every packet on link `i` by `delay_ms` and drops `loss_percent` %
+    /// of them, each way; returns once both ends' emulators are bound.
+    pub fn emulate_link(&self, i: usize, delay_ms: f64, loss_percent: f64) -> LinkEmulator {
+        let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/common/link_emulator.py");
+        let mut ends = Vec::new();
+        for (host, dev) in [(0, self.veth(i).0), (i, self.veth(i).1)] {
+            let rule = self
+                .command(host, "/usr/sbin/iptables")
+                .args([
+                    "-A",
+                    "OUTPUT",
+                    "-o",
+                    &dev,
+                    "-j",
+                    "NFQUEUE",
+                    "--queue-num",
+                    "0",
+                ])
+                .output()
+                .expect("iptables runs");
+            assert!(
+                rule.status.success(),
+                "iptables NFQUEUE on {dev}: {}",
+                String::from_utf8_lossy(&rule.stderr)
+            );
+            let (child, lines) = super::procs::spawn_lines(
+                self.command(host, "python3")
+                    .arg(script)
+                    .args(["--delay-ms", &delay_ms.to_string()])
+                    .args(["--loss-percent", &loss_percent.to_string()])
+                    .args(["--seed", &(host + 1).to_string()]),
+            );
+            let ready = lines.recv_timeout(std::time::Duration::from_secs(20));
+            assert_eq!(ready.as_deref(), Ok("ready"), "link emulator on {dev}");
+            ends.push((child, lines));
+        }
+        LinkEmulator { ends }
+    }
+}
+
+impl LinkEmulator {
+    /// Stops both ends (SIGTERM) and gives what each did: (host 0's end, the
+    /// other's).
+    pub fn finish(mut self) -> Vec<Emulated> {
+        let mut out = Vec::new();
+        for (child, lines) in &mut self.ends {
+            bess_bus::process::sys::signal(child.0.id(), bess_bus::process::sys::SIGTERM);
+            let line = lines
+                .recv_timeout(std::time::Duration::from_secs(10))
+                .expect("the link emulator's closing line");
+            let field = |name: &str| -> f64 {
+                line.split_whitespace()
+                    .skip_while(|w| *w != name)
+                    .nth(1)
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or_else(|| panic!("{name} in {line:?}"))
+            };
+            out.push(Emulated {
+                packets: field("packets") as u64,
+                dropped: field("dropped") as u64,
+                hold_p50_us: field("p50"),
+            });
+        }
+        out
+    }
+}

@@ -257,6 +257,16 @@ pub fn run(v: &ValidScenario) -> Report {
     r
 }
 
+/// The pid of battery `id`'s agent process in run `run_id`, if it runs.
+pub fn agent_pid(run_id: &str, id: u32) -> Option<u32> {
+    pids_of(run_id, &["bess-agent"]).into_iter().find(|pid| {
+        let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+        String::from_utf8_lossy(&cmd)
+            .replace('\0', " ")
+            .contains(&format!("--id {id} "))
+    })
+}
+
 /// Pids of live processes with one of these names whose command line names this run.
 pub fn pids_of(run_id: &str, names: &[&str]) -> Vec<u32> {
     let mut pids = Vec::new();

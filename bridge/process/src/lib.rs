@@ -21,8 +21,10 @@
 //!
 //! Samples cross as their CDR encoding with the header unchanged (sender,
 //! sequence number, tick, stamps), so the recorder's loss accounting sees a gap
-//! on any host. A setpoint from another host reaches the plant with pid 0: the
-//! plant never signals a process it cannot see. The bridge exits half a second
+//! on any host. A setpoint keeps its agent's pid: the plant tells a restarted
+//! process from the one before by it, and never signals a remote one (it is told
+//! which agents are remote, and asks their host's launcher over
+//! `bess/supervision` instead). The bridge exits half a second
 //! after the run's stop went through it, on SIGINT/SIGTERM, or after
 //! `idle_exit_s` without a sample.
 
@@ -33,7 +35,7 @@ use bess_bridge::{
 };
 use bess_bus::{
     exit, AgentEventMsg, Channel, EdgeMsg, HasHeader, Ipc, MeasurementMsg, Namespace, SetpointMsg,
-    TelemetryMsg,
+    SupervisionMsg, TelemetryMsg,
 };
 use bess_config::{Placement, ValidScenario};
 use bess_recorder::Ros2Message;
@@ -122,6 +124,7 @@ enum Source {
     Edge(Subscriber<Ipc, EdgeMsg, ()>),
     Event(Subscriber<Ipc, AgentEventMsg, ()>),
     Telemetry(Subscriber<Ipc, TelemetryMsg, ()>),
+    Supervision(Subscriber<Ipc, SupervisionMsg, ()>),
 }
 
 /// One sample taken from a local service, encoded for the wire.
@@ -170,6 +173,7 @@ impl Source {
             }
             Channel::AgentEvent => Source::Event(ns.event_subscriber(node)?),
             Channel::Telemetry => Source::Telemetry(ns.telemetry_subscriber(node)?),
+            Channel::Supervision => Source::Supervision(ns.supervision_subscriber(node)?),
             other => return Err(anyhow!("{other} is not carried between hosts")),
         })
     }
@@ -186,6 +190,7 @@ impl Source {
             Source::Edge(s) => take(s, c, |_| false, out),
             Source::Event(s) => take(s, c, |_| false, out),
             Source::Telemetry(s) => take(s, c, |_| false, out),
+            Source::Supervision(s) => take(s, c, |_| false, out),
         }
     }
 }
@@ -197,6 +202,7 @@ enum Sink {
     Edge(Publisher<Ipc, EdgeMsg, ()>),
     Event(Publisher<Ipc, AgentEventMsg, ()>),
     Telemetry(Publisher<Ipc, TelemetryMsg, ()>),
+    Supervision(Publisher<Ipc, SupervisionMsg, ()>),
 }
 
 impl Sink {
@@ -214,6 +220,7 @@ impl Sink {
             }
             Channel::AgentEvent => Sink::Event(ns.event_publisher(node)?),
             Channel::Telemetry => Sink::Telemetry(ns.telemetry_publisher(node)?),
+            Channel::Supervision => Sink::Supervision(ns.supervision_publisher(node)?),
             other => return Err(anyhow!("{other} is not carried between hosts")),
         })
     }
@@ -230,9 +237,7 @@ impl Sink {
                 (m.header.sender, m.stop == 1)
             }
             Sink::Setpoint(p) => {
-                let mut s: SetpointMsg = bess_bus::schema::decode(cdr, &topic)?;
-                // A process on another host: the plant must never signal its pid.
-                s.pid = 0;
+                let s: SetpointMsg = bess_bus::schema::decode(cdr, &topic)?;
                 bess_bus::send(p, s).map_err(|e| decode(format!("{e:#}")))?;
                 (s.header.sender, false)
             }
@@ -250,6 +255,11 @@ impl Sink {
                 let t: TelemetryMsg = bess_bus::schema::decode(cdr, &topic)?;
                 bess_bus::send(p, t).map_err(|e| decode(format!("{e:#}")))?;
                 (t.header.sender, false)
+            }
+            Sink::Supervision(p) => {
+                let s: SupervisionMsg = bess_bus::schema::decode(cdr, &topic)?;
+                bess_bus::send(p, s).map_err(|e| decode(format!("{e:#}")))?;
+                (s.header.sender, false)
             }
         })
     }
@@ -436,9 +446,11 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
                 .enumerate()
                 .map(|(i, h)| (h.name.as_str(), i))
                 .collect();
-            let supervision = match me == plant {
-                true => Some(ns.supervision_publisher(&node)?),
-                false => None,
+            // The plant's host tells a lost host's crashes on the port it
+            // publishes the other launchers' notices with.
+            let supervision = match sinks.get(&Channel::Supervision) {
+                Some(Sink::Supervision(p)) if me == plant => Some(p),
+                _ => None,
             };
             let mut seq = 0;
             let mut gone: HashSet<usize> = HashSet::new();

@@ -20,6 +20,10 @@ pub(super) struct Agents {
     pub last_heard: Vec<Option<Instant>>,
     pub late: Vec<u64>,
     pub deaths: Vec<String>,
+    /// Per battery: its agent runs on another host (its pid is not ours to signal).
+    pub remote: Vec<bool>,
+    /// The run's id: a pid is signalled only if its command line names it.
+    pub run_id: String,
 }
 
 impl Agents {
@@ -122,9 +126,24 @@ impl Agents {
         self.last_heard[i] = None;
     }
 
-    pub fn kill(&mut self, i: usize) {
-        // pid 0 or 1 would signal a process group or init: never.
-        if let Some(pid) = self.pid[i].take().filter(|&p| p > 1) {
+    /// SIGKILLs battery `i`'s agent and waits until it is gone; `true`: it runs
+    /// on another host, so its host's launcher must be asked to.
+    #[must_use]
+    pub fn kill(&mut self, i: usize) -> bool {
+        if self.remote[i] {
+            self.forget(i);
+            return true;
+        }
+        // pid 0 or 1 would signal a process group or init: never; nor a process
+        // that is not this run's (an agent on another host announced by a
+        // plant not told it is remote, or a pid the kernel gave away again).
+        let ours = |pid: u32| {
+            std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| {
+                let mut args = c.split(|&b| b == 0);
+                args.any(|a| a == b"--run-id") && args.next() == Some(self.run_id.as_bytes())
+            })
+        };
+        if let Some(pid) = self.pid[i].take().filter(|&p| p > 1 && ours(p)) {
             // The pid the agent announced for this run.
             sys::signal(pid, sys::SIGKILL);
             // Wait until it is gone, so it sends nothing for this tick.
@@ -139,5 +158,67 @@ impl Agents {
             }
         }
         self.forget(i);
+        false
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn agents(pid: u32, remote: bool) -> Agents {
+        Agents {
+            latest: vec![None],
+            received_ns: vec![0],
+            pid: vec![Some(pid)],
+            controls: vec![Default::default()],
+            ready: vec![true],
+            last_heard: vec![None],
+            late: vec![0],
+            remote: vec![remote],
+            run_id: "kill-test".into(),
+            ..Default::default()
+        }
+    }
+
+    /// A process that is not this run's agent is never signalled, whatever pid
+    /// was announced; one whose command line names the run is.
+    #[test]
+    fn only_a_process_of_this_run_is_killed() {
+        // One process each; the arguments after `-c CODE` are only its argv.
+        let spawn = |args: &[&str]| {
+            std::process::Command::new("python3")
+                .args(["-c", "import time; time.sleep(30)"])
+                .args(args)
+                .spawn()
+                .expect("python3")
+        };
+        // Killed when the test ends, also when it fails.
+        struct Reaped(std::process::Child);
+        impl Drop for Reaped {
+            fn drop(&mut self) {
+                let _ = self.0.kill();
+                let _ = self.0.wait();
+            }
+        }
+        let mut stranger = Reaped(spawn(&[]));
+        let mut ours = Reaped(spawn(&["--run-id", "kill-test"]));
+        let mut a = agents(stranger.0.id(), false);
+        assert!(!a.kill(0));
+        assert_eq!(a.pid[0], None, "forgotten");
+        assert!(
+            stranger.0.try_wait().expect("wait").is_none(),
+            "a process of no run was signalled"
+        );
+        let mut remote = agents(stranger.0.id(), true);
+        assert!(remote.kill(0), "a remote agent: its host is asked");
+        assert!(stranger.0.try_wait().expect("wait").is_none());
+        let mut a = agents(ours.0.id(), false);
+        assert!(!a.kill(0));
+        let status = ours.0.wait().expect("wait");
+        assert_eq!(
+            std::os::unix::process::ExitStatusExt::signal(&status),
+            Some(sys::SIGKILL)
+        );
     }
 }

@@ -10,8 +10,10 @@
 //! ([`bess_bus::run_dir::PLANT_TIMING`]), which only it can measure.
 //!
 //! Process faults: at a `kill` event the plant SIGKILLs that agent's process (its
-//! pid came with its ready announcement); at `restart` it asks the launcher, the
-//! one builder of agent command lines, for a new one (`bess/supervision`). An agent
+//! pid came with its ready announcement) — or, for an agent on another host
+//! (`--remote-agents`), asks that host's launcher to (`KillRequested`); at
+//! `restart` it asks the launcher, the one builder of agent command lines, for a
+//! new one (`bess/supervision`, carried to the agent's host if remote). An agent
 //! that stops answering for `agent_deadline` counts as dead from then on. Either
 //! way its links go down, which every neighbour learns from its next measurement; a
 //! restarted agent rejoins through the funnel-restart handshake.
@@ -49,6 +51,10 @@ pub struct PlantOptions<'a> {
     /// A recorder logs the run: in lockstep, stay within [`RecorderPace::MAX_LAG`]
     /// ticks of it.
     pub recorded: bool,
+    /// Batteries whose agents run on another host: killed by a request to that
+    /// host's launcher ([`bess_bus::SupervisionKind::KillRequested`]), never by
+    /// their pid.
+    pub remote_agents: &'a [u32],
 }
 
 /// Lockstep runs as fast as the agents answer, far above the rate the queues are
@@ -113,6 +119,12 @@ pub fn run(o: PlantOptions) -> Result<(bess_bus::timing::TimingReport, u8)> {
         ready: vec![false; n],
         last_heard: vec![None; n],
         late: vec![0; n],
+        remote: v
+            .ids
+            .iter()
+            .map(|id| o.remote_agents.contains(id))
+            .collect(),
+        run_id: o.run_id.to_string(),
         ..Default::default()
     };
     agents.await_ready(
@@ -198,8 +210,8 @@ pub fn run(o: PlantOptions) -> Result<(bess_bus::timing::TimingReport, u8)> {
         }
         supervised.rejoin_ready(&ports, v, &agents, &mut plant, (k, t), &mut changes)?;
         for i in 0..n {
-            if !plant.topology.is_alive(i) && agents.ready[i] {
-                agents.kill(i);
+            if !plant.topology.is_alive(i) && agents.ready[i] && agents.kill(i) {
+                supervised.request_kill(&ports, v.ids[i], (k, t))?;
             }
         }
         if !restarted.is_empty() {
@@ -331,6 +343,7 @@ pub fn run(o: PlantOptions) -> Result<(bess_bus::timing::TimingReport, u8)> {
         // down for its neighbours at the next tick.
         for &i in &lost {
             let how = match agents.pid[i] {
+                _ if agents.remote[i] => "went silent on its host",
                 Some(pid) if sys::process_exists(pid) => "hung",
                 _ => "exited",
             };
@@ -341,7 +354,9 @@ pub fn run(o: PlantOptions) -> Result<(bess_bus::timing::TimingReport, u8)> {
             agents
                 .deaths
                 .push(format!("agent {} {how} at {t:.4} h", v.ids[i]));
-            agents.kill(i);
+            if agents.kill(i) {
+                supervised.request_kill(&ports, v.ids[i], (k, t))?;
+            }
             plant
                 .topology
                 .apply(EventAction::Kill, Some(i), None, &mut changes);

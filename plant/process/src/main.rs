@@ -41,6 +41,11 @@ struct Args {
     /// ahead of it (bess-hil run passes it).
     #[arg(long)]
     recorded: bool,
+    /// Batteries whose agents run on another host (a run across hosts; bess-hil
+    /// run --hosts passes them): the plant never signals their pids, it asks
+    /// their host's launcher to kill them (comma-separated ids).
+    #[arg(long, value_delimiter = ',')]
+    remote_agents: Vec<u32>,
 }
 
 fn main() -> std::process::ExitCode {
@@ -56,6 +61,7 @@ fn main() -> std::process::ExitCode {
                 policy: args.policy,
                 out: args.out.clone(),
                 recorded: args.recorded,
+                remote_agents: &args.remote_agents,
                 startup_timeout: Duration::from_secs_f64(args.startup_timeout_s.max(0.1)),
                 agent_deadline: Duration::from_secs_f64(args.agent_deadline_s.max(0.01)),
                 controls: args.controls.over(Controls::plant(&v.scenario.realtime)),

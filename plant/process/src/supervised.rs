@@ -42,6 +42,16 @@ impl Supervised {
         self.publish(ports, SupervisionKind::RestartRequested, about, at)
     }
 
+    /// A `kill` (or a silent agent) of `battery`, whose agent runs on another
+    /// host: that host's launcher SIGKILLs it.
+    pub fn request_kill(&mut self, ports: &Ports, battery: u32, at: (u64, f64)) -> Result<()> {
+        let about = SupervisionMsg {
+            battery,
+            ..Default::default()
+        };
+        self.publish(ports, SupervisionKind::KillRequested, about, at)
+    }
+
     /// Departed batteries whose new process the launcher has started.
     pub fn coming(&self) -> Vec<usize> {
         (0..self.out.len())
@@ -71,15 +81,21 @@ impl Supervised {
             if !ipc::is_supervisor(m.header.sender) {
                 continue; // our own departures and rejoins
             }
+            // The process that is gone: the one named, or, when a bridge tells that
+            // the agent's host was lost (no pid), whichever announced itself last.
+            let gone = match m.header.sender {
+                ipc::BRIDGE_ID => agents.pid[i],
+                _ => Some(m.pid),
+            };
             match SupervisionKind::try_from(m.kind) {
                 Ok(SupervisionKind::Crashed) if !self.out[i] => {
                     // The crashed process, not a newcomer that already announced itself.
-                    if agents.pid[i].is_none_or(|p| p == m.pid) {
+                    if agents.pid[i].is_none_or(|p| Some(p) == gone) {
                         agents.forget(i);
                     }
                     plant.supervised_departure(i, changes);
                     self.out[i] = true;
-                    self.crashed_pid[i] = Some(m.pid);
+                    self.crashed_pid[i] = gone;
                     eprintln!(
                         "bess-plant: agent {} crashed ({}); battery departs at tick {k}",
                         m.battery,
@@ -91,7 +107,7 @@ impl Supervised {
                 // (until the launcher says it started another).
                 Ok(SupervisionKind::Crashed) => {
                     self.coming[i] = false;
-                    self.crashed_pid[i] = Some(m.pid);
+                    self.crashed_pid[i] = gone;
                 }
                 Ok(SupervisionKind::Respawned) => self.coming[i] = true,
                 Ok(SupervisionKind::GivenUp) => self.coming[i] = false,
