@@ -633,17 +633,27 @@ fn scale(o: &Opts) -> Value {
     json!(rows)
 }
 
-/// `bess-hil run default --mode lockstep --no-record --ticks N` on host 0 of `h`
-/// (with `hosts_file`: across hosts); its ticks per second.
-fn lockstep_on(h: &hosts::Hosts, hosts_file: Option<&Path>, ticks: u64, tag: &str) -> f64 {
+/// `bess-hil run default --mode lockstep --ticks N` on host 0 of `h` (with
+/// `hosts_file`: across hosts); its ticks per second, and with `record` the
+/// run's report (without, nothing is recorded).
+fn lockstep_on(
+    h: &hosts::Hosts,
+    hosts_file: Option<&Path>,
+    ticks: u64,
+    tag: &str,
+    record: bool,
+) -> (f64, Value) {
     let dir = tmp(tag);
     let summary = dir.join("summary.json");
     let mut c = h.command(0, HIL);
-    c.args(["run", "default", "--mode", "lockstep", "--no-record"])
+    c.args(["run", "default", "--mode", "lockstep"])
         .args(["--ticks", &ticks.to_string(), "--run-id", tag, "--out"])
         .arg(&dir)
         .arg("--json")
         .arg(&summary);
+    if !record {
+        c.arg("--no-record");
+    }
     if let Some(f) = hosts_file {
         c.arg("--hosts").arg(f);
     }
@@ -654,8 +664,13 @@ fn lockstep_on(h: &hosts::Hosts, hosts_file: Option<&Path>, ticks: u64, tag: &st
         String::from_utf8_lossy(&out.stderr)
     );
     let wall = f(&read(&summary)["timing"]["wall_s"]);
+    let report = if record {
+        read(&dir.join("report.json"))
+    } else {
+        Value::Null
+    };
     std::fs::remove_dir_all(&dir).ok();
-    ticks as f64 / wall
+    (ticks as f64 / wall, report)
 }
 
 /// Benchmark 7: lockstep with the agents on another host, and the bridge's
@@ -674,11 +689,12 @@ fn multi_host(o: &Opts) -> Value {
     let ticks: u64 = if o.quick { 3_000 } else { 10_000 };
     let h = hosts::Hosts::new("bbh", 2);
     let dir = tmp("bhosts");
-    let local = lockstep_on(&h, None, ticks, "bhlocal");
+    let (local, _) = lockstep_on(&h, None, ticks, "bhlocal", false);
     // Battery 4 alone on host b: a tick is then one bridged round trip
     // plant → remote agent → plant (the local agents' chains run beside it);
     // all four on b: a tick's whole fan-out through the bridges.
     let mut remote = Vec::new();
+    let mut chains = Value::Null;
     for (tag, plant_agents, agents) in [
         ("bhone", "[1, 2, 3]", "[4]"),
         ("bhall", "[]", "[1, 2, 3, 4]"),
@@ -709,9 +725,35 @@ fn multi_host(o: &Opts) -> Value {
             .expect("bess-hil host b");
         // Its bridge listens within a second; the run's bridge connects to it.
         std::thread::sleep(Duration::from_secs(2));
-        remote.push(lockstep_on(&h, Some(&file), ticks, tag));
+        remote.push(lockstep_on(&h, Some(&file), ticks, tag, false).0);
         let _ = b.wait();
+        if tag == "bhone" {
+            // The same placement once more, recorded: the per-host chain latency
+            // of one run (battery 4 through the bridges, 1–3 beside it on one
+            // host) gives the bridges' share per sample, p50 against p50.
+            let mut b = h
+                .command(1, HIL)
+                .args(["host", "b", "--hosts"])
+                .arg(&file)
+                .args([
+                    "--scenario",
+                    "default",
+                    "--run-id",
+                    "bhrec",
+                    "--mode",
+                    "lockstep",
+                ])
+                .stdout(Stdio::null())
+                .spawn()
+                .expect("bess-hil host b");
+            std::thread::sleep(Duration::from_secs(2));
+            let (_, report) = lockstep_on(&h, Some(&file), ticks, "bhrec", true);
+            let _ = b.wait();
+            chains = report["schedulability"]["chain_per_host"].clone();
+        }
     }
+    let chain_p50 = |i: usize| f(&chains[i]["chain_us"]["p50"]);
+    let (local_p50, bridged_p50) = (chain_p50(0), chain_p50(1));
     let (one, all) = (remote[0], remote[1]);
     // Raw zenoh over the same veth, a sample of a measurement's size.
     let mut pong = h
@@ -732,21 +774,28 @@ fn multi_host(o: &Opts) -> Value {
     std::fs::remove_dir_all(&dir).ok();
     let us = |rate: f64| 1e6 / rate;
     let (one_us, all_us) = (us(one) - us(local), us(all) - us(local));
-    let raw_p50 = f(&raw["p50_us"]);
+    let (raw_p50, raw_mean) = (f(&raw["p50_us"]), f(&raw["mean_us"]));
     println!(
-        "7. lockstep default on the plant's host: {local:.0} ticks/s ({:.0} µs/tick); battery 4 on another host: {one:.0} ticks/s, the bridged round trip plant → agent 4 → plant adds {one_us:.0} µs vs raw zenoh ping-pong p50 {raw_p50:.0} µs (p99 {:.0}) on the same veth: {:.2}× (goal ≤ 1.3×); all 4 on another host: {all:.0} ticks/s = {:.2}× the local rate, the bridges add {all_us:.0} µs per tick = {:.2}× the raw round trip",
+        "7. one recorded run, battery 4 on another host: chain p50 {bridged_p50:.0} µs vs batteries 1–3 on the plant's host {local_p50:.0} µs: the bridges add {:.0} µs per sample = {:.2}× raw zenoh's p50 round trip (goal ≤ 1.3×)",
+        bridged_p50 - local_p50,
+        ratio(bridged_p50 - local_p50, raw_p50)
+    );
+    println!(
+        "7. lockstep default on the plant's host: {local:.0} ticks/s ({:.0} µs/tick); battery 4 on another host: {one:.0} ticks/s, the bridged round trip plant → agent 4 → plant adds {one_us:.0} µs a tick on average vs raw zenoh ping-pong's mean {raw_mean:.0} µs (p50 {raw_p50:.0}, p99 {:.0}) on the same veth: {:.2}×; all 4 on another host: {all:.0} ticks/s = {:.2}× the local rate, the bridges add {all_us:.0} µs per tick = {:.2}× the raw mean round trip",
         us(local),
         f(&raw["p99_us"]),
-        ratio(one_us, raw_p50),
+        ratio(one_us, raw_mean),
         all / local,
-        ratio(all_us, raw_p50)
+        ratio(all_us, raw_mean)
     );
     json!({"ticks": ticks, "local_ticks_per_s": local,
            "one_remote_ticks_per_s": one, "one_remote_bridged_us": one_us,
            "all_remote_ticks_per_s": all, "all_remote_bridged_us": all_us,
            "raw_zenoh": raw,
-           "round_trip_vs_raw_zenoh": ratio(one_us, raw_p50),
-           "fan_out_vs_raw_zenoh": ratio(all_us, raw_p50)})
+           "one_remote_chain_p50_us": {"plant_host": local_p50, "remote_host": bridged_p50},
+           "round_trip_p50_vs_raw_zenoh": ratio(bridged_p50 - local_p50, raw_p50),
+           "round_trip_mean_vs_raw_zenoh": ratio(one_us, raw_mean),
+           "fan_out_mean_vs_raw_zenoh": ratio(all_us, raw_mean)})
 }
 
 fn main() {

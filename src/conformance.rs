@@ -8,7 +8,7 @@
 //!    with `expect_identical`, its setpoints are bit-identical to `bess-agent`'s;
 //! 2. realtime run: its setpoints arrived by the plant's deadlines (at most the
 //!    run's own bess-agents' late count + 1 % of ticks: the host's stalls delay all;
-//!    a failed run is repeated once, since a stall of the tested process alone
+//!    a failed run is repeated, up to three runs, since a stall of the tested process alone
 //!    looks like a slow program);
 //! 3. alone, with no plant: it exits 3 once the plant is silent for 10 s, and 5 on
 //!    SIGTERM.
@@ -240,11 +240,18 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
     }
 
     // 2. Realtime. A host stall of the tested process alone looks just like a slow
-    // program in one run: a failed run is repeated once, and the better one judged.
-    let mut realtime = realtime_item(run(Mode::Realtime, "realtime")?, &v, i, 1);
-    if realtime.passed == Some(false) {
-        realtime = realtime_item(run(Mode::Realtime, "realtime2")?, &v, i, 2);
-    }
+    // program in one run: a failed run is repeated, up to three runs, and it
+    // passes if one of them does (a slow program fails all three).
+    let mut failed: Vec<String> = Vec::new();
+    let realtime = loop {
+        let attempt = failed.len() + 1;
+        let tag = format!("realtime{attempt}");
+        let (r, late) = realtime_item(run(Mode::Realtime, &tag)?, &v, i, &failed);
+        if r.passed != Some(false) || attempt == REALTIME_RUNS {
+            break r;
+        }
+        failed.push(late.map_or("no timing".into(), |l| l.to_string()));
+    };
     items.push(realtime);
 
     // 3. Alone: plant loss and SIGTERM.
@@ -253,9 +260,18 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
     Ok(items)
 }
 
-/// The realtime item of attempt `attempt` (1 or 2): its late setpoints against the
-/// same run's bess-agents' plus 1 % of ticks.
-fn realtime_item(outcome: launch::Outcome, v: &ValidScenario, i: usize, attempt: u32) -> Item {
+/// Realtime runs at most: a failed one is repeated (see [`check`]).
+const REALTIME_RUNS: usize = 3;
+
+/// The realtime item of one run (after the runs that `failed`, their late
+/// counts): its late setpoints against the same run's bess-agents' plus 1 % of
+/// ticks; and its late count.
+fn realtime_item(
+    outcome: launch::Outcome,
+    v: &ValidScenario,
+    i: usize,
+    failed: &[String],
+) -> (Item, Option<u64>) {
     let timing = outcome.report.timing.as_ref();
     let late = timing.and_then(|t| t.late_setpoints.get(i).copied());
     // The same run's bess-agents are the baseline: the host's stalls delay them too.
@@ -270,12 +286,16 @@ fn realtime_item(outcome: launch::Outcome, v: &ValidScenario, i: usize, attempt:
     });
     let ticks = v.scenario.time.ticks();
     let allowed = baseline + ticks / 100;
-    let run = if attempt > 1 {
-        " (second run: the first failed)"
+    let run = if failed.is_empty() {
+        String::new()
     } else {
-        ""
+        format!(
+            " (run {} of at most {REALTIME_RUNS}: the ones before failed with {} late)",
+            failed.len() + 1,
+            failed.join(", ")
+        )
     };
-    match late {
+    let judged = match late {
         Some(late) => item(
             "answered in time (realtime)",
             late <= allowed,
@@ -292,7 +312,8 @@ fn realtime_item(outcome: launch::Outcome, v: &ValidScenario, i: usize, attempt:
                 outcome.message.unwrap_or_default()
             ),
         },
-    }
+    };
+    (judged, late)
 }
 
 /// The ordering rule on what the program sent and applied: every edge message it

@@ -372,7 +372,7 @@ fn realtime_across_two_hosts_holds_the_funnels_and_reports_each_host() {
     let out = Scratch::new("multihost-realtime");
     let run_id = format!("mhrt{}", std::process::id());
     let hosts = Hosts::new("bmr", 2);
-    let (mut b, _) = start_host_b(&hosts, &run_id, "realtime", &[]);
+    let (mut b, b_lines) = start_host_b(&hosts, &run_id, "realtime", &[]);
     let a = run_on_a(&hosts, &run_id, "10000", &out);
     let said = String::from_utf8_lossy(&a.stdout).into_owned();
     assert!(
@@ -382,6 +382,39 @@ fn realtime_across_two_hosts_holds_the_funnels_and_reports_each_host() {
     );
     assert!(wait_exit(&mut b, Duration::from_secs(30)).success());
     let report = json(&out.join("report.json"));
+    // CPU is read where a process runs: the plant's host claims none for 3 and 4
+    // (it would be 0, not measured), host b prints theirs.
+    let cpu: Vec<&str> = report["schedulability"]["cpu"]
+        .as_array()
+        .expect("cpu")
+        .iter()
+        .filter_map(|c| c["process"].as_str())
+        .collect();
+    assert!(
+        cpu.contains(&"bess-agent 1") && cpu.contains(&"bess-agent 2"),
+        "{cpu:?}"
+    );
+    assert!(
+        !cpu.contains(&"bess-agent 3") && !cpu.contains(&"bess-agent 4"),
+        "{cpu:?}"
+    );
+    // Until b's output ends (its reader thread then drops the channel).
+    let b_said: Vec<String> =
+        std::iter::from_fn(|| b_lines.recv_timeout(Duration::from_secs(5)).ok()).collect();
+    for id in [3, 4] {
+        let line = b_said
+            .iter()
+            .find(|l| l.contains(&format!("bess-agent {id}: ")) && l.contains("CPU s"))
+            .unwrap_or_else(|| panic!("host b prints agent {id}'s CPU: {b_said:?}"));
+        let cpu_s: f64 = line
+            .split(' ')
+            .zip(line.split(' ').skip(1))
+            .find(|(_, unit)| *unit == "CPU")
+            .and_then(|(n, _)| n.parse().ok())
+            .unwrap_or(0.0);
+        assert!(cpu_s > 0.0, "{line}");
+        println!("{line}");
+    }
     assert_eq!(report["ticks"], 10_000);
     for e in report["estimators"].as_array().expect("estimators") {
         assert!(
@@ -667,7 +700,9 @@ fn a_crashed_remote_agent_is_reported_and_restarted_by_its_host() {
         "{said}"
     );
     let b_status = wait_exit(&mut b, Duration::from_secs(30));
-    let b_said: Vec<String> = b_lines.try_iter().collect();
+    // Until b's output ends (its reader thread then drops the channel).
+    let b_said: Vec<String> =
+        std::iter::from_fn(|| b_lines.recv_timeout(Duration::from_secs(5)).ok()).collect();
     assert_eq!(b_status.code(), Some(8), "host b: {b_said:?}");
     assert!(
         b_said

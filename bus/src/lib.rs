@@ -70,7 +70,7 @@ pub use header::{
 };
 pub use namespace::{
     read_scenario_card, remove_namespace_files, sanitize_run_id, scenario_card, send, stall_buffer,
-    write_scenario_card, Ipc, Namespace,
+    write_scenario_card, Ipc, IpcThreadsafe, Namespace,
 };
 pub use plant_to_agent::MeasurementMsg;
 pub use plant_to_observers::{InForce, PlantTickMsg, AGE_SATURATED, NO_SETPOINT};

@@ -12,9 +12,13 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::Service as Flavour;
 
 /// The iceoryx2 service flavour of every bess-hil port (inter-process).
 pub type Ipc = iceoryx2::service::ipc::Service;
+/// The same services with thread-safe ports (a port may move between threads);
+/// it opens the very services [`Ipc`] opens.
+pub type IpcThreadsafe = iceoryx2::service::ipc_threadsafe::Service;
 
 /// Extra subscribers every service allows beyond its own readers: the recorder, a
 /// live observer, and one more (tools, or a live observer started while a killed
@@ -123,11 +127,18 @@ impl Namespace {
     }
 
     pub fn node(&self, name: &str) -> Result<Node<ipc::Service>> {
+        self.node_of::<ipc::Service>(name)
+    }
+
+    /// A node of another service flavour: the bridge's receiving side publishes
+    /// from zenoh's callback thread, so its ports must be thread-safe
+    /// ([`IpcThreadsafe`]); the shared-memory layout is the same as [`Ipc`]'s.
+    pub fn node_of<S: Flavour>(&self, name: &str) -> Result<Node<S>> {
         let node_name = NodeName::new(name).map_err(|e| anyhow!("node name {name:?}: {e:?}"))?;
         NodeBuilder::new()
             .name(&node_name)
             .config(&self.config)
-            .create::<ipc::Service>()
+            .create::<S>()
             .map_err(|e| anyhow!("creating iceoryx2 node {name}: {e:?}"))
     }
 
@@ -176,15 +187,14 @@ impl Namespace {
         out
     }
 
-    fn pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    fn pubsub<S: Flavour, T: std::fmt::Debug + ZeroCopySend + 'static>(
         &self,
-        node: &Node<ipc::Service>,
+        node: &Node<S>,
         name: &str,
         publishers: usize,
         subscribers: usize,
         per_tick: usize,
-    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>>
-    {
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>> {
         let service: ServiceName = name
             .try_into()
             .map_err(|e| anyhow!("service name {name}: {e:?}"))?;
@@ -202,12 +212,12 @@ impl Namespace {
             .map_err(|e| anyhow!("opening service {name}: {e:?}"))
     }
 
-    fn event(
+    fn event<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
+        node: &Node<S>,
         name: &str,
         notifiers: usize,
-    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>> {
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>> {
         let service: ServiceName = name
             .try_into()
             .map_err(|e| anyhow!("service name {name}: {e:?}"))?;
@@ -220,23 +230,23 @@ impl Namespace {
             .map_err(|e| anyhow!("opening event service {name}: {e:?}"))
     }
 
-    fn publisher<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    fn publisher<S: Flavour, T: std::fmt::Debug + ZeroCopySend + 'static>(
         &self,
-        node: &Node<ipc::Service>,
+        node: &Node<S>,
         s: Service,
-    ) -> Result<Publisher<ipc::Service, T, ()>> {
-        self.pubsub::<T>(node, &s.name, s.publishers, s.subscribers, s.per_tick)?
+    ) -> Result<Publisher<S, T, ()>> {
+        self.pubsub::<S, T>(node, &s.name, s.publishers, s.subscribers, s.per_tick)?
             .publisher_builder()
             .create()
             .map_err(|e| anyhow!("{}: {e:?}", s.name))
     }
 
-    fn subscriber<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    fn subscriber<S: Flavour, T: std::fmt::Debug + ZeroCopySend + 'static>(
         &self,
-        node: &Node<ipc::Service>,
+        node: &Node<S>,
         s: Service,
-    ) -> Result<Subscriber<ipc::Service, T, ()>> {
-        self.pubsub::<T>(node, &s.name, s.publishers, s.subscribers, s.per_tick)?
+    ) -> Result<Subscriber<S, T, ()>> {
+        self.pubsub::<S, T>(node, &s.name, s.publishers, s.subscribers, s.per_tick)?
             .subscriber_builder()
             .buffer_size(stall_buffer(self.tick_rate_hz, s.per_tick))
             .create()
@@ -272,16 +282,16 @@ impl Namespace {
     fn recorder_progress(&self) -> Service {
         Service::new(Channel::RecorderProgress, 1, 1, 1)
     }
-    pub fn recorder_progress_publisher(
+    pub fn recorder_progress_publisher<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
-    ) -> Result<Publisher<ipc::Service, RecorderProgressMsg, ()>> {
+        node: &Node<S>,
+    ) -> Result<Publisher<S, RecorderProgressMsg, ()>> {
         self.publisher(node, self.recorder_progress())
     }
-    pub fn recorder_progress_subscriber(
+    pub fn recorder_progress_subscriber<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
-    ) -> Result<Subscriber<ipc::Service, RecorderProgressMsg, ()>> {
+        node: &Node<S>,
+    ) -> Result<Subscriber<S, RecorderProgressMsg, ()>> {
         self.subscriber(node, self.recorder_progress())
     }
     /// The launcher, the plant and a bridge (the other hosts' launchers' notices,
@@ -290,127 +300,127 @@ impl Namespace {
     fn supervision(&self) -> Service {
         Service::new(Channel::Supervision, 3, 3, 4)
     }
-    pub fn supervision_publisher(
+    pub fn supervision_publisher<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
-    ) -> Result<Publisher<ipc::Service, SupervisionMsg, ()>> {
+        node: &Node<S>,
+    ) -> Result<Publisher<S, SupervisionMsg, ()>> {
         self.publisher(node, self.supervision())
     }
-    pub fn supervision_subscriber(
+    pub fn supervision_subscriber<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
-    ) -> Result<Subscriber<ipc::Service, SupervisionMsg, ()>> {
+        node: &Node<S>,
+    ) -> Result<Subscriber<S, SupervisionMsg, ()>> {
         self.subscriber(node, self.supervision())
     }
 
-    pub fn measurement_publisher(
+    pub fn measurement_publisher<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
+        node: &Node<S>,
         id: u32,
-    ) -> Result<Publisher<ipc::Service, MeasurementMsg, ()>> {
+    ) -> Result<Publisher<S, MeasurementMsg, ()>> {
         self.publisher(node, self.measurement(id))
     }
-    pub fn measurement_subscriber(
+    pub fn measurement_subscriber<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
+        node: &Node<S>,
         id: u32,
-    ) -> Result<Subscriber<ipc::Service, MeasurementMsg, ()>> {
+    ) -> Result<Subscriber<S, MeasurementMsg, ()>> {
         self.subscriber(node, self.measurement(id))
     }
-    pub fn setpoint_publisher(
+    pub fn setpoint_publisher<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
-    ) -> Result<Publisher<ipc::Service, SetpointMsg, ()>> {
+        node: &Node<S>,
+    ) -> Result<Publisher<S, SetpointMsg, ()>> {
         self.publisher(node, self.setpoint())
     }
-    pub fn setpoint_subscriber(
+    pub fn setpoint_subscriber<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
-    ) -> Result<Subscriber<ipc::Service, SetpointMsg, ()>> {
+        node: &Node<S>,
+    ) -> Result<Subscriber<S, SetpointMsg, ()>> {
         self.subscriber(node, self.setpoint())
     }
     /// `readers`: [`crate::edge_readers`] of the sender.
-    pub fn edge_publisher(
+    pub fn edge_publisher<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
+        node: &Node<S>,
         id: u32,
         readers: usize,
-    ) -> Result<Publisher<ipc::Service, EdgeMsg, ()>> {
+    ) -> Result<Publisher<S, EdgeMsg, ()>> {
         self.publisher(node, self.edge(id, readers))
     }
-    pub fn edge_subscriber(
+    pub fn edge_subscriber<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
+        node: &Node<S>,
         id: u32,
         readers: usize,
-    ) -> Result<Subscriber<ipc::Service, EdgeMsg, ()>> {
+    ) -> Result<Subscriber<S, EdgeMsg, ()>> {
         self.subscriber(node, self.edge(id, readers))
     }
-    pub fn event_publisher(
+    pub fn event_publisher<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
-    ) -> Result<Publisher<ipc::Service, AgentEventMsg, ()>> {
+        node: &Node<S>,
+    ) -> Result<Publisher<S, AgentEventMsg, ()>> {
         self.publisher(node, self.agent_event())
     }
-    pub fn event_subscriber(
+    pub fn event_subscriber<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
-    ) -> Result<Subscriber<ipc::Service, AgentEventMsg, ()>> {
+        node: &Node<S>,
+    ) -> Result<Subscriber<S, AgentEventMsg, ()>> {
         self.subscriber(node, self.agent_event())
     }
-    pub fn telemetry_publisher(
+    pub fn telemetry_publisher<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
-    ) -> Result<Publisher<ipc::Service, TelemetryMsg, ()>> {
+        node: &Node<S>,
+    ) -> Result<Publisher<S, TelemetryMsg, ()>> {
         self.publisher(node, self.telemetry())
     }
-    pub fn telemetry_subscriber(
+    pub fn telemetry_subscriber<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
-    ) -> Result<Subscriber<ipc::Service, TelemetryMsg, ()>> {
+        node: &Node<S>,
+    ) -> Result<Subscriber<S, TelemetryMsg, ()>> {
         self.subscriber(node, self.telemetry())
     }
-    pub fn plant_tick_publisher(
+    pub fn plant_tick_publisher<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
-    ) -> Result<Publisher<ipc::Service, PlantTickMsg, ()>> {
+        node: &Node<S>,
+    ) -> Result<Publisher<S, PlantTickMsg, ()>> {
         self.publisher(node, self.plant_tick())
     }
-    pub fn plant_tick_subscriber(
+    pub fn plant_tick_subscriber<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
-    ) -> Result<Subscriber<ipc::Service, PlantTickMsg, ()>> {
+        node: &Node<S>,
+    ) -> Result<Subscriber<S, PlantTickMsg, ()>> {
         self.subscriber(node, self.plant_tick())
     }
-    pub fn recorder_status_publisher(
+    pub fn recorder_status_publisher<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
-    ) -> Result<Publisher<ipc::Service, RecorderStatusMsg, ()>> {
+        node: &Node<S>,
+    ) -> Result<Publisher<S, RecorderStatusMsg, ()>> {
         self.publisher(node, self.recorder_status())
     }
-    pub fn recorder_status_subscriber(
+    pub fn recorder_status_subscriber<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
-    ) -> Result<Subscriber<ipc::Service, RecorderStatusMsg, ()>> {
+        node: &Node<S>,
+    ) -> Result<Subscriber<S, RecorderStatusMsg, ()>> {
         self.subscriber(node, self.recorder_status())
     }
     /// `target`: a battery id, or `None` for the plant's wake-up.
-    pub fn wake_notifier(
+    pub fn wake_notifier<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
+        node: &Node<S>,
         target: Option<u32>,
-    ) -> Result<Notifier<ipc::Service>> {
+    ) -> Result<Notifier<S>> {
         let (name, notifiers) = wake_name(target, self.batteries);
         self.event(node, &name, notifiers)?
             .notifier_builder()
             .create()
             .map_err(|e| anyhow!("{name}: {e:?}"))
     }
-    pub fn wake_listener(
+    pub fn wake_listener<S: Flavour>(
         &self,
-        node: &Node<ipc::Service>,
+        node: &Node<S>,
         target: Option<u32>,
-    ) -> Result<Listener<ipc::Service>> {
+    ) -> Result<Listener<S>> {
         let (name, notifiers) = wake_name(target, self.batteries);
         self.event(node, &name, notifiers)?
             .listener_builder()
@@ -505,8 +515,8 @@ pub fn remove_namespace_files(run_id: &str) -> usize {
 }
 
 /// Send helper: copies a payload into a loaned sample and sends it.
-pub fn send<T: std::fmt::Debug + ZeroCopySend + Copy>(
-    publisher: &Publisher<ipc::Service, T, ()>,
+pub fn send<S: Flavour, T: std::fmt::Debug + ZeroCopySend + Copy>(
+    publisher: &Publisher<S, T, ()>,
     value: T,
 ) -> Result<()> {
     publisher

@@ -140,6 +140,8 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
         agents::for_battery(&launches[i], &[], (scenario, v.ids[i], &run_id, mode), None)
     };
     let remote: Vec<bool> = (0..v.len()).map(|i| !h.runs_here(v, i, me)).collect();
+    // The wall time the agents' CPU is put against.
+    let started = Instant::now();
     let mut slots: Vec<Option<Proc>> = Vec::new();
     let mut failure: Option<anyhow::Error> = None;
     for (i, &elsewhere) in remote.iter().enumerate() {
@@ -243,6 +245,7 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
         failures,
         notices,
         requests,
+        retired_cpu,
         ..
     } = supervisor;
     drop((notices, requests, node));
@@ -261,12 +264,29 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
     if !signalled && (cut_off || !failures.is_empty()) {
         code = exit::PROCESS_FAILED;
     }
-    for a in slots.iter().flatten().chain([&bridge]) {
-        let status = a.status.map_or("unknown".into(), describe);
-        println!("bess-hil host {name}: {}: {status}", a.name);
+    // What the plant's host cannot measure: this host's agents' CPU (each
+    // battery's agents summed over restarts), and the bridge's.
+    let wall_s = started.elapsed().as_secs_f64().max(1e-9);
+    for (i, a) in slots.iter().enumerate() {
+        let Some(a) = a else { continue };
+        let cpu_s = retired_cpu[i] + a.cpu_s;
+        println!(
+            "bess-hil host {name}: {}: {} {cpu_s:.2} CPU s ({:.0} % of a core over {wall_s:.1} s)",
+            a.name,
+            a.status.map_or("unknown".into(), describe),
+            100.0 * cpu_s / wall_s
+        );
         if !signalled && !a.status.is_some_and(|s| s.success()) {
             code = exit::PROCESS_FAILED;
         }
+    }
+    let status = bridge.status.map_or("unknown".into(), describe);
+    println!(
+        "bess-hil host {name}: {}: {status} {:.2} CPU s",
+        bridge.name, bridge.cpu_s
+    );
+    if !signalled && !bridge.status.is_some_and(|s| s.success()) {
+        code = exit::PROCESS_FAILED;
     }
     Ok(code)
 }

@@ -1017,10 +1017,11 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
     report.failures = failures;
     report.agents = launches.iter().map(agents::AgentLaunch::run).collect();
     // CPU of every process of the run over its ticks: the plant measured its own,
-    // the launcher read its other children's (each battery's agents summed).
+    // the launcher read its other children's (each battery's agents summed). An
+    // agent on another host is not measured here: its `bess-hil host` prints it.
     if let Some(timing) = report.timing.as_mut() {
         let wall_s = timing.wall_s;
-        let agents = (0..v.len()).map(|i| {
+        let agents = (0..v.len()).filter(|&i| !remote[i]).map(|i| {
             let cpu_s = retired_cpu[i] + procs.agents[i].as_ref().map_or(0.0, |p| p.cpu_s);
             ProcessCpu {
                 process: format!("bess-agent {}", v.ids[i]),

@@ -155,7 +155,15 @@ impl std::fmt::Display for Schedulability {
                 .map(|c| format!("{} {:.0} %", c.process, 100.0 * c.utilisation))
                 .collect::<Vec<_>>()
                 .join(", ")
-        )
+        )?;
+        if !self.chain_per_host.is_empty() {
+            // The CPU of a process is read where it runs.
+            write!(
+                f,
+                " (this host's; the agents on other hosts: not measured here, their `bess-hil host` prints theirs)"
+            )?;
+        }
+        Ok(())
     }
 }
 

@@ -6,18 +6,21 @@
 //! The hosts form a star around the plant's host: every other host talks only to
 //! it, and it relays what one agent host sends another. Each pair of hosts has one
 //! zenoh stream per direction ([`bess_bridge::link_key`]), so samples arrive in
-//! the order they were sent. Two threads:
+//! the order they were sent. Two sides:
 //!
-//! - **out**: waits for the local wake-ups that mean "a sample for another host is
-//!   there" (the plant's wakes of remote agents, the agents' wakes of a remote
-//!   plant), at most a millisecond, and drains the local services. The samples
-//!   that wake a reader on the far side (measurements, setpoints) are taken first
-//!   and sent last, so every edge message an agent sent before its setpoint — and
-//!   so before the plant's next measurement — is on the wire before it: in
-//!   lockstep the far side steps with the same inputs as on one host.
-//! - **in**: takes the streams to this host in order, relays (on the plant's
+//! - **out** (a thread of ours): waits for the local wake-ups that mean "a sample
+//!   for another host is there" (the plant's wakes of remote agents, the agents'
+//!   wakes of a remote plant), at most a millisecond, and drains the local
+//!   services. The samples that wake a reader on the far side (measurements,
+//!   setpoints) are taken first and sent last, so every edge message an agent
+//!   sent before its setpoint — and so before the plant's next measurement — is
+//!   on the wire before it: in lockstep the far side steps with the same inputs
+//!   as on one host.
+//! - **in** (zenoh's receiving thread, a callback, with thread-safe iceoryx2
+//!   ports): takes the streams to this host in order, relays (on the plant's
 //!   host) what another host reads, publishes what this host reads into its
 //!   iceoryx2 service with the runtime's own QoS, and then notifies the reader.
+//!   No hand-off to another thread: that is a wake-up less per direction.
 //!
 //! Samples cross as their CDR encoding with the header unchanged (sender,
 //! sequence number, tick, stamps), so the recorder's loss accounting sees a gap
@@ -34,8 +37,8 @@ use bess_bridge::{
     routes, sender_of_key,
 };
 use bess_bus::{
-    exit, AgentEventMsg, Channel, EdgeMsg, HasHeader, Ipc, MeasurementMsg, Namespace, SetpointMsg,
-    SupervisionMsg, TelemetryMsg,
+    exit, AgentEventMsg, Channel, EdgeMsg, HasHeader, Ipc, IpcThreadsafe, MeasurementMsg,
+    Namespace, SetpointMsg, SupervisionMsg, TelemetryMsg,
 };
 use bess_config::{Placement, ValidScenario};
 use bess_recorder::Ros2Message;
@@ -46,6 +49,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::CallbackProgression;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::qos::CongestionControl;
 use zenoh::Wait;
@@ -196,19 +200,20 @@ impl Source {
 }
 
 /// A local service the in thread publishes into.
+/// Its ports are thread-safe: they publish from zenoh's receiving thread.
 enum Sink {
-    Measurement(Publisher<Ipc, MeasurementMsg, ()>),
-    Setpoint(Publisher<Ipc, SetpointMsg, ()>),
-    Edge(Publisher<Ipc, EdgeMsg, ()>),
-    Event(Publisher<Ipc, AgentEventMsg, ()>),
-    Telemetry(Publisher<Ipc, TelemetryMsg, ()>),
-    Supervision(Publisher<Ipc, SupervisionMsg, ()>),
+    Measurement(Publisher<IpcThreadsafe, MeasurementMsg, ()>),
+    Setpoint(Publisher<IpcThreadsafe, SetpointMsg, ()>),
+    Edge(Publisher<IpcThreadsafe, EdgeMsg, ()>),
+    Event(Publisher<IpcThreadsafe, AgentEventMsg, ()>),
+    Telemetry(Publisher<IpcThreadsafe, TelemetryMsg, ()>),
+    Supervision(Publisher<IpcThreadsafe, SupervisionMsg, ()>),
 }
 
 impl Sink {
     fn open(
         ns: &Namespace,
-        node: &iceoryx2::node::Node<Ipc>,
+        node: &iceoryx2::node::Node<IpcThreadsafe>,
         v: &ValidScenario,
         c: Channel,
     ) -> Result<Sink> {
@@ -311,6 +316,132 @@ impl Ending {
     }
 }
 
+/// The receiving side: what zenoh's callback publishes into this host's
+/// services (and, on the plant's host, relays to the other hosts).
+struct Inward {
+    placement: Placement,
+    me: usize,
+    set: RouteSet,
+    sinks: HashMap<Channel, Sink>,
+    /// The wake-ups given here to the local reader of a remote sample.
+    notifiers: HashMap<Option<u32>, Notifier<IpcThreadsafe>>,
+    links: Arc<BTreeMap<usize, zenoh::pubsub::Publisher<'static>>>,
+    counts: Arc<Counts>,
+    ending: Arc<Ending>,
+    /// Of the notices this bridge publishes (a lost host).
+    seq: u64,
+    gone: HashSet<usize>,
+    /// The first error of a callback (the run then ends with it).
+    failed: Option<anyhow::Error>,
+}
+
+impl Inward {
+    /// One batch from the host whose stream `key` is: relays first (on the plant's
+    /// host) what other hosts read, then publishes what this host reads, each
+    /// sample before its reader's wake-up.
+    fn batch(&mut self, key: &str, batch: &[u8]) -> Result<()> {
+        let (p, me) = (&self.placement, self.me);
+        self.ending.saw_sample();
+        let known = sender_of_key(key).and_then(|n| p.index_of(n)).is_some();
+        if !known {
+            self.counts.refused.fetch_add(1, Ordering::Relaxed);
+            return Ok(());
+        }
+        // What goes on to other hosts, per host, in the order it came.
+        let mut relay: BTreeMap<usize, Vec<u8>> = BTreeMap::new();
+        // What this host reads, published once the relays are on the wire.
+        let mut local: Vec<(Channel, &[u8])> = Vec::new();
+        for one in frames(batch) {
+            self.counts.received.fetch_add(1, Ordering::Relaxed);
+            let parsed = one.ok().and_then(|one| {
+                let (c, cdr) = open_envelope(one).ok()?;
+                let sender = sender_of(c, cdr).ok()?;
+                Some((one, c, cdr, origin(p, sender)?, sender))
+            });
+            let Some((one, c, cdr, g, sender)) = parsed else {
+                self.counts.refused.fetch_add(1, Ordering::Relaxed);
+                continue;
+            };
+            if me == p.plant {
+                for &x in self.links.keys() {
+                    if x != g && self.set.contains(&(g, x, c, sender)) {
+                        frame(relay.entry(x).or_default(), one);
+                        self.counts.relayed.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+            }
+            if self.set.contains(&(g, me, c, sender)) {
+                local.push((c, cdr));
+            }
+        }
+        // What goes on first: a sample published here can wake the plant, whose
+        // next measurement must not overtake what this batch relays.
+        for (x, batch) in relay {
+            if let Some(link) = self.links.get(&x) {
+                link.put(batch)
+                    .wait()
+                    .map_err(|e| anyhow!("relaying to {}: {e}", p.hosts[x].name))?;
+            }
+        }
+        for (c, cdr) in local {
+            let Some(sink) = self.sinks.get(&c) else {
+                self.counts.refused.fetch_add(1, Ordering::Relaxed);
+                continue;
+            };
+            let (_, stop) = sink.publish(c, cdr)?;
+            self.counts.published.fetch_add(1, Ordering::Relaxed);
+            // Published first, then the reader is woken.
+            let wake = match c {
+                Channel::Measurement(id) => self.notifiers.get(&Some(id)),
+                Channel::Setpoint => self.notifiers.get(&None),
+                _ => None,
+            };
+            if let Some(n) = wake {
+                let _ = n.notify();
+            }
+            if stop {
+                self.ending.saw_stop();
+            }
+        }
+        Ok(())
+    }
+
+    /// Host `name` went before the run's stop: each of its agents is told to the
+    /// plant as crashed, on the port the other launchers' notices come by.
+    fn host_lost(&mut self, name: &str) -> Result<()> {
+        let p = &self.placement;
+        let Some(x) = p.index_of(name).filter(|&x| self.gone.insert(x)) else {
+            return Ok(());
+        };
+        let Some(Sink::Supervision(notices)) = self.sinks.get(&Channel::Supervision) else {
+            return Ok(());
+        };
+        eprintln!(
+            "bess-bridge: host {} is gone; its agents {:?} count as crashed",
+            p.hosts[x].name, p.hosts[x].agents
+        );
+        for &battery in &p.hosts[x].agents {
+            self.seq += 1;
+            bess_bus::send(
+                notices,
+                SupervisionMsg {
+                    header: bess_bus::Header {
+                        sender: bess_bus::BRIDGE_ID,
+                        seq: self.seq,
+                        send_stamp_ns: bess_bus::monotonic_ns(),
+                        ..Default::default()
+                    },
+                    battery,
+                    kind: bess_bus::SupervisionKind::Crashed as u8,
+                    exit_code: bess_bus::HOST_LOST,
+                    ..Default::default()
+                },
+            )?;
+        }
+        Ok(())
+    }
+}
+
 /// Runs the bridge of host `o.host` until the run's end; returns the exit code.
 pub fn run(o: BridgeOptions) -> Result<u8> {
     let (v, p, me) = (o.scenario, o.placement, o.host);
@@ -363,12 +494,6 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
     } else {
         None
     };
-    let inbox = session
-        .declare_subscriber(inbox_key(o.run_id, &name))
-        .with(zenoh::handlers::FifoChannel::new(1 << 16))
-        .wait()
-        .map_err(|e| anyhow!("zenoh subscriber: {e}"))?;
-
     // Where each local sender's samples go: the plant's host sends to every
     // reading host; another host sends everything to the plant's host.
     let mut destinations: BTreeMap<(Channel, u32), Vec<usize>> = BTreeMap::new();
@@ -416,154 +541,75 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
         vec![None]
     };
 
-    let ending = Ending {
+    let ending = Arc::new(Ending {
         quit: AtomicBool::new(false),
         stop_at: Default::default(),
         last_sample: std::sync::Mutex::new(Instant::now()),
         idle: Duration::from_secs_f64(o.idle_exit_s.max(1.0)),
+    });
+    let counts = Arc::new(Counts::default());
+    let links = Arc::new(links);
+
+    // The receiving side runs in zenoh's own receiving thread (a callback), as
+    // zenoh's ping-pong does: a sample is published and its reader woken without
+    // a hand-off to another thread of ours.
+    let in_node = ns.node_of::<IpcThreadsafe>(&format!("bess_bridge_in_{}", std::process::id()))?;
+    let sinks: HashMap<Channel, Sink> = in_channels
+        .iter()
+        .map(|&c| Ok((c, Sink::open(&ns, &in_node, v, c)?)))
+        .collect::<Result<_>>()?;
+    let mut notifiers: HashMap<Option<u32>, Notifier<IpcThreadsafe>> = HashMap::new();
+    if me == p.plant {
+        notifiers.insert(None, ns.wake_notifier(&in_node, None)?);
+    } else {
+        for &id in &local_ids {
+            notifiers.insert(Some(id), ns.wake_notifier(&in_node, Some(id))?);
+        }
+    }
+    let inward = Arc::new(Mutex::new(Inward {
+        placement: p.clone(),
+        me,
+        set: set.clone(),
+        sinks,
+        notifiers,
+        links: Arc::clone(&links),
+        counts: Arc::clone(&counts),
+        ending: Arc::clone(&ending),
+        seq: 0,
+        gone: HashSet::new(),
+        failed: None,
+    }));
+    let inbox = {
+        let inward = Arc::clone(&inward);
+        let ending = Arc::clone(&ending);
+        session
+            .declare_subscriber(inbox_key(o.run_id, &name))
+            .callback(move |sample| {
+                let mut i = inward.lock().unwrap_or_else(|e| e.into_inner());
+                let key = sample.key_expr().as_str().to_string();
+                if let Err(e) = i.batch(&key, &sample.payload().to_bytes()) {
+                    i.failed.get_or_insert(e);
+                    ending.quit.store(true, Ordering::Relaxed);
+                }
+            })
+            .wait()
+            .map_err(|e| anyhow!("zenoh subscriber: {e}"))?
     };
-    let counts = Counts::default();
-    let plant = p.plant;
 
     let result = std::thread::scope(|scope| -> Result<()> {
-        let incoming = scope.spawn(|| -> Result<()> {
-            let node = ns.node(&format!("bess_bridge_in_{}", std::process::id()))?;
-            let sinks: HashMap<Channel, Sink> = in_channels
-                .iter()
-                .map(|&c| Ok((c, Sink::open(&ns, &node, v, c)?)))
-                .collect::<Result<_>>()?;
-            let mut notifiers: HashMap<Option<u32>, Notifier<Ipc>> = HashMap::new();
-            if me == plant {
-                notifiers.insert(None, ns.wake_notifier(&node, None)?);
-            } else {
-                for &id in &local_ids {
-                    notifiers.insert(Some(id), ns.wake_notifier(&node, Some(id))?);
-                }
-            }
-            let hosts: HashMap<&str, usize> = p
-                .hosts
-                .iter()
-                .enumerate()
-                .map(|(i, h)| (h.name.as_str(), i))
-                .collect();
-            // The plant's host tells a lost host's crashes on the port it
-            // publishes the other launchers' notices with.
-            let supervision = match sinks.get(&Channel::Supervision) {
-                Some(Sink::Supervision(p)) if me == plant => Some(p),
-                _ => None,
-            };
-            let mut seq = 0;
-            let mut gone: HashSet<usize> = HashSet::new();
+        // A host whose token went before the run's stop: its agents crashed, as
+        // far as the plant can know (told as the launcher tells a crash).
+        let watching = scope.spawn(|| -> Result<()> {
             while !ending.done() {
-                // A host whose token went before the run's stop: its agents crashed,
-                // as far as the plant can know (told as the launcher tells a crash).
-                if let (Some(watch), Some(notices)) = (&host_watch, &supervision) {
-                    while let Ok(Some(s)) = watch.try_recv() {
-                        let lost =
-                            s.kind() == zenoh::sample::SampleKind::Delete && !ending.stopped();
-                        let x = host_of_token(s.key_expr().as_str())
-                            .and_then(|n| hosts.get(n).copied());
-                        let Some(x) = x.filter(|&x| lost && gone.insert(x)) else {
-                            continue;
-                        };
-                        eprintln!(
-                            "bess-bridge: host {} is gone; its agents {:?} count as crashed",
-                            p.hosts[x].name, p.hosts[x].agents
-                        );
-                        for &battery in &p.hosts[x].agents {
-                            seq += 1;
-                            bess_bus::send(
-                                notices,
-                                bess_bus::SupervisionMsg {
-                                    header: bess_bus::Header {
-                                        sender: bess_bus::BRIDGE_ID,
-                                        seq,
-                                        send_stamp_ns: bess_bus::monotonic_ns(),
-                                        ..Default::default()
-                                    },
-                                    battery,
-                                    kind: bess_bus::SupervisionKind::Crashed as u8,
-                                    exit_code: bess_bus::HOST_LOST,
-                                    ..Default::default()
-                                },
-                            )?;
-                        }
-                    }
-                }
-                let sample = match inbox.recv_timeout(Duration::from_millis(50)) {
-                    Ok(Some(s)) => s,
-                    Ok(None) => continue,
-                    Err(e) => return Err(anyhow!("zenoh inbox: {e}")),
-                };
-                ending.saw_sample();
-                let batch = sample.payload().to_bytes();
-                let key = sample.key_expr().as_str();
-                if sender_of_key(key).and_then(|n| hosts.get(n)).is_none() {
-                    counts.refused.fetch_add(1, Ordering::Relaxed);
+                let Some(watch) = &host_watch else {
+                    std::thread::sleep(Duration::from_millis(50));
                     continue;
-                }
-                // What goes on to other hosts (the plant's host relays), per host,
-                // in the order it came.
-                let mut relay: BTreeMap<usize, Vec<u8>> = BTreeMap::new();
-                // What this host reads, published once the relays are on the wire.
-                let mut local: Vec<(Channel, &[u8])> = Vec::new();
-                for one in frames(&batch) {
-                    counts.received.fetch_add(1, Ordering::Relaxed);
-                    let Ok(one) = one else {
-                        counts.refused.fetch_add(1, Ordering::Relaxed);
-                        continue;
-                    };
-                    let Ok((c, cdr)) = open_envelope(one) else {
-                        counts.refused.fetch_add(1, Ordering::Relaxed);
-                        continue;
-                    };
-                    let Some(sender) = sender_of(c, cdr).ok() else {
-                        counts.refused.fetch_add(1, Ordering::Relaxed);
-                        continue;
-                    };
-                    let Some(g) = origin(p, sender) else {
-                        counts.refused.fetch_add(1, Ordering::Relaxed);
-                        continue;
-                    };
-                    if me == plant {
-                        for &x in links.keys() {
-                            if x != g && set.contains(&(g, x, c, sender)) {
-                                frame(relay.entry(x).or_default(), one);
-                                counts.relayed.fetch_add(1, Ordering::Relaxed);
-                            }
-                        }
-                    }
-                    if set.contains(&(g, me, c, sender)) {
-                        local.push((c, cdr));
-                    }
-                }
-                // What goes on first: a sample published here can wake the plant,
-                // whose next measurement must not overtake what this batch relays.
-                for (x, batch) in relay {
-                    if let Some(link) = links.get(&x) {
-                        link.put(batch)
-                            .wait()
-                            .map_err(|e| anyhow!("relaying to {}: {e}", p.hosts[x].name))?;
-                    }
-                }
-                for (c, cdr) in local {
-                    let Some(sink) = sinks.get(&c) else {
-                        counts.refused.fetch_add(1, Ordering::Relaxed);
-                        continue;
-                    };
-                    let (_, stop) = sink.publish(c, cdr)?;
-                    counts.published.fetch_add(1, Ordering::Relaxed);
-                    // Published first, then the reader is woken.
-                    let wake = match c {
-                        Channel::Measurement(id) => notifiers.get(&Some(id)),
-                        Channel::Setpoint => notifiers.get(&None),
-                        _ => None,
-                    };
-                    if let Some(n) = wake {
-                        let _ = n.notify();
-                    }
-                    if stop {
-                        ending.saw_stop();
+                };
+                if let Ok(Some(s)) = watch.recv_timeout(Duration::from_millis(50)) {
+                    let lost = s.kind() == zenoh::sample::SampleKind::Delete && !ending.stopped();
+                    if let Some(n) = host_of_token(s.key_expr().as_str()).filter(|_| lost) {
+                        let mut i = inward.lock().unwrap_or_else(|e| e.into_inner());
+                        i.host_lost(n)?;
                     }
                 }
             }
@@ -643,11 +689,19 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
             Ok(())
         })();
         ending.quit.store(true, Ordering::Relaxed);
-        let incoming = incoming
+        let watching = watching
             .join()
-            .map_err(|_| anyhow!("the bridge's receiving thread panicked"))?;
-        outgoing.and(incoming)
+            .map_err(|_| anyhow!("the bridge's host watch panicked"))?;
+        outgoing.and(watching)
     });
+    // No callback runs once the subscriber is gone.
+    let _ = inbox.undeclare().wait();
+    let failed = inward
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .failed
+        .take();
+    let result = result.and(failed.map_or(Ok(()), Err));
     let c = |a: &AtomicU64| a.load(Ordering::Relaxed);
     println!(
         "bess-bridge: host {name}: sent {}, received {}, relayed {}, published {}, refused {}",
@@ -657,6 +711,7 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
         c(&counts.published),
         c(&counts.refused)
     );
+    drop(inward);
     drop(links);
     let _ = session.close().wait();
     result.context("bridging")?;

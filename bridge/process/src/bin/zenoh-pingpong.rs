@@ -51,19 +51,26 @@ fn main() -> Result<()> {
                 .express(true)
                 .wait()
                 .map_err(|e| anyhow!("{e}"))?;
-            let sub = s
+            // The echo is sent from zenoh's receiving thread, as zenoh's z_pong
+            // does and as the bridge publishes what it receives.
+            let idle = std::sync::Arc::new(std::sync::Mutex::new(Instant::now()));
+            let seen = std::sync::Arc::clone(&idle);
+            let _sub = s
                 .declare_subscriber("bess/pingpong/ping")
+                .callback(move |sample| {
+                    let _ = back.put(sample.payload().clone()).wait();
+                    if let Ok(mut t) = seen.lock() {
+                        *t = Instant::now();
+                    }
+                })
                 .wait()
                 .map_err(|e| anyhow!("{e}"))?;
             println!("pong ready on {endpoint}");
-            let mut idle = Instant::now();
-            while idle.elapsed() < Duration::from_secs(30) {
-                if let Ok(Some(sample)) = sub.recv_timeout(Duration::from_millis(100)) {
-                    back.put(sample.payload().to_bytes().to_vec())
-                        .wait()
-                        .map_err(|e| anyhow!("{e}"))?;
-                    idle = Instant::now();
-                }
+            while idle
+                .lock()
+                .is_ok_and(|t| t.elapsed() < Duration::from_secs(30))
+            {
+                std::thread::sleep(Duration::from_millis(100));
             }
             Ok(())
         }
@@ -117,8 +124,9 @@ fn main() -> Result<()> {
             }
             rtt.sort_unstable();
             let at = |q: f64| rtt[((rtt.len() - 1) as f64 * q) as usize] as f64 / 1e3;
+            let mean = rtt.iter().sum::<u64>() as f64 / rtt.len().max(1) as f64 / 1e3;
             println!(
-                "{{\"rounds\": {rounds}, \"p50_us\": {:.1}, \"p99_us\": {:.1}, \"max_us\": {:.1}}}",
+                "{{\"rounds\": {rounds}, \"mean_us\": {mean:.1}, \"p50_us\": {:.1}, \"p99_us\": {:.1}, \"max_us\": {:.1}}}",
                 at(0.5),
                 at(0.99),
                 at(1.0)
