@@ -185,13 +185,27 @@ mod tests {
     /// was announced; one whose command line names the run is.
     #[test]
     fn only_a_process_of_this_run_is_killed() {
-        // One process each; the arguments after `-c CODE` are only its argv.
+        // One process each; the arguments after `-e CODE --` are only its argv.
+        // Perl (Debian's perl-base is essential), not python3: a python3 that is
+        // a pyenv shim runs the interpreter as a child, so the pid spawned here
+        // would be a wrapper whose command line has lost those arguments.
+        // Spawning returns while the kernel may still be setting up the new
+        // program's arguments (its /proc cmdline reads empty for a moment): a
+        // real agent announces its pid only once it runs, so wait for that too.
         let spawn = |args: &[&str]| {
-            std::process::Command::new("python3")
-                .args(["-c", "import time; time.sleep(30)"])
+            let child = std::process::Command::new("perl")
+                .args(["-e", "sleep 30", "--"])
                 .args(args)
                 .spawn()
-                .expect("python3")
+                .expect("perl");
+            let cmdline = format!("/proc/{}/cmdline", child.id());
+            let t0 = Instant::now();
+            while std::fs::read(&cmdline).map_or(true, |c| c.is_empty())
+                && t0.elapsed() < Duration::from_secs(5)
+            {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            child
         };
         // Killed when the test ends, also when it fails.
         struct Reaped(std::process::Child);
