@@ -200,19 +200,22 @@ fn an_independent_foxglove_client_sees_the_logged_samples() {
     assert!(checked > 200, "only {checked} values checked");
 
     // Downsampling: at most 50 per second per series, and not much fewer while
-    // the client was connected (the run sends 1 000 a second per series).
+    // the client was connected (the run sends 1 000 a second per series). The
+    // seconds are the senders' (their send stamps, the clock the observer thins
+    // by), not the run's ticks: after a host stall the plant's ticks fall behind
+    // the wall clock (CI once saw 52 per tick-second).
     for topic in ["bess/measurement/1", "bess/plant_tick"] {
-        let ticks: Vec<u64> = topics[topic]["messages"]
+        let stamps: Vec<f64> = topics[topic]["messages"]
             .as_array()
             .expect("array")
             .iter()
-            .map(|m| m["tick"].as_u64().expect("tick"))
+            .map(|m| m["send_stamp_ns"].as_f64().expect("send_stamp_ns"))
             .collect();
-        let span_s = (ticks.last().expect("some") - ticks[0]) as f64 / 1000.0;
-        let rate = (ticks.len() - 1) as f64 / span_s;
+        let span_s = (stamps.last().expect("some") - stamps[0]) / 1e9;
+        let rate = (stamps.len() - 1) as f64 / span_s;
         println!(
-            "{topic}: {} messages over {span_s:.2} s of the run: {rate:.1} per s",
-            ticks.len()
+            "{topic}: {} messages over {span_s:.2} s of the senders' clock: {rate:.1} per s",
+            stamps.len()
         );
         assert!(span_s > 5.0, "{topic}: the client saw only {span_s} s");
         assert!(

@@ -54,6 +54,7 @@ client.on("message", ({ subscriptionId, data }) => {
       entry.sender = m.header.sender;
       entry.seq = Number(m.header.seq);
       entry.tick = Number(m.header.tick);
+      entry.send_stamp_ns = Number(m.header.send_stamp_ns);
       // A few fields checked value for value against the log.
       for (const f of ["soc", "load", "power", "soc_estimate", "lateness_ns", "kind", "value"]) {
         if (f in m) entry[f] = typeof m[f] === "bigint" ? Number(m[f]) : m[f];
