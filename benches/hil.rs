@@ -708,47 +708,29 @@ fn multi_host(o: &Opts) -> Value {
             ),
         )
         .expect("hosts file");
-        let mut b = h
-            .command(1, HIL)
-            .args(["host", "b", "--hosts"])
-            .arg(&file)
-            .args([
-                "--scenario",
-                "default",
-                "--run-id",
-                tag,
-                "--mode",
-                "lockstep",
-            ])
-            .stdout(Stdio::null())
-            .spawn()
-            .expect("bess-hil host b");
-        // Its bridge listens within a second; the run's bridge connects to it.
-        std::thread::sleep(Duration::from_secs(2));
-        remote.push(lockstep_on(&h, Some(&file), ticks, tag, false).0);
-        let _ = b.wait();
-        if tag == "bhone" {
-            // The same placement once more, recorded: the per-host chain latency
-            // of one run (battery 4 through the bridges, 1–3 beside it on one
-            // host) gives the bridges' share per sample, p50 against p50.
+        // Host b's part of run `run_id`, then the run on host a.
+        let across = |run_id: &str, record: bool| {
             let mut b = h
                 .command(1, HIL)
                 .args(["host", "b", "--hosts"])
                 .arg(&file)
-                .args([
-                    "--scenario",
-                    "default",
-                    "--run-id",
-                    "bhrec",
-                    "--mode",
-                    "lockstep",
-                ])
+                .args(["--scenario", "default", "--run-id", run_id])
+                .args(["--mode", "lockstep"])
                 .stdout(Stdio::null())
                 .spawn()
                 .expect("bess-hil host b");
+            // Its bridge listens within a second; the run's bridge connects to it.
             std::thread::sleep(Duration::from_secs(2));
-            let (_, report) = lockstep_on(&h, Some(&file), ticks, "bhrec", true);
+            let run = lockstep_on(&h, Some(&file), ticks, run_id, record);
             let _ = b.wait();
+            run
+        };
+        remote.push(across(tag, false).0);
+        if tag == "bhone" {
+            // The same placement once more, recorded: the per-host chain latency
+            // of one run (battery 4 through the bridges, 1–3 beside it on one
+            // host) gives the bridges' share per sample, p50 against p50.
+            let (_, report) = across("bhrec", true);
             chains = report["schedulability"]["chain_per_host"].clone();
         }
     }
