@@ -8,13 +8,6 @@ mod common;
 use common::{processes_of, shm_files_of, text, Scratch};
 use std::path::Path;
 
-/// The runs here share two cores: one at a time, so realtime figures mean something.
-static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner())
-}
-
 fn report(dir: &Path) -> serde_json::Value {
     let s = std::fs::read_to_string(dir.join("report.json")).expect("report.json");
     serde_json::from_str(&s).expect("valid JSON")
@@ -73,7 +66,7 @@ fn assert_nothing_left(id: &str) {
 
 #[test]
 fn bess_agent_started_as_an_external_program_is_bit_identical_to_sim() {
-    let _one = serial();
+    let _one = common::machine::alone();
     let dir = Scratch::new("extself");
     let agent = Path::new(env!("CARGO_BIN_EXE_bess-hil")).with_file_name("bess-agent");
     let override_ = format!("3={}", agent.display());
@@ -120,7 +113,7 @@ fn bess_agent_started_as_an_external_program_is_bit_identical_to_sim() {
 
 #[test]
 fn the_python_no_cooperation_agent_runs_next_to_three_rust_agents_in_real_time() {
-    let _one = serial();
+    let _one = common::machine::alone();
     if !python_ready() {
         return;
     }
@@ -187,7 +180,7 @@ fn broken(tag: &str, script: &str) -> (Option<i32>, String, String, serde_json::
 
 #[test]
 fn broken_agent_programs_are_named_and_leave_nothing_behind() {
-    let _one = serial();
+    let _one = common::machine::alone();
     if !python_ready() {
         return;
     }
@@ -238,7 +231,7 @@ fn conformance(tag: &str, extra: &[&str], program: &[&str]) -> (Option<i32>, Str
 
 #[test]
 fn bess_agent_passes_conformance_bit_identically() {
-    let _one = serial();
+    let _one = common::machine::alone();
     let agent = Path::new(env!("CARGO_BIN_EXE_bess-hil")).with_file_name("bess-agent");
     let agent = agent.to_string_lossy().into_owned();
     let (code, out) = conformance("confself", &["--expect-identical"], &[&agent]);
@@ -259,7 +252,7 @@ fn bess_agent_passes_conformance_bit_identically() {
 
 #[test]
 fn the_python_examples_pass_conformance_and_a_broken_one_fails_naming_the_rule() {
-    let _one = serial();
+    let _one = common::machine::alone();
     if !python_ready() {
         return;
     }
@@ -285,7 +278,7 @@ fn the_python_examples_pass_conformance_and_a_broken_one_fails_naming_the_rule()
 
 #[test]
 fn the_python_estimator_port_allocates_by_pcal_on_its_own_estimates() {
-    let _one = serial();
+    let _one = common::machine::alone();
     let selftest = std::process::Command::new("python3")
         .args(["agent/python/examples/estimator_step.py", "--self-test"])
         .output()

@@ -16,14 +16,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-/// Realtime runs, Node.js and Chromium side by side on two cores would judge the
-/// machine, not the observer: one test at a time.
-static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner())
-}
-
 /// The client's folder, with its npm dependencies installed from the lock file.
 fn client_dir() -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/live");
@@ -62,7 +54,7 @@ fn hex(bytes: &[u8]) -> String {
 /// whole, and the observer saw every sample the run sent.
 #[test]
 fn an_independent_foxglove_client_sees_the_logged_samples() {
-    let _one = serial();
+    let _one = common::machine::alone();
     let dir = client_dir();
     let out = Scratch::new("live-client");
     let run_id = format!("liveclient{}", std::process::id());
@@ -365,7 +357,7 @@ fn http_get(addr: &str, path: &str) -> String {
 /// attaching to the ended run is refused.
 #[test]
 fn an_observer_killed_mid_run_is_replaced_and_the_run_goes_on() {
-    let _one = serial();
+    let _one = common::machine::alone();
     let out = Scratch::new("live-attach");
     let run_id = format!("liveattach{}", std::process::id());
     let mut command = Command::new(env!("CARGO_BIN_EXE_bess-hil"));
@@ -491,17 +483,18 @@ fn artifacts() -> PathBuf {
 /// kept under the run's output.
 #[test]
 fn the_dashboard_shows_the_run_and_its_fault_in_a_real_browser() {
-    let _one = serial();
+    let _one = common::machine::alone();
     common::ensure_built();
     let dir = client_dir();
     let browser = chromium();
     let out = artifacts();
     let run_id = format!("livedash{}", std::process::id());
-    // 16 s: the page connects, fills its plots, sees the restart and is drawn
-    // while the run still goes.
+    // 24 s at 1 kHz (more on a stalling host: skipped deadlines are not ticks):
+    // the page connects, fills its plots, sees the restart at tick 10 000 and is
+    // drawn, as a rule while the run still goes.
     let (mut run, lines) = spawn_lines(
         Command::new(env!("CARGO_BIN_EXE_bess-hil"))
-            .args(["run", "fault-kill-restart", "--ticks", "16000"])
+            .args(["run", "fault-kill-restart", "--ticks", "24000"])
             .args(["--live", "127.0.0.1:0", "--run-id", &run_id])
             .arg("--out")
             .arg(&out),
@@ -528,8 +521,14 @@ fn the_dashboard_shows_the_run_and_its_fault_in_a_real_browser() {
     );
     assert!(status.success(), "the run failed: {status}");
     let seen: Value = serde_json::from_slice(&seen.stdout).expect("the page's state as JSON");
-    println!("the page drew: {}", seen["points"]);
-    assert_eq!(seen["connected"], true);
+    println!("the page drew: {}; {}", seen["points"], seen["status"]);
+    // Connected when drawn, or (a run that a stalling host made slow enough to
+    // end first) saying that the run ended: the plots above show it had data.
+    let status = seen["status"].as_str().unwrap_or("");
+    assert!(
+        seen["connected"] == true || status.contains("the run ended"),
+        "{status}"
+    );
     assert_eq!(
         seen["errors"].as_array().map(Vec::len),
         Some(0),
@@ -589,7 +588,7 @@ fn the_dashboard_shows_the_run_and_its_fault_in_a_real_browser() {
 /// help says what binding beyond this host exposes.
 #[test]
 fn a_taken_live_address_stops_the_run_before_it_starts() {
-    let _one = serial();
+    let _one = common::machine::alone();
     let taken = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
     let addr = taken.local_addr().expect("addr").to_string();
     let out = Scratch::new("live-taken");

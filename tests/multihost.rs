@@ -17,14 +17,10 @@ fn is_root() -> bool {
     bess_bus::process::sys::is_root()
 }
 
-/// Realtime runs on two cores, two bridges each: one test at a time, so that each
-/// judges the link and not its neighbour test.
-static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
 /// The start of a test that builds hosts: one at a time, as root (else it says it
 /// is skipped and gives `None`), with every binary it spawns built.
-fn hosts_test() -> Option<std::sync::MutexGuard<'static, ()>> {
-    let one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+fn hosts_test() -> Option<std::sync::RwLockWriteGuard<'static, ()>> {
+    let one = common::machine::alone();
     if !is_root() {
         eprintln!("skipped: network namespaces need root (CI runs as root)");
         return None;

@@ -57,6 +57,7 @@ fn without_timing(mut v: serde_json::Value) -> serde_json::Value {
 
 #[test]
 fn lockstep_case1_is_bit_identical_to_sim() {
+    let _machine = common::machine::shared();
     let dir = Scratch::new("lockstep");
     let out = run(&[
         "run",
@@ -152,6 +153,7 @@ fn lockstep_case1_is_bit_identical_to_sim() {
 
 #[test]
 fn lockstep_kill_and_restart_of_an_agent_process_matches_sim() {
+    let _machine = common::machine::shared();
     // Agent 2 is SIGKILLed at 0.5 h and a fresh process started at 1.0 h.
     let dir = Scratch::new("killrestart");
     let out = run(&[
@@ -187,6 +189,7 @@ fn lockstep_kill_and_restart_of_an_agent_process_matches_sim() {
 
 #[test]
 fn lockstep_with_lossy_links_matches_sim() {
+    let _machine = common::machine::shared();
     // Faults are drawn from the seed per message, so the processes inject exactly
     // the drops, duplicates and delays the in-process runner does.
     let dir = Scratch::new("lossy");
@@ -218,6 +221,7 @@ fn lockstep_with_lossy_links_matches_sim() {
 
 #[test]
 fn realtime_kill_and_restart_survivors_keep_the_funnel() {
+    let _machine = common::machine::alone();
     let dir = Scratch::new("rtkill");
     let out = run(&[
         "run",
@@ -268,6 +272,7 @@ fn realtime_kill_and_restart_survivors_keep_the_funnel() {
 
 #[test]
 fn a_sigkilled_run_never_blocks_the_next_one_with_the_same_id() {
+    let _machine = common::machine::shared();
     let dir = Scratch::new("stale");
     let mut launcher = start_run("stale", &dir, Stdio::null());
     std::thread::sleep(Duration::from_millis(500));
@@ -304,6 +309,7 @@ fn a_sigkilled_run_never_blocks_the_next_one_with_the_same_id() {
 
 #[test]
 fn realtime_default_at_1khz_completes_with_its_report() {
+    let _machine = common::machine::alone();
     let dir = Scratch::new("realtime");
     let started = Instant::now();
     let out = run(&[
@@ -326,11 +332,19 @@ fn realtime_default_at_1khz_completes_with_its_report() {
     let wall_s = t["wall_s"].as_f64().unwrap_or(0.0);
     assert!((19.5..40.0).contains(&wall_s), "wall {wall_s} s");
     assert!(wall >= Duration::from_secs(19));
-    // Generous: late setpoints happen under host stalls, but not on most ticks.
+    // Late setpoints happen under host stalls, which make the plant miss its own
+    // deadlines too: judged against the plant's misses in the same run (on this VM
+    // from 0.3 % of ticks on a quiet day to 27 % on a noisy one), not a fixed count.
+    // A setpoint is late only when its agent was held up for more than a period,
+    // which a stall that does not also delay the plant rarely does.
+    let misses = t["deadline_misses"].as_u64().expect("deadline misses");
+    let allowed = 2 * misses + 20_000 / 100;
     for late in t["late_setpoints"].as_array().expect("late") {
+        let late = late.as_u64().unwrap_or(u64::MAX);
+        println!("late setpoints {late}, plant deadline misses {misses}, allowed {allowed}");
         assert!(
-            late.as_u64().unwrap_or(u64::MAX) < 2_000,
-            "late setpoints {late}"
+            late <= allowed,
+            "late setpoints {late} > 2 × {misses} misses + 1 % of ticks"
         );
     }
     for e in r["estimators"].as_array().expect("estimators") {
@@ -356,9 +370,32 @@ fn realtime_default_at_1khz_completes_with_its_report() {
 
 #[test]
 fn a_sigkilled_recorder_leaves_a_log_readable_up_to_its_last_flush() {
+    let _machine = common::machine::shared();
     let dir = Scratch::new("reckill");
     let launcher = start_run("reckill", &dir, Stdio::null());
-    std::thread::sleep(Duration::from_secs(3));
+    let measurements_in = |log: &bess_recorder::Log| {
+        log.messages
+            .iter()
+            .filter(|m| m.topic == "bess/measurement/1")
+            .count()
+    };
+    // Kill once the file on disk holds 2 s of plant measurements (by its content,
+    // not by a wall-clock wait, which a loaded machine stretches).
+    let t0 = Instant::now();
+    let flushed_before_kill = loop {
+        let on_disk = std::fs::read(dir.join("run.mcap"))
+            .ok()
+            .and_then(|b| bess_recorder::Log::read(&b).ok())
+            .map_or(0, |log| measurements_in(&log));
+        if on_disk >= 2_000 || t0.elapsed() > Duration::from_secs(15) {
+            break on_disk;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert!(
+        flushed_before_kill >= 2_000,
+        "{flushed_before_kill} flushed in 15 s"
+    );
     let pid = *pids_of("reckill", &["bess-recorder"])
         .first()
         .expect("the recorder runs");
@@ -368,13 +405,12 @@ fn a_sigkilled_recorder_leaves_a_log_readable_up_to_its_last_flush() {
     let bytes = std::fs::read(dir.join("run.mcap")).expect("run.mcap");
     let log = bess_recorder::Log::read(&bytes).expect("readable despite the missing end");
     assert!(!log.complete, "no summary: the writer was killed");
-    // 3 s at 1 kHz with a flush every 100 ms: well over 2 s of samples survive.
-    let measurements = log
-        .messages
-        .iter()
-        .filter(|m| m.topic == "bess/measurement/1")
-        .count();
-    assert!(measurements > 2_000, "{measurements} measurements survived");
+    // Everything that was on disk before the kill is still there.
+    let measurements = measurements_in(&log);
+    assert!(
+        measurements >= flushed_before_kill,
+        "{measurements} measurements survived, {flushed_before_kill} were flushed before the kill"
+    );
     assert!(log.attachments.contains_key("scenario.toml"));
     // Sequence numbers of what survived are gap-free: nothing in the middle is lost.
     let seqs: Vec<u32> = log
@@ -420,6 +456,7 @@ fn a_sigkilled_recorder_leaves_a_log_readable_up_to_its_last_flush() {
 
 #[test]
 fn two_concurrent_runs_do_not_see_each_other() {
+    let _machine = common::machine::shared();
     let (da, db) = (Scratch::new("iso-a"), Scratch::new("iso-b"));
     let spawn = |id: &str, dir: &Path| {
         Command::new(env!("CARGO_BIN_EXE_bess-hil"))
@@ -448,6 +485,7 @@ fn two_concurrent_runs_do_not_see_each_other() {
 
 #[test]
 fn sigterm_stops_every_process_and_leaves_no_shared_memory() {
+    let _machine = common::machine::shared();
     let dir = Scratch::new("sigterm");
     let mut launcher = start_run("sigterm", &dir, Stdio::piped());
     assert_eq!(processes_of("sigterm").len(), 5, "plant + 4 agents running");
@@ -484,6 +522,7 @@ fn sigterm_stops_every_process_and_leaves_no_shared_memory() {
 
 #[test]
 fn plant_death_stops_every_agent_within_a_second_and_still_reports() {
+    let _machine = common::machine::alone();
     let dir = Scratch::new("plantdeath");
     let launcher = start_run("plantdeath", &dir, Stdio::piped());
     std::thread::sleep(Duration::from_secs(1));
@@ -537,6 +576,7 @@ fn plant_death_stops_every_agent_within_a_second_and_still_reports() {
 
 #[test]
 fn bad_input_starts_no_process() {
+    let _machine = common::machine::shared();
     let dir = Scratch::new("bad");
     let file = dir.with_extension("toml");
     let base = std::fs::read_to_string(common::scenario_path("default")).expect("default");
@@ -566,6 +606,7 @@ fn bad_input_starts_no_process() {
 /// `--agent-cpus/--fifo/--mlockall`: the new agent announced no controls.)
 #[test]
 fn a_restarted_agent_keeps_the_launchers_real_time_flags() {
+    let _machine = common::machine::shared();
     let dir = Scratch::new("restartflags");
     let out = run(&[
         "run",

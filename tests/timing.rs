@@ -9,9 +9,6 @@ mod common;
 use common::{bess_hil, text, Scratch};
 use serde_json::Value;
 use std::path::Path;
-use std::sync::Mutex;
-
-static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
 fn json(path: &Path) -> Value {
     let s = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -44,7 +41,7 @@ fn bare_loop(dir: &Path, seconds: u32) -> Value {
 /// a host stall hits both (measured one after the other, a noisy stretch during
 /// the run alone once gave the run 3.7 % misses against the bare loop's 0.13 %).
 fn realtime_against_the_bare_loop(scenario: &str, tag: &str) {
-    let _serial = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+    let _serial = common::machine::alone();
     let dir = Scratch::new(tag);
     std::fs::create_dir_all(&dir).expect("dir");
     let (base, o) = std::thread::scope(|s| {
@@ -132,7 +129,7 @@ fn plant_ticks(dir: &Path) -> Vec<(u64, f64, u64, u64, u64)> {
 
 #[test]
 fn a_plant_compute_spike_is_recorded_and_both_overrun_policies_keep_plant_time() {
-    let _serial = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+    let _serial = common::machine::alone();
     // fault-plant-spike: 5000 ticks at 1 kHz, the plant busy for 50 ms at tick 2000.
     let v = common::load("fault-plant-spike");
     let step = v.scenario.time.step;
@@ -184,9 +181,15 @@ fn a_plant_compute_spike_is_recorded_and_both_overrun_policies_keep_plant_time()
                     steps.iter().all(|&d| d == period),
                     "catch-up skips no deadline"
                 );
-                // Back-to-back late ticks, each a period less late than the one before.
+                // Back-to-back late ticks, each a period less late than the one
+                // before, except where the host stalled the plant meanwhile (a
+                // stall adds its length: seen 35 → 37 periods on a noisy day).
                 assert!(after[..30].iter().all(|&p| p > 0), "catch-up: {after:?}");
-                assert!(after.windows(2).take(30).all(|w| w[1] <= w[0]), "{after:?}");
+                let falling = after.windows(2).take(29).filter(|w| w[1] < w[0]).count();
+                assert!(
+                    falling >= 20,
+                    "catch-up drains: {falling} of 29 steps fall: {after:?}"
+                );
             }
             _ => {
                 assert!(
@@ -194,8 +197,25 @@ fn a_plant_compute_spike_is_recorded_and_both_overrun_policies_keep_plant_time()
                     "skip moves the deadline past the stall: {}",
                     steps[2000]
                 );
+                // Back on time at once: no run of late ticks follows the jump
+                // (catch-up's is 45 long), and no more late ticks in the 40 after
+                // it than this run has elsewhere (host stalls make some ticks late
+                // anyway: from 0.3 % to 25 % of them on this VM, by the day).
+                let leading_late = after.iter().take_while(|&&p| p > 0).count();
+                assert!(leading_late <= 3, "skip is back on time: {after:?}");
                 let late_after = after.iter().filter(|&&p| p > 0).count();
-                assert!(late_after <= 3, "skip is back on time: {after:?}");
+                let elsewhere: Vec<u64> = ticks[..2000]
+                    .iter()
+                    .chain(&ticks[2041..])
+                    .map(|t| t.4)
+                    .collect();
+                let rate =
+                    elsewhere.iter().filter(|&&p| p > 0).count() as f64 / elsewhere.len() as f64;
+                let allowed = 3 + (2.0 * rate * after.len() as f64).ceil() as usize;
+                assert!(
+                    late_after <= allowed,
+                    "skip: {late_after} of the 40 ticks after the jump late, {allowed} allowed at this run's rate {rate:.3}: {after:?}"
+                );
             }
         }
         // The schedulability report of the log gates on thresholds (exit code 6).

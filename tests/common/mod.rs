@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 
 pub mod hosts;
+pub mod machine;
 pub mod procs;
 pub mod proof;
 
