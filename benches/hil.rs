@@ -19,7 +19,9 @@
 //!    another host (a tick is then one bridged round trip plant → agent → plant)
 //!    and with all 4 there (a tick's whole fan-out through the bridges); what the
 //!    bridges add to a tick vs a raw zenoh ping-pong (`bess-zenoh-pingpong`) over
-//!    the same veth. Needs
+//!    the same veth; and the bridges alone, without the runtime
+//!    (`bess-bus-pingpong` as the plant on one host and battery 4 on the other),
+//!    against the same raw ping-pong. Needs
 //!    `cargo build --release -p bess-bridge-process` first.
 //!
 //! Flags (after `--`): `--quick` (shorter runs), `--only 1,3`, `--out FILE`
@@ -682,7 +684,8 @@ fn multi_host(o: &Opts) -> Value {
     }
     let bridge = Path::new(HIL).with_file_name("bess-bridge");
     let pingpong = Path::new(HIL).with_file_name("bess-zenoh-pingpong");
-    if !bridge.exists() || !pingpong.exists() {
+    let bus_pingpong = Path::new(HIL).with_file_name("bess-bus-pingpong");
+    if !bridge.exists() || !pingpong.exists() || !bus_pingpong.exists() {
         println!("7. across hosts: skipped (cargo build --release -p bess-bridge-process first)");
         return json!({"skipped": "bess-bridge not built"});
     }
@@ -734,6 +737,45 @@ fn multi_host(o: &Opts) -> Value {
             chains = report["schedulability"]["chain_per_host"].clone();
         }
     }
+    // The bridges alone, without the runtime: `bess-bus-pingpong` poses as the
+    // plant on host a and as battery 4's agent on host b (no work, an answer per
+    // measurement) over the run's own services, with a bess-bridge on each host;
+    // and both halves on host a without bridges (iceoryx2's round trip).
+    let bus = |run_id: &str, echo_host: usize, bridged: bool| -> Value {
+        let one = dir.join("bhone.toml");
+        let bridges: Vec<std::process::Child> = [(0, "a"), (1, "b")]
+            .iter()
+            .filter(|_| bridged)
+            .map(|&(i, name)| {
+                h.command(i, &bridge)
+                    .args(["--scenario", &scenario("default"), "--host", name])
+                    .arg("--hosts")
+                    .arg(&one)
+                    .args(["--run-id", run_id])
+                    .stdout(Stdio::null())
+                    .spawn()
+                    .expect("bess-bridge")
+            })
+            .collect();
+        let mut echo = h
+            .command(echo_host, &bus_pingpong)
+            .args(["echo", run_id, "4", "4"])
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("echo");
+        let ping = h
+            .command(0, &bus_pingpong)
+            .args(["ping", run_id, "4", "4", &ticks.to_string()])
+            .output()
+            .expect("ping");
+        let _ = echo.wait();
+        for mut b in bridges {
+            let _ = b.wait();
+        }
+        serde_json::from_slice(&ping.stdout).unwrap_or(Value::Null)
+    };
+    let bare_local = bus("bhbusl", 0, false);
+    let bare_bridged = bus("bhbusb", 1, true);
     let chain_p50 = |i: usize| f(&chains[i]["chain_us"]["p50"]);
     let (local_p50, bridged_p50) = (chain_p50(0), chain_p50(1));
     let (one, all) = (remote[0], remote[1]);
@@ -754,13 +796,23 @@ fn multi_host(o: &Opts) -> Value {
     let _ = pong.wait();
     let raw: Value = serde_json::from_slice(&ping.stdout).unwrap_or(Value::Null);
     std::fs::remove_dir_all(&dir).ok();
+    let (bare_p50, bare_local_p50) = (f(&bare_bridged["p50_us"]), f(&bare_local["p50_us"]));
     let us = |rate: f64| 1e6 / rate;
     let (one_us, all_us) = (us(one) - us(local), us(all) - us(local));
     let (raw_p50, raw_mean) = (f(&raw["p50_us"]), f(&raw["mean_us"]));
+    let floor = raw_p50 + 2.0 * bare_local_p50;
     println!(
         "7. one recorded run, battery 4 on another host: chain p50 {bridged_p50:.0} µs vs batteries 1–3 on the plant's host {local_p50:.0} µs: the bridges add {:.0} µs per sample = {:.2}× raw zenoh's p50 round trip (goal ≤ 1.3×)",
         bridged_p50 - local_p50,
         ratio(bridged_p50 - local_p50, raw_p50)
+    );
+    println!(
+        "7. the bridges alone (bess-bus-pingpong as plant on a and battery 4 on b, nothing else running): round trip p50 {bare_p50:.0} µs (p99 {:.0}) vs raw zenoh's p50 {raw_p50:.0} µs = {:.2}× (goal ≤ 1.3×); the same two halves on one host without bridges: p50 {bare_local_p50:.0} µs (p99 {:.0}). A bridged trip is raw zenoh's plus two one-host round trips' hand-offs (to the bridge and from it, on each host): {floor:.0} µs = {:.2}× raw zenoh; the bridges' own work is the remaining {:.0} µs",
+        f(&bare_bridged["p99_us"]),
+        ratio(bare_p50, raw_p50),
+        f(&bare_local["p99_us"]),
+        ratio(floor, raw_p50),
+        bare_p50 - floor
     );
     println!(
         "7. lockstep default on the plant's host: {local:.0} ticks/s ({:.0} µs/tick); battery 4 on another host: {one:.0} ticks/s, the bridged round trip plant → agent 4 → plant adds {one_us:.0} µs a tick on average vs raw zenoh ping-pong's mean {raw_mean:.0} µs (p50 {raw_p50:.0}, p99 {:.0}) on the same veth: {:.2}×; all 4 on another host: {all:.0} ticks/s = {:.2}× the local rate, the bridges add {all_us:.0} µs per tick = {:.2}× the raw mean round trip",
@@ -776,6 +828,9 @@ fn multi_host(o: &Opts) -> Value {
            "raw_zenoh": raw,
            "one_remote_chain_p50_us": {"plant_host": local_p50, "remote_host": bridged_p50},
            "round_trip_p50_vs_raw_zenoh": ratio(bridged_p50 - local_p50, raw_p50),
+           "bare_bridges": bare_bridged, "bare_one_host": bare_local,
+           "bare_round_trip_p50_vs_raw_zenoh": ratio(bare_p50, raw_p50),
+           "bare_floor_p50_vs_raw_zenoh": ratio(floor, raw_p50),
            "round_trip_mean_vs_raw_zenoh": ratio(one_us, raw_mean),
            "fan_out_mean_vs_raw_zenoh": ratio(all_us, raw_mean)})
 }

@@ -1,7 +1,7 @@
 //! bess-bridge: what a run spread over hosts sends between them, free of I/O.
 //!
 //! Inside a host every process shares iceoryx2; across hosts one bridge per host
-//! carries samples (issue 12: over zenoh, in `process/`, not built yet). Which
+//! carries samples (over zenoh: the `bess-bridge` binary in `process/`). Which
 //! samples is decided here, from the scenario and its [`Placement`]: a sample goes
 //! from host X to host Y when it is published on X and something on Y reads it.
 //! Publishers: the plant publishes measurements; each agent its setpoints, its

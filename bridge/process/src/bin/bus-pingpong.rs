@@ -1,0 +1,169 @@
+//! `bess-bus-pingpong`: the bridges' round trip without the runtime around it.
+//! Two halves talk over a run's own iceoryx2 services, as the plant and an agent
+//! use them, and nothing else runs:
+//!
+//! - `echo` is battery ID's agent doing no work: woken as the plant wakes an
+//!   agent, it answers each measurement with a setpoint of the same tick and wakes
+//!   the plant; it exits on the measurement that says stop.
+//! - `ping` is the plant: it publishes ROUNDS measurements of battery ID one at a
+//!   time, each followed by the agent's wake-up, waits for each setpoint and
+//!   prints the round trips' percentiles as JSON; then it sends the stop.
+//!
+//! Both halves on one host measure iceoryx2's round trip. Each half on its own
+//! host with a `bess-bridge` on each (battery ID placed on the echo's host)
+//! measures the bridges' round trip: the figure `bess-zenoh-pingpong` is the
+//! baseline of.
+//!
+//!   bess-bus-pingpong echo RUN_ID BATTERIES ID
+//!   bess-bus-pingpong ping RUN_ID BATTERIES ID ROUNDS
+
+use anyhow::{anyhow, bail, Context, Result};
+use bess_bus::{Header, MeasurementMsg, Namespace, SetpointMsg, PLANT_ID};
+use std::time::{Duration, Instant};
+
+/// The namespace of the run these halves pose in: its id, its number of
+/// batteries (the plant's wake-up takes one notifier per battery) and a rate.
+fn namespace(run_id: &str, batteries: &str) -> Result<Namespace> {
+    let batteries: usize = batteries.parse().context("BATTERIES")?;
+    Namespace::new(run_id, batteries, 1000.0)
+}
+
+fn echo(ns: &Namespace, id: u32) -> Result<()> {
+    let node = ns.node(&format!("bess_pingpong_echo_{}", std::process::id()))?;
+    let measurements = ns.measurement_subscriber(&node, id)?;
+    let wake = ns.wake_listener(&node, Some(id))?;
+    let setpoints = ns.setpoint_publisher(&node)?;
+    let plant = ns.wake_notifier(&node, None)?;
+    println!("echo ready as battery {id}");
+    let mut last = Instant::now();
+    let mut seq = 0;
+    while last.elapsed() < Duration::from_secs(30) {
+        let _ = wake.timed_wait(|_| {}, Duration::from_millis(20));
+        while let Some(s) = measurements
+            .receive()
+            .map_err(|e| anyhow!("receive: {e:?}"))?
+        {
+            let m = *s.payload();
+            drop(s);
+            if m.stop == 1 {
+                return Ok(());
+            }
+            seq += 1;
+            last = Instant::now();
+            let header = Header {
+                sender: id,
+                seq,
+                tick: m.header.tick,
+                sim_time: m.header.sim_time,
+                send_stamp_ns: bess_bus::monotonic_ns(),
+                ..Default::default()
+            };
+            bess_bus::send(
+                &setpoints,
+                SetpointMsg {
+                    header,
+                    ..Default::default()
+                },
+            )?;
+            plant
+                .notify()
+                .map_err(|e| anyhow!("waking the plant: {e:?}"))?;
+        }
+    }
+    bail!("no measurement for 30 s")
+}
+
+fn ping(ns: &Namespace, id: u32, rounds: usize) -> Result<()> {
+    let node = ns.node(&format!("bess_pingpong_ping_{}", std::process::id()))?;
+    let measurements = ns.measurement_publisher(&node, id)?;
+    let agent = ns.wake_notifier(&node, Some(id))?;
+    let setpoints = ns.setpoint_subscriber(&node)?;
+    let wake = ns.wake_listener(&node, None)?;
+    let mut seq = 0;
+    // One round: measurement of `tick` out, wait until its setpoint is back.
+    let mut round = |tick: u64, stop: bool, within: Duration| -> Result<Option<Duration>> {
+        seq += 1;
+        let header = Header {
+            sender: PLANT_ID,
+            seq,
+            tick,
+            sim_time: tick as f64,
+            send_stamp_ns: bess_bus::monotonic_ns(),
+            ..Default::default()
+        };
+        let t = Instant::now();
+        bess_bus::send(
+            &measurements,
+            MeasurementMsg {
+                header,
+                stop: u8::from(stop),
+                ..Default::default()
+            },
+        )?;
+        agent
+            .notify()
+            .map_err(|e| anyhow!("waking battery {id}: {e:?}"))?;
+        while t.elapsed() < within {
+            let _ = wake.timed_wait(|_| {}, Duration::from_millis(10));
+            while let Some(s) = setpoints.receive().map_err(|e| anyhow!("{e:?}"))? {
+                if s.payload().header.tick == tick {
+                    return Ok(Some(t.elapsed()));
+                }
+            }
+        }
+        Ok(None)
+    };
+    // Until the echo answers (its half, or the bridges, may still be starting).
+    let t0 = Instant::now();
+    let mut tick = 0;
+    while round(tick, false, Duration::from_millis(100))?.is_none() {
+        tick += 1;
+        if t0.elapsed() > Duration::from_secs(20) {
+            bail!("no answer from battery {id} within 20 s");
+        }
+    }
+    let mut rtt = Vec::with_capacity(rounds);
+    for _ in 0..rounds {
+        tick += 1;
+        let d = round(tick, false, Duration::from_secs(5))?
+            .ok_or_else(|| anyhow!("tick {tick}: no setpoint within 5 s"))?;
+        rtt.push(d.as_secs_f64() * 1e6);
+    }
+    // The stop, which also ends the bridges; no answer comes.
+    let _ = round(tick + 1, true, Duration::ZERO)?;
+    rtt.sort_by(f64::total_cmp);
+    let at = |q: f64| rtt[((rtt.len() - 1) as f64 * q).round() as usize];
+    println!(
+        "{{\"rounds\": {}, \"p50_us\": {:.1}, \"p99_us\": {:.1}, \"max_us\": {:.1}, \"mean_us\": {:.1}}}",
+        rtt.len(),
+        at(0.5),
+        at(0.99),
+        at(1.0),
+        rtt.iter().sum::<f64>() / rtt.len() as f64
+    );
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let s = |i: usize| args.get(i).map(String::as_str);
+    match (s(0), s(1), s(2), s(3), s(4)) {
+        (Some("echo"), Some(run_id), Some(batteries), Some(id), None) => {
+            echo(&namespace(run_id, batteries)?, id.parse().context("ID")?)
+        }
+        (Some("ping"), Some(run_id), Some(batteries), Some(id), Some(rounds)) => {
+            let rounds: usize = rounds.parse().context("ROUNDS")?;
+            if rounds == 0 {
+                bail!("ROUNDS must be at least 1");
+            }
+            ping(
+                &namespace(run_id, batteries)?,
+                id.parse().context("ID")?,
+                rounds,
+            )
+        }
+        _ => bail!(
+            "usage: bess-bus-pingpong echo RUN_ID BATTERIES ID | ping RUN_ID BATTERIES ID ROUNDS"
+        ),
+    }
+}
