@@ -144,26 +144,39 @@ fn ping(ns: &Namespace, id: u32, rounds: usize) -> Result<()> {
     Ok(())
 }
 
+/// The last of the two halves to go removes the namespace's files (iceoryx2 keeps
+/// a management segment per prefix even after a clean stop). A half that still
+/// sees a live node after two seconds (a bridge) leaves them to whoever made the
+/// host.
+fn leave(ns: &Namespace) {
+    let t0 = Instant::now();
+    while ns.has_live_nodes() && t0.elapsed() < Duration::from_secs(2) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    if !ns.has_live_nodes() {
+        bess_bus::remove_namespace_files(&ns.run_id);
+    }
+}
+
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let s = |i: usize| args.get(i).map(String::as_str);
-    match (s(0), s(1), s(2), s(3), s(4)) {
-        (Some("echo"), Some(run_id), Some(batteries), Some(id), None) => {
-            echo(&namespace(run_id, batteries)?, id.parse().context("ID")?)
-        }
-        (Some("ping"), Some(run_id), Some(batteries), Some(id), Some(rounds)) => {
-            let rounds: usize = rounds.parse().context("ROUNDS")?;
-            if rounds == 0 {
-                bail!("ROUNDS must be at least 1");
-            }
-            ping(
-                &namespace(run_id, batteries)?,
-                id.parse().context("ID")?,
-                rounds,
-            )
-        }
-        _ => bail!(
-            "usage: bess-bus-pingpong echo RUN_ID BATTERIES ID | ping RUN_ID BATTERIES ID ROUNDS"
-        ),
-    }
+    let usage =
+        "usage: bess-bus-pingpong echo RUN_ID BATTERIES ID | ping RUN_ID BATTERIES ID ROUNDS";
+    let (Some(mode), Some(run_id), Some(batteries), Some(id)) = (s(0), s(1), s(2), s(3)) else {
+        bail!(usage);
+    };
+    let ns = namespace(run_id, batteries)?;
+    let id: u32 = id.parse().context("ID")?;
+    // Each half's ports are gone when it returns.
+    let result = match (mode, s(4)) {
+        ("echo", None) => echo(&ns, id),
+        ("ping", Some(rounds)) => match rounds.parse::<usize>().context("ROUNDS")? {
+            0 => Err(anyhow!("ROUNDS must be at least 1")),
+            rounds => ping(&ns, id, rounds),
+        },
+        _ => Err(anyhow!(usage)),
+    };
+    leave(&ns);
+    result
 }
