@@ -513,6 +513,8 @@ fn the_dashboard_shows_the_run_and_its_fault_in_a_real_browser() {
         .env("CHROMIUM", &browser)
         .output()
         .expect("node runs");
+    // Whether the run had already ended when the page was drawn.
+    let ended_first = run.0.try_wait().ok().flatten().is_some();
     let status = wait_exit(&mut run, Duration::from_secs(120));
     assert!(
         seen.status.success(),
@@ -522,12 +524,12 @@ fn the_dashboard_shows_the_run_and_its_fault_in_a_real_browser() {
     assert!(status.success(), "the run failed: {status}");
     let seen: Value = serde_json::from_slice(&seen.stdout).expect("the page's state as JSON");
     println!("the page drew: {}; {}", seen["points"], seen["status"]);
-    // Connected when drawn, or (a run that a stalling host made slow enough to
-    // end first) saying that the run ended: the plots above show it had data.
+    // Connected when drawn, or, when the run had ended first (a stalling host made
+    // it slow), saying it is disconnected: the plots below show it had data.
     let status = seen["status"].as_str().unwrap_or("");
     assert!(
-        seen["connected"] == true || status.contains("the run ended"),
-        "{status}"
+        seen["connected"] == true || (ended_first && status.starts_with("disconnected")),
+        "{status} (the run had ended first: {ended_first})"
     );
     assert_eq!(
         seen["errors"].as_array().map(Vec::len),

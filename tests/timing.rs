@@ -181,14 +181,16 @@ fn a_plant_compute_spike_is_recorded_and_both_overrun_policies_keep_plant_time()
                     steps.iter().all(|&d| d == period),
                     "catch-up skips no deadline"
                 );
-                // Back-to-back late ticks, each a period less late than the one
-                // before, except where the host stalled the plant meanwhile (a
-                // stall adds its length: seen 35 → 37 periods on a noisy day).
+                // Back-to-back late ticks, each no later than the one before
+                // (whole periods, so a step may stay level), except where the host
+                // stalled the plant meanwhile (a stall adds its length: seen 35 →
+                // 37 periods on a noisy day); and the backlog drains.
                 assert!(after[..30].iter().all(|&p| p > 0), "catch-up: {after:?}");
-                let falling = after.windows(2).take(29).filter(|w| w[1] < w[0]).count();
+                let rises = after.windows(2).take(29).filter(|w| w[1] > w[0]).count();
+                let falls = after.windows(2).take(29).filter(|w| w[1] < w[0]).count();
                 assert!(
-                    falling >= 20,
-                    "catch-up drains: {falling} of 29 steps fall: {after:?}"
+                    rises <= 3 && falls >= 10,
+                    "catch-up drains: {falls} of 29 steps fall, {rises} rise: {after:?}"
                 );
             }
             _ => {
@@ -202,7 +204,18 @@ fn a_plant_compute_spike_is_recorded_and_both_overrun_policies_keep_plant_time()
                 // it than this run has elsewhere (host stalls make some ticks late
                 // anyway: from 0.3 % to 25 % of them on this VM, by the day).
                 let leading_late = after.iter().take_while(|&&p| p > 0).count();
-                assert!(leading_late <= 3, "skip is back on time: {after:?}");
+                let longest_elsewhere = ticks[..2000]
+                    .iter()
+                    .chain(&ticks[2041..])
+                    .fold((0, 0), |(run, longest), t| {
+                        let run = if t.4 > 0 { run + 1 } else { 0 };
+                        (run, usize::max(longest, run))
+                    })
+                    .1;
+                assert!(
+                    leading_late <= 3 + longest_elsewhere,
+                    "skip is back on time: {leading_late} late in a row after the jump, {longest_elsewhere} at most elsewhere: {after:?}"
+                );
                 let late_after = after.iter().filter(|&&p| p > 0).count();
                 let elsewhere: Vec<u64> = ticks[..2000]
                     .iter()

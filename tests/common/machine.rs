@@ -8,7 +8,8 @@ use std::sync::{RwLock, RwLockReadGuard, RwLockWriteGuard};
 
 static MACHINE: RwLock<()> = RwLock::new(());
 
-/// No other test of this binary runs until the guard is dropped.
+/// No other test of this binary that takes the machine ([`alone`] or [`shared`])
+/// runs until the guard is dropped.
 pub fn alone() -> RwLockWriteGuard<'static, ()> {
     MACHINE.write().unwrap_or_else(|p| p.into_inner())
 }
