@@ -6,8 +6,10 @@
 //!    tick order, with no sequence gap; it kept the ordering rule on the edge
 //!    messages it sent and applied; it exited 0 when the plant said stop; and,
 //!    with `expect_identical`, its setpoints are bit-identical to `bess-agent`'s;
-//! 2. realtime run: its setpoints arrived by the plant's deadlines (at most the
-//!    run's own bess-agents' late count + 1 % of ticks: the host's stalls delay all;
+//! 2. realtime run: its setpoints arrived by the plant's deadlines (at most twice
+//!    the run's own bess-agents' late count + 1 % of ticks: the host's stalls delay
+//!    all, though not alike: on a noisy day one run's four identical bess-agents
+//!    were 2 405–6 539 late, the worst 1.95× the next;
 //!    a failed run is repeated, up to three runs, since a stall of the tested process alone
 //!    looks like a slow program);
 //! 3. alone, with no plant: it exits 3 once the plant is silent for 10 s, and 5 on
@@ -264,8 +266,8 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
 const REALTIME_RUNS: usize = 3;
 
 /// The realtime item of one run (after the runs that `failed`, their late
-/// counts): its late setpoints against the same run's bess-agents' plus 1 % of
-/// ticks; and its late count.
+/// counts): its late setpoints against twice the same run's bess-agents' plus 1 %
+/// of ticks; and its late count.
 fn realtime_item(
     outcome: launch::Outcome,
     v: &ValidScenario,
@@ -285,7 +287,7 @@ fn realtime_item(
             .unwrap_or(0)
     });
     let ticks = v.scenario.time.ticks();
-    let allowed = baseline + ticks / 100;
+    let allowed = 2 * baseline + ticks / 100;
     let run = if failed.is_empty() {
         String::new()
     } else {
@@ -300,7 +302,7 @@ fn realtime_item(
             "answered in time (realtime)",
             late <= allowed,
             format!(
-                "{late} of {ticks} setpoints late at {} Hz{run}; the run's bess-agents: at most {baseline} (passes up to theirs + 1 % of ticks = {allowed}; contract §4: the plant applies what arrived by its deadline)",
+                "{late} of {ticks} setpoints late at {} Hz{run}; the run's bess-agents: at most {baseline} (passes up to twice theirs + 1 % of ticks = {allowed}; contract §4: the plant applies what arrived by its deadline)",
                 v.scenario.time.tick_rate_hz
             ),
         ),
