@@ -203,12 +203,16 @@ fn a_plant_compute_spike_is_recorded_and_both_overrun_policies_keep_plant_time()
                 // (catch-up's is 45 long), and no more late ticks in the 40 after
                 // it than this run has elsewhere (host stalls make some ticks late
                 // anyway: from 0.3 % to 25 % of them on this VM, by the day).
-                let leading_late = after.iter().take_while(|&&p| p > 0).count();
-                let longest_elsewhere = ticks[..2000]
+                let elsewhere: Vec<u64> = ticks[..2000]
                     .iter()
                     .chain(&ticks[2041..])
-                    .fold((0, 0), |(run, longest), t| {
-                        let run = if t.4 > 0 { run + 1 } else { 0 };
+                    .map(|t| t.4)
+                    .collect();
+                let leading_late = after.iter().take_while(|&&p| p > 0).count();
+                let longest_elsewhere = elsewhere
+                    .iter()
+                    .fold((0, 0), |(run, longest), &p| {
+                        let run = if p > 0 { run + 1 } else { 0 };
                         (run, usize::max(longest, run))
                     })
                     .1;
@@ -217,11 +221,6 @@ fn a_plant_compute_spike_is_recorded_and_both_overrun_policies_keep_plant_time()
                     "skip is back on time: {leading_late} late in a row after the jump, {longest_elsewhere} at most elsewhere: {after:?}"
                 );
                 let late_after = after.iter().filter(|&&p| p > 0).count();
-                let elsewhere: Vec<u64> = ticks[..2000]
-                    .iter()
-                    .chain(&ticks[2041..])
-                    .map(|t| t.4)
-                    .collect();
                 let rate =
                     elsewhere.iter().filter(|&&p| p > 0).count() as f64 / elsewhere.len() as f64;
                 let allowed = 3 + (2.0 * rate * after.len() as f64).ceil() as usize;

@@ -728,3 +728,18 @@ pub fn host_index(p: &Placement, name: &str) -> Result<usize> {
         )
     })
 }
+
+/// The benchmark ping-pongs' closing line: how many round trips, their mean and
+/// percentiles (µs), as JSON. `rtt_us` is sorted in place; at least one.
+pub fn round_trips_json(rtt_us: &mut [f64]) -> String {
+    rtt_us.sort_by(f64::total_cmp);
+    let at = |q: f64| rtt_us[((rtt_us.len() - 1) as f64 * q) as usize];
+    let mean = rtt_us.iter().sum::<f64>() / rtt_us.len().max(1) as f64;
+    format!(
+        "{{\"rounds\": {}, \"mean_us\": {mean:.1}, \"p50_us\": {:.1}, \"p99_us\": {:.1}, \"max_us\": {:.1}}}",
+        rtt_us.len(),
+        at(0.5),
+        at(0.99),
+        at(1.0)
+    )
+}

@@ -131,16 +131,7 @@ fn ping(ns: &Namespace, id: u32, rounds: usize) -> Result<()> {
     }
     // The stop, which also ends the bridges; no answer comes.
     let _ = round(tick + 1, true, Duration::ZERO)?;
-    rtt.sort_by(f64::total_cmp);
-    let at = |q: f64| rtt[((rtt.len() - 1) as f64 * q).round() as usize];
-    println!(
-        "{{\"rounds\": {}, \"p50_us\": {:.1}, \"p99_us\": {:.1}, \"max_us\": {:.1}, \"mean_us\": {:.1}}}",
-        rtt.len(),
-        at(0.5),
-        at(0.99),
-        at(1.0),
-        rtt.iter().sum::<f64>() / rtt.len() as f64
-    );
+    println!("{}", bess_bridge_process::round_trips_json(&mut rtt));
     Ok(())
 }
 

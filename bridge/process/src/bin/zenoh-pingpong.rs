@@ -118,19 +118,11 @@ fn main() -> Result<()> {
                     .wait()
                     .map_err(|e| anyhow!("{e}"))?;
                 match sub.recv_timeout(Duration::from_secs(5)) {
-                    Ok(Some(_)) => rtt.push(t.elapsed().as_nanos() as u64),
+                    Ok(Some(_)) => rtt.push(t.elapsed().as_secs_f64() * 1e6),
                     _ => bail!("a pong did not come back within 5 s"),
                 }
             }
-            rtt.sort_unstable();
-            let at = |q: f64| rtt[((rtt.len() - 1) as f64 * q) as usize] as f64 / 1e3;
-            let mean = rtt.iter().sum::<u64>() as f64 / rtt.len().max(1) as f64 / 1e3;
-            println!(
-                "{{\"rounds\": {rounds}, \"mean_us\": {mean:.1}, \"p50_us\": {:.1}, \"p99_us\": {:.1}, \"max_us\": {:.1}}}",
-                at(0.5),
-                at(0.99),
-                at(1.0)
-            );
+            println!("{}", bess_bridge_process::round_trips_json(&mut rtt));
             Ok(())
         }
         _ => bail!("usage: bess-zenoh-pingpong pong ENDPOINT | ping ENDPOINT ROUNDS SIZE"),
