@@ -11,9 +11,12 @@
 //!    all, though not alike: on a noisy day one run's four identical bess-agents
 //!    were 2 405–6 539 late, the worst 1.95× the next;
 //!    a failed run is repeated, up to three runs, since a stall of the tested process alone
-//!    looks like a slow program);
+//!    looks like a slow program; a crash fails at once);
 //! 3. alone, with no plant: it exits 3 once the plant is silent for 10 s, and 5 on
 //!    SIGTERM.
+//!
+//! What the lockstep log shows is judged only on a whole log: one that cannot be
+//! read, or that its recorder did not finish, leaves those items NOT CHECKED.
 
 use crate::launch::{self, agents, RunOptions};
 use anyhow::Result;
@@ -106,7 +109,19 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
 
     // 1. Lockstep.
     let outcome = run(Mode::Lockstep, "lockstep")?;
-    let log = crate::replay::load(&[crate::replay::run_log(&o.out.join("lockstep"))]).ok();
+    let loaded = crate::replay::load(&[crate::replay::run_log(&o.out.join("lockstep"))]);
+    // What the log shows is judged only on a whole log: a log that cannot be
+    // read, or that its recorder did not finish, is the rig's failure, not the
+    // program's.
+    let rig_failure = match &loaded {
+        Err(e) => Some(format!("the lockstep run's log could not be read ({e:#})")),
+        Ok((l, _)) if !l.complete => {
+            Some("the lockstep run's log is partial (its recorder did not finish it)".to_string())
+        }
+        Ok(_) => None,
+    };
+    let log = loaded.ok();
+    let from_log = items.len();
     let setpoints: Vec<(SetpointMsg, u32)> = log
         .as_ref()
         .map(|(l, _)| {
@@ -182,14 +197,21 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
         },
     );
     let exit_item = item(
-        "exited 0 when the plant said stop",
+        EXITED_ON_STOP,
         clean,
         match exit {
             Some(s) if clean => format!("{s}"),
             Some(s) => {
                 format!("it ended with {s} (contract §6: a measurement with stop = 1 means exit 0)")
             }
-            None => "its end is unknown".into(),
+            // A crash the launcher saw, and gave up on, is in the report.
+            None => match crash_of(&outcome, o.battery) {
+                Some(c) => format!(
+                    "it crashed ({} at tick {}; contract §6: exit 0 only when the plant says stop)",
+                    c.how, c.tick
+                ),
+                None => "its end is unknown".into(),
+            },
         },
     );
     if ready > 0 {
@@ -240,6 +262,14 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
             },
         ));
     }
+    if let Some(why) = rig_failure {
+        for i in items.iter_mut().skip(from_log) {
+            if i.name != EXITED_ON_STOP {
+                i.passed = None;
+                i.detail = format!("{why}: not judged");
+            }
+        }
+    }
 
     // 2. Realtime. A host stall of the tested process alone looks just like a slow
     // program in one run: a failed run is repeated, up to three runs, and it
@@ -248,8 +278,9 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
     let realtime = loop {
         let attempt = failed.len() + 1;
         let tag = format!("realtime{attempt}");
-        let (r, late) = realtime_item(run(Mode::Realtime, &tag)?, &v, i, &failed);
-        if r.passed != Some(false) || attempt == REALTIME_RUNS {
+        let (r, late, crashed) = realtime_item(run(Mode::Realtime, &tag)?, &v, i, &failed);
+        // A crash is not a host stall: it is not run again.
+        if r.passed != Some(false) || crashed || attempt == REALTIME_RUNS {
             break r;
         }
         failed.push(late.map_or("no timing".into(), |l| l.to_string()));
@@ -262,18 +293,49 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
     Ok(items)
 }
 
+/// The item judged on the program's exit status, not on the log.
+const EXITED_ON_STOP: &str = "exited 0 when the plant said stop";
+
+/// The first crash of `battery`'s agent the run's supervision saw.
+fn crash_of(outcome: &launch::Outcome, battery: u32) -> Option<&crate::report::Crash> {
+    outcome
+        .report
+        .supervision
+        .as_ref()?
+        .crashes
+        .iter()
+        .find(|c| c.battery == battery)
+}
+
 /// Realtime runs at most: a failed one is repeated (see [`check`]).
 const REALTIME_RUNS: usize = 3;
 
 /// The realtime item of one run (after the runs that `failed`, their late
 /// counts): its late setpoints against twice the same run's bess-agents' plus 1 %
-/// of ticks; and its late count.
+/// of ticks; its late count; and whether the program crashed in it. A program
+/// that crashed fails, whatever its count: the plant counts late setpoints only
+/// while the battery has a live agent, so a count after a crash covers only the
+/// ticks before it.
 fn realtime_item(
     outcome: launch::Outcome,
     v: &ValidScenario,
     i: usize,
     failed: &[String],
-) -> (Item, Option<u64>) {
+) -> (Item, Option<u64>, bool) {
+    if let Some(c) = crash_of(&outcome, v.ids[i]) {
+        let detail = format!(
+            "it crashed during the realtime run ({}, pid {}, seen at tick {} of {}; contract §6: exit 0 only when the plant says stop), so its timing after that was not measured",
+            c.how,
+            c.pid,
+            c.tick,
+            v.scenario.time.ticks()
+        );
+        return (
+            item("answered in time (realtime)", false, detail),
+            None,
+            true,
+        );
+    }
     let timing = outcome.report.timing.as_ref();
     let late = timing.and_then(|t| t.late_setpoints.get(i).copied());
     // The same run's bess-agents are the baseline: the host's stalls delay them too.
@@ -315,7 +377,7 @@ fn realtime_item(
             ),
         },
     };
-    (judged, late)
+    (judged, late, false)
 }
 
 /// The ordering rule on what the program sent and applied: every edge message it

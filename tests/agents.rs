@@ -276,6 +276,94 @@ fn the_python_examples_pass_conformance_and_a_broken_one_fails_naming_the_rule()
     assert!(out.contains("NOT CHECKED"), "{out}");
 }
 
+/// The realtime item can fail: a program that keeps every rule but is too slow for
+/// the plant's rate (it answers 2 ms after each measurement at 1 kHz) fails it in
+/// all three of its runs, each judged against that run's own bess-agents, and
+/// passes everything that does not depend on time.
+#[test]
+fn a_program_too_slow_for_the_tick_rate_fails_answered_in_time_in_every_run() {
+    let _one = common::machine::alone();
+    if !python_ready() {
+        return;
+    }
+    let (code, out) = conformance(
+        "confslow",
+        &[],
+        &["python3", "tests/agents/answers_slowly.py"],
+    );
+    assert_eq!(code, Some(1), "{out}");
+    let line = out
+        .lines()
+        .find(|l| l.contains("answered in time (realtime)"))
+        .unwrap_or_else(|| panic!("no realtime item in\n{out}"));
+    assert!(line.trim_start().starts_with("FAIL"), "{line}");
+    assert!(
+        line.contains("(run 3 of at most 3: the ones before failed with "),
+        "a failed run is repeated, and the item says so: {line}"
+    );
+    // "N of 2000 setpoints late ... passes up to twice theirs + 1 % of ticks = A"
+    let late: u64 = line
+        .split("answered in time (realtime): ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("late count in {line}"));
+    let allowed: u64 = line
+        .split("1 % of ticks = ")
+        .nth(1)
+        .and_then(|r| r.split(|c: char| !c.is_ascii_digit()).next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("allowed count in {line}"));
+    println!("slow program: {late} late, allowed {allowed}");
+    assert!(late > allowed, "{line}");
+    for item in [
+        "PASS        announced itself",
+        "PASS        exited 0 when the plant said stop",
+        "PASS        exits 5 on SIGTERM",
+    ] {
+        assert!(out.contains(item), "missing {item:?} in\n{out}");
+    }
+}
+
+/// A program that crashes mid-run fails the realtime item, named as a crash and
+/// not run again (before, its few late setpoints up to the crash passed it: the
+/// plant counts late setpoints only while a battery has a live agent).
+#[test]
+fn a_program_that_crashes_in_the_realtime_run_fails_answered_in_time() {
+    let _one = common::machine::alone();
+    if !python_ready() {
+        return;
+    }
+    let (code, out) = conformance(
+        "confcrash",
+        &[],
+        &["python3", "tests/agents/crashes_midway.py"],
+    );
+    assert_eq!(code, Some(1), "{out}");
+    let line = out
+        .lines()
+        .find(|l| l.contains("answered in time (realtime)"))
+        .unwrap_or_else(|| panic!("no realtime item in\n{out}"));
+    assert!(
+        line.trim_start().starts_with("FAIL        answered in time (realtime): it crashed during the realtime run (exit code 9"),
+        "{line}"
+    );
+    assert!(
+        out.contains(
+            "FAIL        exited 0 when the plant said stop: it crashed (exit code 9 at tick "
+        ),
+        "{out}"
+    );
+    assert!(
+        !line.contains("(run 2 of"),
+        "a crash is not retried: {line}"
+    );
+    assert!(
+        out.contains("FAIL        answered every measurement, once, in tick order: only 500 of 2000 ticks answered"),
+        "{out}"
+    );
+}
+
 #[test]
 fn the_python_estimator_port_allocates_by_pcal_on_its_own_estimates() {
     let _one = common::machine::alone();
@@ -318,5 +406,16 @@ fn the_python_estimator_port_allocates_by_pcal_on_its_own_estimates() {
         );
         assert_eq!(s.power.to_bits(), pcal.to_bits(), "tick {}", s.header.tick);
     }
+    // Battery 2 sends no edge message, so no certificate is computed on its edges:
+    // the certified protocol's proof does not cover them.
+    let stdout = text(&out.stdout);
+    println!("{stdout}");
+    assert!(!stdout.contains("funnel proven on every edge"), "{stdout}");
+    assert!(
+        stdout.contains(
+            "certificate           NOT proven on edge 1–2, 2–3: no certificate was computed there"
+        ),
+        "{stdout}"
+    );
     assert_nothing_left("pyest");
 }

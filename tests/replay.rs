@@ -111,6 +111,7 @@ fn a_segmented_realtime_run_replays_verifies_exports_and_plays() {
     assert_eq!(v.divergence, None);
     assert!(v.identical > 4 * 19_000, "{v:?}");
     assert_eq!(v.unverifiable, 0);
+    assert_eq!(v.partial(), None, "every battery up to the last tick: {v}");
 
     // A copy with one recorded setpoint off by one ulp: found at that very step.
     let mut bad = log.clone();
@@ -140,6 +141,21 @@ fn a_segmented_realtime_run_replays_verifies_exports_and_plays() {
         original.header.tick, changed.power
     );
     assert!(err.contains(&expected), "{err}\nexpected: {expected}");
+
+    // A copy cut in half verifies identical as far as it goes, and says it is
+    // partial (exit 7) instead of claiming the run.
+    let mut half = log.clone();
+    half.messages.truncate(log.messages.len() / 2);
+    let copy = dir.join("half.mcap.cut");
+    half.write_to(&copy).expect("write the copy");
+    let out = bess_hil(&["replay", "verify", copy.to_str().unwrap_or("")]);
+    let (stdout, err) = (text(&out.stdout), text(&out.stderr));
+    assert_eq!(out.status.code(), Some(7), "{stdout}{err}");
+    assert!(stdout.contains("battery 4: "), "{stdout}");
+    assert!(
+        err.contains("partial: ") && err.contains("the verified steps end at tick"),
+        "{err}"
+    );
 
     // export --csv: one file per channel; every cell parses back to the exact value.
     let csv = dir.join("csv");

@@ -144,6 +144,40 @@ fn lockstep_case1_is_bit_identical_to_sim() {
         .map(|(_, v)| v.parse::<u64>().unwrap_or(1))
         .sum();
     assert_eq!(lost, 0, "no sample lost");
+    // A lockstep log has no deadlines: a timing gate on it is not passed on its
+    // lateness of 0, it fails as not evaluated; `run` refuses one up front.
+    let gate = run(&[
+        "timing",
+        dir.join("run.mcap").to_str().unwrap_or(""),
+        "--max-p99-lateness-us",
+        "1",
+    ]);
+    assert_eq!(gate.status.code(), Some(6), "{}", text(&gate.stderr));
+    assert!(
+        text(&gate.stderr).contains("timing gates not evaluated: a lockstep run has no deadlines"),
+        "{}",
+        text(&gate.stderr)
+    );
+    let refused = run(&[
+        "run",
+        "default",
+        "--mode",
+        "lockstep",
+        "--max-miss-rate",
+        "0.5",
+        "--out",
+        dir.join("refused").to_str().unwrap_or(""),
+    ]);
+    assert_eq!(refused.status.code(), Some(2), "{}", text(&refused.stderr));
+    assert!(
+        text(&refused.stderr).contains("a lockstep run has none"),
+        "{}",
+        text(&refused.stderr)
+    );
+    assert!(
+        !dir.join("refused").join("run.mcap").exists(),
+        "nothing ran"
+    );
     assert!(
         shm_files_of("lockc1").is_empty(),
         "{:?}",
@@ -238,12 +272,8 @@ fn realtime_kill_and_restart_survivors_keep_the_funnel() {
         text(&out.stderr)
     );
     let r = report(&dir);
+    common::assert_funnel_held_json(&r);
     for e in r["estimators"].as_array().expect("estimators") {
-        assert!(
-            e["funnel_ratio_max"].as_f64().unwrap_or(9.0) < 1.0,
-            "{}",
-            e["estimator"]
-        );
         assert!(
             e["guard"]["funnel_restarts"].as_u64().unwrap_or(0) >= 2,
             "{}",
@@ -369,13 +399,7 @@ fn realtime_default_at_1khz_completes_with_its_report() {
             "late setpoints {late} > {allowed} (2 000, or 2 × {misses} misses + 1 % of ticks)"
         );
     }
-    for e in r["estimators"].as_array().expect("estimators") {
-        assert!(
-            e["funnel_ratio_max"].as_f64().unwrap_or(9.0) < 1.0,
-            "{}",
-            e["estimator"]
-        );
-    }
+    common::assert_funnel_held_json(&r);
     assert_eq!(r["non_finite_values"], 0);
     // Nominal load: the recorder lost nothing (sender sequence numbers have no gaps)
     // and has every plant measurement and agent setpoint.
@@ -434,6 +458,14 @@ fn a_sigkilled_recorder_leaves_a_log_readable_up_to_its_last_flush() {
         "{measurements} measurements survived, {flushed_before_kill} were flushed before the kill"
     );
     assert!(log.attachments.contains_key("scenario.toml"));
+    // The recorder's totals are written when it finishes; its lag is then read
+    // from the status samples it logged every 100 ms, not printed as 0.
+    let recording = bess_hil::replay::recording_of(&log, &[dir.join("run.mcap")]);
+    assert!(recording.unfinished);
+    assert!(
+        recording.lag_max_us > 0.0 && recording.backlog_max > 0,
+        "{recording:?}"
+    );
     // Sequence numbers of what survived are gap-free: nothing in the middle is lost.
     let seqs: Vec<u32> = log
         .messages
@@ -473,7 +505,22 @@ fn a_sigkilled_recorder_leaves_a_log_readable_up_to_its_last_flush() {
         );
     }
     assert_eq!(again.attachments, log.attachments);
-    assert_eq!(again.metadata, log.metadata);
+    // Its metadata, plus the mark that it was recovered from a file that ended
+    // early: a replay of the complete file claims no more than of the cut one.
+    let mut marked = again.metadata.clone();
+    let mark = marked
+        .remove(bess_recorder::RECOVERED)
+        .expect("marked as recovered");
+    assert_eq!(mark.get("complete").map(String::as_str), Some("false"));
+    assert_eq!(marked, log.metadata);
+    assert!(again.ended_early());
+    let files = [dir.join("run.mcap")];
+    let cut = bess_hil::replay::report(&log, &files).expect("replay of the cut log");
+    let whole = bess_hil::replay::report(&again, std::slice::from_ref(&fixed))
+        .expect("replay of the recovered log");
+    assert_eq!(cut.coverage, whole.coverage);
+    assert!(!whole.coverage.complete);
+    assert!(whole.recording.as_ref().is_some_and(|r| r.unfinished));
 }
 
 #[test]
@@ -669,4 +716,55 @@ fn a_restarted_agent_keeps_the_launchers_real_time_flags() {
     }
     assert!(processes_of("rflags").is_empty());
     assert!(shm_files_of("rflags").is_empty());
+}
+
+/// A run without a log measures none of the paper's claims: its report says so
+/// for each, instead of printing the starting zeros as a held funnel and a proven
+/// certificate.
+#[test]
+fn a_run_without_a_log_claims_no_funnel_and_no_certificate() {
+    let _machine = common::machine::shared();
+    let dir = Scratch::new("norec");
+    let out = run(&[
+        "run",
+        "default",
+        "--mode",
+        "lockstep",
+        "--ticks",
+        "300",
+        "--no-record",
+        "--run-id",
+        "norec",
+        "--out",
+        dir.to_str().unwrap_or(""),
+    ]);
+    let stdout = text(&out.stdout);
+    assert!(out.status.success(), "{stdout}{}", text(&out.stderr));
+    assert!(
+        stdout.contains("claims: not measured (--no-record)"),
+        "{stdout}"
+    );
+    assert_eq!(
+        stdout
+            .matches("funnel ratio max      not measured (no tick covered)")
+            .count(),
+        2,
+        "both estimators: {stdout}"
+    );
+    assert_eq!(
+        stdout
+            .matches("certificate           not proven: no tick covered")
+            .count(),
+        2,
+        "{stdout}"
+    );
+    assert!(
+        !stdout.contains("held") && !stdout.contains("proven on"),
+        "{stdout}"
+    );
+    assert!(
+        shm_files_of("norec").is_empty(),
+        "{:?}",
+        shm_files_of("norec")
+    );
 }

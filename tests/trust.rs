@@ -128,13 +128,7 @@ fn an_unplanned_agent_crash_is_a_departure_and_the_run_completes_with_its_report
         "battery 5 without its agent for {without} ticks"
     );
     // Survivors keep their funnels (the departed battery's edges are down).
-    for e in r["estimators"].as_array().expect("estimators") {
-        assert!(
-            e["funnel_ratio_max"].as_f64().unwrap_or(9.0) < 1.0,
-            "{}",
-            e["estimator"]
-        );
-    }
+    common::assert_funnel_held_json(&r);
     assert!(r["failures"][0].as_str().unwrap_or("").contains("signal 9"));
     // As for `isolate`: the departed bus leaves the network with its load, so the
     // survivors still meet the demand on the bus (a killed-only battery would leave
@@ -154,6 +148,30 @@ fn an_unplanned_agent_crash_is_a_departure_and_the_run_completes_with_its_report
         text(&replay.stdout).contains("agent 5"),
         "{}",
         text(&replay.stdout)
+    );
+    // A log whose plant ticks stop before the crash covers fewer ticks, but the
+    // crash it holds is still reported (it decides the run's verdict).
+    let crash_tick = sup["crashes"][0]["tick"].as_u64().expect("crash tick");
+    let files = [dir.join("run.mcap")];
+    let (mut cut, _) = bess_hil::replay::load(&files).expect("the log");
+    let ticks = bess_bus::Channel::PlantTick.topic();
+    cut.messages.retain(|m| {
+        m.topic != ticks
+            || bess_bus::schema::decode::<bess_bus::PlantTickMsg>(&m.data, &m.topic)
+                .is_ok_and(|t| t.header.tick + 10 < crash_tick)
+    });
+    let r = bess_hil::replay::report(&cut, &files).expect("replay of the cut log");
+    assert!(
+        !r.coverage.complete && r.coverage.ticks_covered + 10 <= crash_tick,
+        "{:?}",
+        r.coverage
+    );
+    let crashes = r.supervision.map(|s| s.crashes).unwrap_or_default();
+    assert!(
+        crashes
+            .iter()
+            .any(|c| c.battery == 5 && c.tick == crash_tick),
+        "crash at tick {crash_tick} after the covered span: {crashes:?}"
     );
     assert_nothing_left(id);
 }

@@ -19,8 +19,10 @@ pub const SCENARIO: &str = "scenario.toml";
 
 /// Log metadata and attachment keys.
 pub mod log_keys {
+    /// Metadata: the file was rewritten by `recover` from one that ended early.
+    pub use bess_recorder::RECOVERED;
     /// Metadata: how the run was started (mode, policy, rate, …).
-    pub const RUN_INFO: &str = "run_info";
+    pub use bess_recorder::RUN_INFO;
     /// Metadata: the recorder's counters per channel.
     pub const RECORDER_STATS: &str = "recorder_stats";
     /// Metadata: the plant's timing, as `plant_timing_json`.

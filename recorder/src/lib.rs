@@ -20,7 +20,7 @@ mod schema;
 mod segments;
 mod writer;
 
-pub use reader::{ChannelInfo, Log, LoggedMessage, RUN_INFO};
+pub use reader::{ChannelInfo, Log, LoggedMessage, RECOVERED, RUN_INFO};
 pub use scan::{CorruptChunk, ReadOptions};
 pub use schema::{decode_with_schema, encode, Field, FieldType, Ros2Message, Value};
 pub use segments::{segment_path, SegmentPolicy, SegmentedWriter};

@@ -65,6 +65,10 @@ pub struct Log {
 /// The metadata record written before the first message of every segment.
 pub const RUN_INFO: &str = "run_info";
 
+/// The metadata record [`Log::mark_recovered`] adds: the file is complete, but
+/// rewritten from one that ended early, so what it holds ends early too.
+pub const RECOVERED: &str = "recovered";
+
 impl Log {
     /// Reads a file, failing on a corrupt chunk (see [`Log::read_with`]).
     pub fn read(bytes: &[u8]) -> Result<Log, RecorderError> {
@@ -95,6 +99,35 @@ impl Log {
     /// Reads a file, failing on a corrupt chunk.
     pub fn read_file(path: &Path) -> Result<Log, RecorderError> {
         Log::read_file_with(path, ReadOptions::default())
+    }
+
+    /// Whether the log ends before its run did: its writer did not finish it,
+    /// it is cut, a chunk was dropped as corrupt, or it was recovered from a
+    /// file that was one of these.
+    pub fn ended_early(&self) -> bool {
+        !self.complete
+            || self.truncated_at.is_some()
+            || !self.corrupt.is_empty()
+            || self.metadata.contains_key(RECOVERED)
+    }
+
+    /// Marks a log about to be rewritten from a file that ended early (as
+    /// `recover` does), so the rewritten file still says so.
+    pub fn mark_recovered(&mut self, from: &str) {
+        if !self.ended_early() {
+            return;
+        }
+        let mut m = BTreeMap::new();
+        m.insert("from".to_string(), from.to_string());
+        m.insert("complete".to_string(), self.complete.to_string());
+        if let Some(at) = self.truncated_at {
+            m.insert("truncated_at".to_string(), at.to_string());
+        }
+        m.insert(
+            "corrupt_dropped".to_string(),
+            self.corrupt.len().to_string(),
+        );
+        self.metadata.entry(RECOVERED.to_string()).or_insert(m);
     }
 
     /// A value of the `run_info` record.

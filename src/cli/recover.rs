@@ -13,7 +13,7 @@ pub struct Args {
 pub fn run(a: Args) -> Result<()> {
     let Args { input, output } = a;
     // Salvage: every chunk that passes its CRC check, nothing that does not.
-    let log = bess_recorder::Log::read_file_with(
+    let mut log = bess_recorder::Log::read_file_with(
         &input,
         bess_recorder::ReadOptions { skip_corrupt: true },
     )?;
@@ -34,6 +34,8 @@ pub fn run(a: Args) -> Result<()> {
             input.display()
         );
     }
+    // The rewritten file is complete, but what it holds still ends early.
+    log.mark_recovered(&input.display().to_string());
     log.write_to(&output)
         .with_context(|| format!("writing {}", output.display()))?;
     println!(

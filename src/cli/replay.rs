@@ -14,11 +14,17 @@ pub fn replay(what: ReplayCommand) -> Result<()> {
         ReplayCommand::Verify { log } => {
             let (l, _) = open_log(&log)?;
             let v = bess_hil::replay::verify::verify(&l)?;
-            match v.divergence {
-                None => println!(
-                    "{} agent-steps identical ({} not verifiable: inputs missing from the log)",
-                    v.identical, v.unverifiable
-                ),
+            match &v.divergence {
+                None => {
+                    println!("{v}");
+                    // Identical is claimed only over what was re-executed.
+                    if let Some(why) = v.partial() {
+                        return Err(bess_bus::fail(
+                            bess_bus::exit::PARTIAL,
+                            format!("partial: {why}"),
+                        ));
+                    }
+                }
                 Some(d) => {
                     return Err(bess_bus::fail(
                         bess_bus::exit::CHECK_FAILED,

@@ -97,6 +97,7 @@ pub fn run(a: Args) -> Result<()> {
         max_p99_lateness_us,
     };
     gates.check_values()?;
+    gates.check_mode(mode)?;
     let outcome = bess_hil::launch::run(
         &v,
         bess_hil::launch::RunOptions {
@@ -148,8 +149,6 @@ pub fn run(a: Args) -> Result<()> {
     } else {
         verdict(&report)?;
     }
-    if let Some(t) = &report.timing {
-        gates.check(t)?;
-    }
+    gates.check(report.timing.as_ref())?;
     Ok(())
 }

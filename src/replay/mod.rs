@@ -116,6 +116,19 @@ pub fn recording_of(log: &Log, files: &[PathBuf]) -> RecordingReport {
             .and_then(|s| s.get(k))
             .and_then(|v| v.parse::<u64>().ok())
     };
+    // The recorder writes its totals when it finishes; a log it did not finish
+    // has its 100 ms status samples instead (the lag and backlog up to the last).
+    let status: Vec<bess_bus::RecorderStatusMsg> = if stats.is_none() {
+        messages(log, Channel::RecorderStatus).unwrap_or_default()
+    } else {
+        Vec::new()
+    };
+    let lag_max_ns = stat("lag_max_ns")
+        .or_else(|| status.iter().map(|s| s.lag_max_ns).max())
+        .unwrap_or(0);
+    let backlog_max = stat("backlog_max")
+        .or_else(|| status.iter().map(|s| s.backlog_max).max())
+        .unwrap_or(0);
     let channels: Vec<ChannelCount> = channels.into_values().collect();
     let bytes = files
         .iter()
@@ -136,15 +149,15 @@ pub fn recording_of(log: &Log, files: &[PathBuf]) -> RecordingReport {
         bytes_per_agent_tick: RecordingReport::per_agent_tick(bytes, ticks, batteries),
         messages: channels.iter().map(|c| c.messages).sum(),
         lost: channels.iter().map(|c| c.lost).sum(),
-        lag_max_us: stat("lag_max_ns").unwrap_or(0) as f64 / 1e3,
-        backlog_max: stat("backlog_max").unwrap_or(0),
+        lag_max_us: lag_max_ns as f64 / 1e3,
+        backlog_max,
         channels,
         cpu_utilisation: stats
             .and_then(|s| {
                 Some(s.get("cpu_s")?.parse::<f64>().ok()? / s.get("wall_s")?.parse::<f64>().ok()?)
             })
             .unwrap_or(0.0),
-        unfinished: !log.complete,
+        unfinished: !log.complete || log.metadata.contains_key(bess_recorder::RECOVERED),
     }
 }
 
@@ -307,7 +320,7 @@ fn coverage(log: &Log, v: &ValidScenario, x: &Inputs) -> Coverage {
             &mut cut,
         );
     }
-    let ended_early = !log.complete || log.truncated_at.is_some() || !log.corrupt.is_empty();
+    let ended_early = log.ended_early();
     if ended_early && cut > 0 {
         // Agents with a setpoint in force at the last covered tick must have
         // recorded their own setpoint of every covered tick.
@@ -439,6 +452,20 @@ pub fn replay(
             &rates,
             !changes.is_empty() || k == 0,
         );
+    }
+    // A crash after the covered span is outside the claims but still happened:
+    // it is reported (the run's verdict depends on it), at the tick it was seen.
+    for (&k, msgs) in x.supervision.range(cov.ticks_covered..) {
+        for s in msgs {
+            if SupervisionKind::try_from(s.kind) == Ok(SupervisionKind::Departed) {
+                sup.crashes.push(Crash {
+                    battery: s.battery,
+                    pid: s.pid,
+                    tick: k,
+                    how: s.how(),
+                });
+            }
+        }
     }
     let mut r = metrics.report(&plant);
     r.scenario = v.scenario.name.clone();

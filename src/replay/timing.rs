@@ -233,7 +233,7 @@ pub fn per_host(
 fn coverage(log: &Log, ticks: &[PlantTickMsg], planned: u64) -> Option<String> {
     let distinct: std::collections::BTreeSet<u64> = ticks.iter().map(|t| t.header.tick).collect();
     let held = distinct.len() as u64;
-    let ended_early = !log.complete || log.truncated_at.is_some() || !log.corrupt.is_empty();
+    let ended_early = log.ended_early();
     let span = |n: u64| match (distinct.first(), distinct.last()) {
         (Some(a), Some(b)) => format!("{n} plant ticks ({a}–{b}) of {planned} planned"),
         _ => format!("no plant tick of {planned} planned"),

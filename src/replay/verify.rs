@@ -47,6 +47,66 @@ pub struct Verification {
     /// log (e.g. the telemetry of a step an agent was SIGKILLed during).
     pub unverifiable: u64,
     pub divergence: Option<Divergence>,
+    /// Per battery of the scenario (file order): its steps re-executed identical
+    /// and the last tick among them (`None`: none).
+    pub by_battery: Vec<(u32, u64, Option<u64>)>,
+    /// Ticks the scenario plans.
+    pub ticks_planned: u64,
+}
+
+impl Verification {
+    /// Why this verification does not cover the whole run (`None`: it does): no
+    /// step verified, steps that could not be, batteries without a verified step,
+    /// or verified steps that stop before the last planned tick.
+    pub fn partial(&self) -> Option<String> {
+        let mut why = Vec::new();
+        if self.identical == 0 {
+            why.push("no agent step could be verified".to_string());
+        }
+        if self.unverifiable > 0 {
+            why.push(format!(
+                "{} agent-steps not verifiable (inputs missing from the log)",
+                self.unverifiable
+            ));
+        }
+        let none: Vec<String> = self
+            .by_battery
+            .iter()
+            .filter(|(_, n, _)| *n == 0)
+            .map(|(id, _, _)| id.to_string())
+            .collect();
+        if !none.is_empty() && self.identical > 0 {
+            why.push(format!("no step verified for battery {}", none.join(", ")));
+        }
+        let last = self.by_battery.iter().filter_map(|b| b.2).max();
+        if let Some(last) = last.filter(|&l| l + 1 < self.ticks_planned) {
+            why.push(format!(
+                "the verified steps end at tick {last} of 0–{}",
+                self.ticks_planned.saturating_sub(1)
+            ));
+        }
+        (!why.is_empty()).then(|| why.join("; "))
+    }
+}
+
+impl std::fmt::Display for Verification {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} agent-steps identical ({} not verifiable: inputs missing from the log)",
+            self.identical, self.unverifiable
+        )?;
+        for (id, n, last) in &self.by_battery {
+            match last {
+                Some(last) => write!(
+                    f,
+                    "\n  battery {id}: {n} steps identical, up to tick {last}"
+                )?,
+                None => write!(f, "\n  battery {id}: no step verified")?,
+            }
+        }
+        Ok(())
+    }
 }
 
 /// One recorded agent step's inputs and outputs.
@@ -194,7 +254,11 @@ pub fn verify(log: &Log) -> Result<Verification> {
         }
     }
 
-    let mut result = Verification::default();
+    let mut result = Verification {
+        ticks_planned: v.scenario.time.ticks(),
+        ..Default::default()
+    };
+    let mut verified: BTreeMap<u32, (u64, Option<u64>)> = BTreeMap::new();
     let mut inbox: Vec<EdgeMessage> = Vec::new();
     let mut divergences: Vec<Divergence> = Vec::new();
     for (&id, list) in &processes.by_agent {
@@ -285,6 +349,9 @@ pub fn verify(log: &Log) -> Result<Verification> {
                     break;
                 }
                 result.identical += 1;
+                let b = verified.entry(id).or_default();
+                b.0 += 1;
+                b.1 = Some(b.1.map_or(tick, |t: u64| t.max(tick)));
             }
             if first.is_some() {
                 break;
@@ -293,5 +360,13 @@ pub fn verify(log: &Log) -> Result<Verification> {
         divergences.extend(first);
     }
     result.divergence = divergences.into_iter().min_by_key(|d| (d.tick, d.agent));
+    result.by_battery = v
+        .ids
+        .iter()
+        .map(|&id| {
+            let (n, last) = verified.get(&id).copied().unwrap_or_default();
+            (id, n, last)
+        })
+        .collect();
     Ok(result)
 }

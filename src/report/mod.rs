@@ -861,18 +861,25 @@ impl std::fmt::Display for Report {
         for x in &c.corrupt_chunks {
             writeln!(f, "  dropped corrupt {x}")?;
         }
+        // A claim over no tick is no claim: with nothing covered the maxima below
+        // are their starting zeros, not measurements.
+        let measured = c.ticks_covered > 0;
         for e in &self.estimators {
             writeln!(f, "{} estimator", e.estimator)?;
-            writeln!(
-                f,
-                "  funnel ratio max      {:.4}{}",
-                e.funnel_ratio_max,
-                if e.funnel_reached_one {
-                    "  FUNNEL LEFT"
-                } else {
-                    "  (< 1: held)"
-                }
-            )?;
+            if measured {
+                writeln!(
+                    f,
+                    "  funnel ratio max      {:.4}{}",
+                    e.funnel_ratio_max,
+                    if e.funnel_reached_one {
+                        "  FUNNEL LEFT"
+                    } else {
+                        "  (< 1: held)"
+                    }
+                )?;
+            } else {
+                writeln!(f, "  funnel ratio max      not measured (no tick covered)")?;
+            }
             writeln!(
                 f,
                 "  steady error          {} (bound Diam·ρ∞/2 = {:.3e}, exact {:.3e}; from {} h)",
@@ -940,16 +947,33 @@ impl std::fmt::Display for Report {
                         bounds.join(", ")
                     }
                 )?;
-                if g.certificate_failures + g.prediction_misses + g.resyncs == 0 {
-                    writeln!(
-                        f,
-                        "  certificate           C < 1 and its premises held at every tick (funnel proven on every edge)"
-                    )?;
-                } else {
+                // An edge none of whose ends recorded a certificate (one end runs
+                // another protocol, or the edge was never up) is not proven by the
+                // absence of its failures.
+                let uncertified: Vec<String> = e
+                    .edges
+                    .iter()
+                    .filter(|x| x.certificate_max.is_none())
+                    .map(|x| format!("{}–{}", x.edge[0], x.edge[1]))
+                    .collect();
+                if !measured {
+                    writeln!(f, "  certificate           not proven: no tick covered")?;
+                } else if g.certificate_failures + g.prediction_misses + g.resyncs > 0 {
                     writeln!(
                         f,
                         "  certificate           NOT proven everywhere: {} failures (C ≥ 1), {} prediction misses, {} edge resets ({} edge-ticks uncertified, longest {})",
                         g.certificate_failures, g.prediction_misses, g.resyncs, g.uncertified_ticks, g.uncertified_max_ticks
+                    )?;
+                } else if !uncertified.is_empty() {
+                    writeln!(
+                        f,
+                        "  certificate           NOT proven on edge {}: no certificate was computed there (an end that does not run the certified protocol, or an edge never up); C < 1 and its premises held on the others",
+                        uncertified.join(", ")
+                    )?;
+                } else {
+                    writeln!(
+                        f,
+                        "  certificate           C < 1 and its premises held at every tick (funnel proven on every edge)"
                     )?;
                 }
             }
@@ -1045,7 +1069,7 @@ impl std::fmt::Display for Report {
                 r.backlog_max
             )?;
             if r.unfinished {
-                write!(f, "; the log ends early (its writer did not finish it)")?;
+                write!(f, "; the log ends early (its writer did not finish it: lag and backlog as of its last status sample)")?;
             }
             for c in r.channels.iter().filter(|c| c.lost > 0) {
                 write!(

@@ -228,8 +228,27 @@ pub fn load_with(name: &str, change: impl FnOnce(&mut Scenario)) -> ValidScenari
     bess_config::validate(s, name).unwrap_or_else(|e| panic!("{name} (changed): {e}"))
 }
 
-/// Theorem 1 / 2: the funnel holds on every edge, nothing is NaN, no violation.
+/// Theorem 1 / 2: the funnel holds on every edge, nothing is NaN, no violation,
+/// and (certified) no certificate failed.
 pub fn assert_funnel_held(r: &Report) {
+    assert_ratio_below_one(r);
+    for e in &r.estimators {
+        // A failed certificate restarts the edge's funnel around the spread, so
+        // the ratio is then measured against a wider funnel: the theorem holds
+        // only if no certificate failed.
+        assert_eq!(
+            e.guard.certificate_failures, 0,
+            "{} {}: certificate C ≥ 1 (funnel restarted wider)",
+            r.scenario, e.estimator
+        );
+    }
+}
+
+/// Less than [`assert_funnel_held`], for runs whose faults break the theorem's
+/// premises (lost messages): the ratio stayed below 1 against the funnels in
+/// force, restarts after a failed certificate included; nothing is NaN, no
+/// violation. The caller checks that the failures were reported.
+pub fn assert_ratio_below_one(r: &Report) {
     assert_eq!(
         r.non_finite_values, 0,
         "{}: NaN/∞ in estimates or setpoints",
@@ -248,6 +267,28 @@ pub fn assert_funnel_held(r: &Report) {
             e.guard.funnel_violations, 0,
             "{} {}: violations",
             r.scenario, e.estimator
+        );
+    }
+}
+
+/// [`assert_funnel_held`] on a report as the launcher wrote it (`report.json`):
+/// every estimator's funnel ratio below 1 and, certified, no certificate failed.
+pub fn assert_funnel_held_json(r: &serde_json::Value) {
+    let estimators = r["estimators"].as_array().expect("estimators");
+    assert_eq!(estimators.len(), 2, "{r}");
+    for e in estimators {
+        let ratio = e["funnel_ratio_max"].as_f64();
+        assert!(
+            ratio.is_some_and(|x| x < 1.0),
+            "{}: funnel left, max |δ|/ρ = {ratio:?}",
+            e["estimator"]
+        );
+        let failed = e["guard"]["certificate_failures"].as_u64();
+        assert_eq!(
+            failed,
+            Some(0),
+            "{}: certificate C ≥ 1 (funnel restarted wider)",
+            e["estimator"]
         );
     }
 }
