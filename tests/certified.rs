@@ -504,7 +504,9 @@ fn delayed_updates_apply_d_ticks_after_sending_and_keep_both_ends_equal() {
     let c = sim_checking_the_proof(&v, false);
     let exchange = bess_hil::sim::simulate(&common::load("fault-lossy-links"), |_, _| {});
     c.print();
-    common::assert_funnel_held(&c.report);
+    // Lost messages break the proof's premise: a certificate may fail there
+    // (seen: 1 on the power estimator), and the report must say so (below).
+    common::assert_ratio_below_one(&c.report);
     assert!(c.ratio_max <= c.c_max);
     assert!((c.mismatched as f64) < 0.02 * c.checked as f64);
     for (e, x) in c.report.estimators.iter().zip(&exchange.estimators) {

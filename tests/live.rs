@@ -416,9 +416,7 @@ fn an_observer_killed_mid_run_is_replaced_and_the_run_goes_on() {
     assert_eq!(m["lost"], 0);
 
     let report = read_json(&out.join("summary.json"));
-    for e in report["estimators"].as_array().expect("estimators") {
-        assert!(e["funnel_ratio_max"].as_f64() < Some(1.0), "{e}");
-    }
+    common::assert_funnel_held_json(&report);
     let recording = read_json(&out.join("recording.json"));
     assert_eq!(recording["lost"], 0, "the run's log lost samples");
     assert!(

@@ -229,9 +229,8 @@ fn lockstep_across(scenario: &str, file: &str, n: usize, ticks: Option<u64>, tag
         assert_eq!(strip(report.clone()), sim_r, "the run's report vs sim's");
     }
     assert_eq!(report["recording"]["lost"], 0, "{}", report["recording"]);
-    drop(hosts);
+    hosts.assert_nothing_left(&run_id);
     assert!(Hosts::existing(&format!("b{tag}")).is_empty());
-    assert!(common::shm_files_of(&run_id).is_empty());
     Across {
         log,
         files,
@@ -412,14 +411,7 @@ fn realtime_across_two_hosts_holds_the_funnels_and_reports_each_host() {
         println!("{line}");
     }
     assert_eq!(report["ticks"], 10_000);
-    for e in report["estimators"].as_array().expect("estimators") {
-        assert!(
-            e["funnel_ratio_max"].as_f64() < Some(1.0),
-            "{}: funnel ratio max {}",
-            e["estimator"],
-            e["funnel_ratio_max"]
-        );
-    }
+    common::assert_funnel_held_json(&report);
     assert_eq!(report["recording"]["lost"], 0);
     let per_host = report["schedulability"]["chain_per_host"]
         .as_array()
@@ -440,8 +432,7 @@ fn realtime_across_two_hosts_holds_the_funnels_and_reports_each_host() {
         lines.join("\n")
     );
     assert_eq!(lines.len(), 2, "{said}");
-    drop(hosts);
-    assert!(common::shm_files_of(&run_id).is_empty());
+    hosts.assert_nothing_left(&run_id);
 }
 
 /// The issue's `netem delay 2ms loss 5%` on the veth, each way: this kernel has
@@ -504,8 +495,7 @@ fn a_slow_lossy_link_between_hosts_is_reported_not_silent() {
         "2 ms delay and 5 % loss each way (held p50 {:.0}/{:.0} µs, {dropped:?} packets dropped): exit {code:?}, funnels held {held}, host b: {late_b} late setpoints, chain p50 {} µs p99 {} µs; recorder lost {}",
         ends[0].hold_p50_us, ends[1].hold_p50_us, per_host[1]["chain_us"]["p50"], per_host[1]["chain_us"]["p99"], report["recording"]["lost"]
     );
-    drop(hosts);
-    assert!(common::shm_files_of(&run_id).is_empty());
+    hosts.assert_nothing_left(&run_id);
 }
 
 /// Host b's bridge SIGKILLed mid-run: the plant's bridge sees b's liveliness
@@ -575,21 +565,13 @@ fn a_killed_bridge_loses_its_hosts_agents_and_says_so() {
         "{}",
         report["failures"]
     );
-    for e in report["estimators"].as_array().expect("estimators") {
-        assert!(
-            e["funnel_ratio_max"].as_f64() < Some(1.0),
-            "{}: funnel ratio max {}",
-            e["estimator"],
-            e["funnel_ratio_max"]
-        );
-    }
+    common::assert_funnel_held_json(&report);
     println!(
         "bridge of host b killed: the plant departed {deaths}; run exit {:?}",
         run.status.code()
     );
-    drop(hosts);
+    hosts.assert_nothing_left(&run_id);
     assert!(common::pids_of(&run_id, &["bess-agent", "bess-bridge", "bess-plant"]).is_empty());
-    assert!(common::shm_files_of(&run_id).is_empty());
 }
 
 /// `fault-kill-restart` with battery 2 on host b
@@ -720,8 +702,7 @@ fn a_crashed_remote_agent_is_reported_and_restarted_by_its_host() {
         "agent 3 (pid {pid}) SIGKILLed on host b: crash reported (signal 9), restarted by b, rejoined at {}; run exit 8",
         restarts[0]
     );
-    drop(hosts);
-    assert!(common::shm_files_of(&run_id).is_empty());
+    hosts.assert_nothing_left(&run_id);
 }
 
 /// Placement mistakes stop a run before anything starts (no root needed): a

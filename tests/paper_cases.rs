@@ -38,6 +38,18 @@ fn assert_steady_within_bound(r: &Report) {
     }
 }
 
+/// Zeno-freedom in discrete time: no directed edge decided twice on consecutive
+/// ticks.
+fn assert_no_two_events_on_consecutive_ticks(r: &Report, e: &bess_hil::report::EstimatorReport) {
+    let min_ticks = e.min_inter_event_ticks.unwrap_or(0);
+    assert!(
+        min_ticks >= 2,
+        "{} {}: shortest gap {min_ticks} ticks",
+        r.scenario,
+        e.estimator
+    );
+}
+
 /// Zeno-freedom. Eq. (10) (Phase D, eq. 16–17): events are separated by at least
 /// the lower bound √c0/h̄ with the h̄ actually observed. The certified protocol has
 /// no such bound (at most one update per directed edge and tick, by construction):
@@ -55,6 +67,10 @@ fn assert_zeno_free(r: &Report, ticks: u64, c0: Option<f64>) {
                     r.scenario,
                     e.estimator
                 );
+                // With the h̄ observed, the bound can be below one tick (Case 1:
+                // 0.23 s against 0.36 s per tick), and chattering raises h̄ and so
+                // lowers it: it alone cannot catch an edge firing every tick.
+                assert_no_two_events_on_consecutive_ticks(r, e);
             }
             None => {
                 assert!(r.certified);
@@ -204,6 +220,11 @@ fn case5_stable_self_trigger_holds_the_funnel() {
     let r = run(&load("case5-self-trigger"));
     println!("{r}");
     assert_funnel_held(&r);
+    // Eq. (19) schedules each next event at least a tick ahead; the stable
+    // variant's hold keeps events further apart than that.
+    for e in &r.estimators {
+        assert_no_two_events_on_consecutive_ticks(&r, e);
+    }
     assert_steady_within_bound(&r);
     assert!(r.supply_demand.relative_imbalance_before_knee < 5e-3);
 }

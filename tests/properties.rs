@@ -248,18 +248,46 @@ proptest! {
     fn no_nan_exceedances_reported_and_tracking_stays_exact(c in case()) {
         let v = validate(scenario(&c), "property").map_err(|e| TestCaseError::fail(e.to_string()))?;
         let mut sim = Sim::new(&v);
+        // The true |x̂_i − x̂_j|/ρ_ij(t) on every edge with both agents up, read off
+        // the agents themselves (their estimates and each end's funnel), tick by
+        // tick, beside the report's own accounting.
+        let mut true_max = [0.0f64; 2];
+        let mut tick = 0u64;
         while !sim.done() {
             sim.step();
+            let time = tick as f64 * v.scenario.time.step;
+            for (_, b, x, y) in common::live_edges(&sim, &v) {
+                for (k, est) in Estimator::BOTH.into_iter().enumerate() {
+                    let Some(f) = x.estimator(est).edge(v.ids[b]).and_then(|l| l.funnel()) else {
+                        continue;
+                    };
+                    let (Some(xa), Some(xb)) =
+                        (x.estimator(est).last_estimate(), y.estimator(est).last_estimate())
+                    else {
+                        continue;
+                    };
+                    true_max[k] = true_max[k].max((xa - xb).abs() / f.rho(time));
+                }
+            }
+            tick += 1;
         }
         let r = sim.report();
         prop_assert_eq!(r.non_finite_values, 0);
         // The funnel is not guaranteed here: the paper's Theorem 1 assumes eq. (10)
         // monitored with the true h_ij(t), which no end can see between events (see
         // the counterexample test below). What must hold is that leaving it is never
-        // silent: the report flags every exceedance.
-        for e in &r.estimators {
+        // silent: the report flags an exceedance exactly when the agents' own
+        // estimates and funnels show one.
+        for (k, e) in r.estimators.iter().enumerate() {
+            prop_assert_eq!(
+                e.funnel_reached_one,
+                true_max[k] >= 1.0,
+                "{}: report max {} vs true max {}",
+                e.estimator,
+                e.funnel_ratio_max,
+                true_max[k]
+            );
             prop_assert_eq!(e.funnel_reached_one, e.funnel_exceeded_ticks > 0);
-            prop_assert_eq!(e.funnel_reached_one, e.funnel_ratio_max >= 1.0);
         }
         for est in Estimator::BOTH {
             let sum: f64 = sim.agents.iter().flatten().map(|a| a.agent().estimator(est).state()).sum();

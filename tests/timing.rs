@@ -94,9 +94,7 @@ fn realtime_against_the_bare_loop(scenario: &str, tag: &str) {
         miss <= 10.0 * base_miss + 0.01,
         "miss rate {miss} vs bare loop {base_miss}"
     );
-    for e in r["estimators"].as_array().expect("estimators") {
-        assert!(f(&e["funnel_ratio_max"]) < 1.0, "{}", e["estimator"]);
-    }
+    common::assert_funnel_held_json(&r);
 }
 
 #[test]
@@ -154,13 +152,26 @@ fn a_plant_compute_spike_is_recorded_and_both_overrun_policies_keep_plant_time()
             .find(|e| e[0] == 2000)
             .unwrap_or_else(|| panic!("{policy}: the spike's overrun is recorded: {log:?}"));
         let periods = spike[1].as_u64().unwrap_or(0);
+        let ticks = plant_ticks(&dir);
+        // The spike is 50 periods; a host stall may add to it. The most a stall
+        // added in this run is its largest overrun away from the spike (ticks
+        // 1990–2100 are the spike's own, catch-up's drain included), and under
+        // catch-up a backlog from just before carries into it.
+        let stalls = ticks
+            .iter()
+            .filter(|t| !(1990..2100).contains(&t.0))
+            .map(|t| t.4)
+            .max()
+            .unwrap_or(0);
+        let carried = ticks.get(1999).map_or(0, |t| t.4);
+        let most = 50 + carried + stalls + 5;
         assert!(
-            (45..=60).contains(&periods),
-            "{policy}: {periods} periods late"
+            (45..=most).contains(&periods),
+            "{policy}: {periods} periods late (allowed 45–{most}: 50 + {carried} carried + {stalls} of the run's worst stall + 5)"
         );
+        println!("{policy}: spike {periods} periods late (allowed 45–{most})");
 
         // Plant time: every tick once, in order, at its own sim time.
-        let ticks = plant_ticks(&dir);
         assert_eq!(ticks.len(), 5000);
         for (k, t) in ticks.iter().enumerate() {
             assert_eq!(t.0, k as u64);

@@ -150,6 +150,38 @@ impl Hosts {
         c
     }
 
+    /// The run's files on each host's private `/dev/shm` and `/tmp/iceoryx2`
+    /// (the machine's own are `shm_files_of`'s): `host i: path` each. Called
+    /// before the hosts are dropped, since their tmpfs goes with them.
+    pub fn files_of(&self, run_id: &str) -> Vec<String> {
+        let pattern = format!("bess_{run_id}_*");
+        let mut left = Vec::new();
+        for i in 0..self.hosts.len() {
+            let out = self
+                .command(i, "find")
+                .args(["/dev/shm", "/tmp/iceoryx2", "-name", &pattern])
+                .output()
+                .expect("find on a host");
+            assert!(out.status.success(), "find on host {i}: {:?}", out);
+            left.extend(
+                String::from_utf8_lossy(&out.stdout)
+                    .lines()
+                    .map(|l| format!("host {i}: {l}")),
+            );
+        }
+        left
+    }
+
+    /// Nothing of the run is left, neither on any host nor on the machine; then
+    /// the hosts go.
+    pub fn assert_nothing_left(self, run_id: &str) {
+        let left = self.files_of(run_id);
+        drop(self);
+        assert!(left.is_empty(), "left on the hosts: {left:?}");
+        let machine = super::shm_files_of(run_id);
+        assert!(machine.is_empty(), "left on the machine: {machine:?}");
+    }
+
     /// The PID of host `i`'s holder.
     pub fn holder(&self, i: usize) -> u32 {
         self.hosts[i].holder.id()

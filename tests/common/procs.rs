@@ -6,10 +6,20 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-/// Kills a child when the test ends, also when it fails.
+/// Stops a child when the test ends, also when it fails: SIGTERM first, so a
+/// launcher stops its run and removes its shared-memory files (a SIGKILLed one
+/// cannot, and its children die with it by their parent-death signal), then
+/// SIGKILL if it is still there after 5 s.
 pub struct Reaped(pub Child);
 impl Drop for Reaped {
     fn drop(&mut self) {
+        if matches!(self.0.try_wait(), Ok(None)) {
+            bess_bus::process::sys::signal(self.0.id(), bess_bus::process::sys::SIGTERM);
+            let deadline = Instant::now() + Duration::from_secs(5);
+            while matches!(self.0.try_wait(), Ok(None)) && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        }
         let _ = self.0.kill();
         let _ = self.0.wait();
     }

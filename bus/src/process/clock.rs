@@ -18,16 +18,28 @@ pub fn cpu_seconds(pid: u32) -> Option<f64> {
 mod tests {
     #[test]
     fn cpu_seconds_of_this_process_grow_with_work() {
+        // Spins until 0.1 s of CPU is counted: a host stall (not charged to the
+        // process) only makes it spin longer. No more CPU than wall time × cores
+        // can be counted (a wrong clock-tick rate would break that).
         let me = std::process::id();
         let before = super::cpu_seconds(me).expect("own stat");
         let t0 = std::time::Instant::now();
         let mut x = 0u64;
-        while t0.elapsed() < std::time::Duration::from_millis(300) {
-            x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+        let mut after = before;
+        while after - before < 0.1 && t0.elapsed() < std::time::Duration::from_secs(30) {
+            for _ in 0..100_000 {
+                x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+            }
+            after = super::cpu_seconds(me).expect("own stat");
         }
         std::hint::black_box(x);
-        let after = super::cpu_seconds(me).expect("own stat");
-        assert!(after - before >= 0.1, "{before} → {after}");
+        let wall = t0.elapsed().as_secs_f64();
+        let cores = std::thread::available_parallelism().map_or(64, |n| n.get()) as f64;
+        assert!(after - before >= 0.1, "{before} → {after} in {wall:.1} s");
+        assert!(
+            after - before <= wall * cores + 0.02,
+            "{before} → {after} in {wall:.3} s on {cores} cores"
+        );
         assert_eq!(super::cpu_seconds(u32::MAX), None);
     }
 }
