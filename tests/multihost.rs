@@ -230,6 +230,7 @@ fn lockstep_across(scenario: &str, file: &str, n: usize, ticks: Option<u64>, tag
     }
     assert_eq!(report["recording"]["lost"], 0, "{}", report["recording"]);
     hosts.assert_nothing_left(&run_id);
+    assert!(common::shm_files_of(&run_id).is_empty());
     assert!(Hosts::existing(&format!("b{tag}")).is_empty());
     Across {
         log,
@@ -433,6 +434,7 @@ fn realtime_across_two_hosts_holds_the_funnels_and_reports_each_host() {
     );
     assert_eq!(lines.len(), 2, "{said}");
     hosts.assert_nothing_left(&run_id);
+    assert!(common::shm_files_of(&run_id).is_empty());
 }
 
 /// The issue's `netem delay 2ms loss 5%` on the veth, each way: this kernel has
@@ -496,6 +498,7 @@ fn a_slow_lossy_link_between_hosts_is_reported_not_silent() {
         ends[0].hold_p50_us, ends[1].hold_p50_us, per_host[1]["chain_us"]["p50"], per_host[1]["chain_us"]["p99"], report["recording"]["lost"]
     );
     hosts.assert_nothing_left(&run_id);
+    assert!(common::shm_files_of(&run_id).is_empty());
 }
 
 /// Host b's bridge SIGKILLed mid-run: the plant's bridge sees b's liveliness
@@ -571,6 +574,7 @@ fn a_killed_bridge_loses_its_hosts_agents_and_says_so() {
         run.status.code()
     );
     hosts.assert_nothing_left(&run_id);
+    assert!(common::shm_files_of(&run_id).is_empty());
     assert!(common::pids_of(&run_id, &["bess-agent", "bess-bridge", "bess-plant"]).is_empty());
 }
 
@@ -703,6 +707,7 @@ fn a_crashed_remote_agent_is_reported_and_restarted_by_its_host() {
         restarts[0]
     );
     hosts.assert_nothing_left(&run_id);
+    assert!(common::shm_files_of(&run_id).is_empty());
 }
 
 /// Placement mistakes stop a run before anything starts (no root needed): a
@@ -756,4 +761,158 @@ fn bad_placements_are_refused_before_anything_starts() {
         assert_eq!(out.status.code(), Some(2), "{name}: {err}");
         assert!(err.contains(why), "{name}: {err}");
     }
+    // An external program is given to the launcher of its battery's host: the
+    // plant's host refuses one for battery 3 (on b), host b one for battery 1.
+    let run = common::bess_hil(&[
+        "run",
+        "default",
+        "--hosts",
+        two,
+        "--agent-program",
+        "3=python3 agent.py",
+        "--out",
+        out,
+    ]);
+    let err = common::text(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("battery 3's agent runs on host \"b\"") && err.contains("bess-hil host b"),
+        "{err}"
+    );
+    let host = common::bess_hil(&[
+        "host",
+        "b",
+        "--hosts",
+        two,
+        "--scenario",
+        "default",
+        "--run-id",
+        "x",
+        "--agent-program",
+        "1=python3 agent.py",
+    ]);
+    let err = common::text(&host.stderr);
+    assert_eq!(host.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("battery 1's agent runs on host \"a\""),
+        "{err}"
+    );
+}
+
+/// An external agent program on another host: `bess-hil host b --agent-program
+/// 3=…` runs the Python no-cooperation agent as battery 3 there, with its
+/// contract written on b; the lockstep run completes (its funnel claims fail on
+/// battery 3's edges, as they must for an agent that exchanges nothing), battery 3 supplies its own
+/// load at every tick (P_3 = D_3, bit for bit), host b says what ran battery 3 and
+/// the plant's report claims only the agents its own host started.
+#[test]
+fn an_external_agent_program_runs_on_its_own_host() {
+    let Some(_one) = hosts_test() else { return };
+    let python = std::process::Command::new("python3")
+        .args(["-c", "import iceoryx2"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !python {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must install the Python package: python3 -m pip install iceoryx2==0.10.0"
+        );
+        eprintln!("NOTE: python3 has no iceoryx2 package: external agent on host b NOT RUN");
+        return;
+    }
+    let bin = env!("CARGO_BIN_EXE_bess-hil");
+    let file = two_hosts_file();
+    let out = Scratch::new("multihost-ext");
+    let run_id = format!("mhext{}", std::process::id());
+    let hosts = Hosts::new("bext", 2);
+    let agent =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("agent/python/examples/no_cooperation.py");
+    let (mut b, lines) = spawn_lines(
+        hosts
+            .command(1, bin)
+            .args(["host", "b", "--hosts"])
+            .arg(&file)
+            .args([
+                "--scenario",
+                "default",
+                "--run-id",
+                &run_id,
+                "--mode",
+                "lockstep",
+            ])
+            .arg("--agent-program")
+            .arg(format!("3=python3 {}", agent.display())),
+    );
+    address_after(&lines, "ready on tcp/");
+    let a = hosts
+        .command(0, bin)
+        .args([
+            "run", "default", "--mode", "lockstep", "--ticks", "2000", "--hosts",
+        ])
+        .arg(&file)
+        .args(["--run-id", &run_id, "--out"])
+        .arg(&*out)
+        .output()
+        .expect("bess-hil run on host a");
+    let said = format!(
+        "{}{}",
+        String::from_utf8_lossy(&a.stdout),
+        String::from_utf8_lossy(&a.stderr)
+    );
+    let status = wait_exit(&mut b, Duration::from_secs(30));
+    // What host b printed, up to the end of its output (or 5 s).
+    let mut b_said = Vec::new();
+    let until = std::time::Instant::now() + Duration::from_secs(5);
+    while let Some(left) = until.checked_duration_since(std::time::Instant::now()) {
+        match lines.recv_timeout(left) {
+            Ok(l) => b_said.push(l),
+            Err(_) => break,
+        }
+    }
+    // Battery 3 does not cooperate: the funnels of its edges are left and the
+    // report says so (exit 1), its edges are not proven; the run itself completes.
+    assert!(
+        matches!(a.status.code(), Some(0) | Some(1)),
+        "the run on host a:\n{said}"
+    );
+    assert!(
+        said.contains("NOT proven on edge 2–3, 3–4: no certificate was computed there"),
+        "{said}"
+    );
+    assert!(status.success(), "host b: {status}");
+    assert!(
+        b_said.iter().any(|l| l.contains("battery 3: python3 ")
+            && l.contains("no_cooperation.py (external program)")),
+        "host b says what ran battery 3: {b_said:?}"
+    );
+    let (log, _) = bess_hil::replay::load(&[out.join("run.mcap")]).expect("a readable log");
+    let loads = common::measurements_of(&log, 3);
+    let mine = common::setpoints_of(&log, 3);
+    assert_eq!(mine.len(), 2000, "one setpoint per tick from host b");
+    for s in &mine {
+        assert_eq!(
+            s.power.to_bits(),
+            loads[&s.header.tick].load.to_bits(),
+            "P_3 = D_3 at tick {}",
+            s.header.tick
+        );
+    }
+    let report = json(&out.join("report.json"));
+    let claimed: Vec<u64> = report["agents"]
+        .as_array()
+        .expect("agents")
+        .iter()
+        .filter_map(|a| a["battery"].as_u64())
+        .collect();
+    assert_eq!(
+        claimed,
+        [1, 2],
+        "the plant's host claims its own agents only"
+    );
+    assert_eq!(report["recording"]["lost"], 0, "{}", report["recording"]);
+    println!(
+        "battery 3 as python3 no_cooperation.py on host b: 2000 setpoints, P_3 = D_3 bit for bit"
+    );
+    hosts.assert_nothing_left(&run_id);
+    assert!(common::shm_files_of(&run_id).is_empty());
 }

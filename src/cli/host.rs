@@ -23,6 +23,10 @@ pub struct Args {
     /// host decides for its own agents with the same flags of `bess-hil run`).
     #[command(flatten)]
     pub supervision: bess_hil::launch::SupervisionArgs,
+    /// Run battery ID's agent on this host as an external program (agent/CONTRACT.md),
+    /// e.g. `3="python3 /path/to/agent.py"`; repeatable. Only this host's batteries.
+    #[arg(long, value_name = "ID=COMMAND", value_parser = bess_hil::launch::agents::parse_override)]
+    pub agent_program: Vec<(u32, bess_config::AgentProgram)>,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -31,11 +35,15 @@ pub fn run(a: Args) -> Result<()> {
     let hosts = bess_hil::launch::hosts::Hosts::load(&a.hosts, &v)?;
     let supervision = a.supervision.over(v.scenario.supervision)?;
     let code = bess_hil::scenarios::as_file(&source, &scratch).and_then(|path| {
+        std::fs::create_dir_all(&scratch)
+            .with_context(|| format!("creating {}", scratch.display()))?;
         let here = bess_hil::launch::hosts::Here {
             name: &a.name,
             run_id: &a.run_id,
             mode: a.mode,
             supervision,
+            agent_programs: &a.agent_program,
+            scratch: &scratch,
         };
         bess_hil::launch::hosts::run_host(&v, &path, &hosts, here)
     });

@@ -9,7 +9,7 @@
 //! them.
 
 use super::*;
-use bess_config::Placement;
+use bess_config::{AgentProgram, Placement};
 
 /// A hosts file and the placement it gives the scenario.
 #[derive(Debug, Clone)]
@@ -40,6 +40,26 @@ impl Hosts {
 
     fn name(&self, host: usize) -> &str {
         &self.placement.hosts[host].name
+    }
+
+    /// Refuses an `--agent-program` for a battery whose agent another host runs:
+    /// only the launcher of the battery's own host starts its agent.
+    pub fn check_programs(&self, programs: &[(u32, AgentProgram)], here: usize) -> Result<()> {
+        for (id, _) in programs {
+            let Some(there) = self.placement.host_of(*id).filter(|&h| h != here) else {
+                continue;
+            };
+            let there = self.name(there);
+            return Err(fail(
+                exit::ERROR,
+                format!(
+                    "--agent-program {id}=…: battery {id}'s agent runs on host {there:?} ({}), not here on {:?}: give it to `bess-hil host {there} … --agent-program {id}=…` on that host",
+                    self.path.display(),
+                    self.name(here)
+                ),
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -73,6 +93,10 @@ pub struct Here<'a> {
     pub mode: Mode,
     /// The restart policy for this host's agents.
     pub supervision: bess_config::SupervisionConfig,
+    /// External agent programs for this host's batteries, over the scenario's.
+    pub agent_programs: &'a [(u32, AgentProgram)],
+    /// Where the external programs' contract files go.
+    pub scratch: &'a Path,
 }
 
 /// `bess-hil host NAME`: this host's bridge and agents for run `run_id`, until
@@ -83,6 +107,8 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
         run_id,
         mode,
         supervision,
+        agent_programs,
+        scratch,
     } = here;
     let p = &h.placement;
     let me = p.index_of(name).ok_or_else(|| {
@@ -110,16 +136,22 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
         .ok_or_else(|| anyhow!("scenario path is not UTF-8"))?;
     sys::catch_stop_signals();
     let agent_bin = sibling("bess-agent")?;
-    let launches = agents::plan(v, scenario_path, &agent_bin, &[])?;
-    if launches.iter().any(|l| l.external) {
-        return Err(fail(
-            exit::ERROR,
-            "external agent programs on other hosts are not supported yet".into(),
-        ));
-    }
+    h.check_programs(agent_programs, me)?;
+    let launches = agents::plan(v, scenario_path, &agent_bin, agent_programs)?;
+    let remote: Vec<bool> = (0..v.len()).map(|i| !h.runs_here(v, i, me)).collect();
     // This host's launcher port: the plant's kill and start requests come in
     // through the bridge, crash, respawn and give-up notices go back.
     let ns = bess_bus::Namespace::new(&run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+    // This host's external programs get their contract file, as on the plant's.
+    let contracts = launches
+        .iter()
+        .zip(&remote)
+        .map(|(l, &elsewhere)| {
+            (l.external && !elsewhere)
+                .then(|| agents::write_contract(v, &ns, l.battery, mode, scratch))
+                .transpose()
+        })
+        .collect::<Result<Vec<_>>>()?;
     let (node, ports) = match launcher_ports(&ns) {
         Ok(p) => p,
         Err(e) => {
@@ -137,9 +169,13 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
     };
     // The one builder of an agent's command line: first starts and respawns alike.
     let spawn = |i: usize| {
-        agents::for_battery(&launches[i], &[], (scenario, v.ids[i], &run_id, mode), None)
+        agents::for_battery(
+            &launches[i],
+            &[],
+            (scenario, v.ids[i], &run_id, mode),
+            contracts[i].as_deref(),
+        )
     };
-    let remote: Vec<bool> = (0..v.len()).map(|i| !h.runs_here(v, i, me)).collect();
     // The wall time the agents' CPU is put against.
     let started = Instant::now();
     let mut slots: Vec<Option<Proc>> = Vec::new();
@@ -161,7 +197,7 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
         v,
         supervision,
         ports,
-        remote,
+        remote.clone(),
         bess_bus::host_launcher_id(me),
     );
     if failure.is_none() {
@@ -169,6 +205,17 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
             "bess-hil host {name}: bridge and {} agent(s) of run {run_id} started",
             slots.iter().flatten().count()
         );
+        // What runs each battery is known only here: the plant's host reports
+        // the agents it started itself.
+        for (l, _) in launches.iter().zip(&remote).filter(|(_, &r)| !r) {
+            let run = l.run();
+            if run.external {
+                println!(
+                    "bess-hil host {name}: battery {}: {} (external program)",
+                    run.battery, run.program
+                );
+            }
+        }
     }
     // Until the bridge leaves (it does once the run's stop went through it):
     // serve the plant's requests, restart crashed agents by the scenario's

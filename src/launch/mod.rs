@@ -475,6 +475,9 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
     // Everything that can fail without a process running comes first.
     let agent_bin = sibling("bess-agent")?;
     let plant_bin = sibling("bess-plant")?;
+    if let Some(h) = &o.hosts {
+        h.check_programs(&o.agent_programs, h.placement.plant)?;
+    }
     let launches = agents::plan(v, o.scenario_path, &agent_bin, &o.agent_programs)?;
     let ns = bess_bus::Namespace::new(&run_id, v.len(), v.scenario.time.tick_rate_hz)?;
     // External programs get a contract file: what to open, with which QoS.
@@ -799,7 +802,14 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         }
     }
     report.failures = failures;
-    report.agents = launches.iter().map(agents::AgentLaunch::run).collect();
+    // What ran each battery this launcher started: another host's are known
+    // there (its `bess-hil host` prints them), not here.
+    report.agents = launches
+        .iter()
+        .zip(&remote)
+        .filter(|(_, &elsewhere)| !elsewhere)
+        .map(|(l, _)| l.run())
+        .collect();
     // CPU of every process of the run over its ticks: the plant measured its own,
     // the launcher read its other children's (each battery's agents summed). An
     // agent on another host is not measured here: its `bess-hil host` prints it.

@@ -745,7 +745,8 @@ pub struct Report {
     /// as the launcher saw it; empty for a clean run.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub failures: Vec<String>,
-    /// What ran each battery's agent (a run's report; empty in `sim` and replay).
+    /// What ran each battery's agent that this run's launcher started (a run across
+    /// hosts: the plant host's; each other host prints its own). Empty in `sim` and replay.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub agents: Vec<AgentRun>,
 }

@@ -172,14 +172,12 @@ impl Hosts {
         left
     }
 
-    /// Nothing of the run is left, neither on any host nor on the machine; then
-    /// the hosts go.
+    /// Nothing of the run is left on any host; then the hosts go (the machine's
+    /// own files are `shm_files_of`'s to check).
     pub fn assert_nothing_left(self, run_id: &str) {
         let left = self.files_of(run_id);
         drop(self);
         assert!(left.is_empty(), "left on the hosts: {left:?}");
-        let machine = super::shm_files_of(run_id);
-        assert!(machine.is_empty(), "left on the machine: {machine:?}");
     }
 
     /// The PID of host `i`'s holder.
