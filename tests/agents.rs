@@ -5,29 +5,12 @@
 
 mod common;
 
-use common::{processes_of, shm_files_of, text, Scratch};
+use common::{processes_of, python_ready, shm_files_of, text, Scratch};
 use std::path::Path;
 
 fn report(dir: &Path) -> serde_json::Value {
     let s = std::fs::read_to_string(dir.join("report.json")).expect("report.json");
     serde_json::from_str(&s).expect("valid JSON")
-}
-
-/// Whether `python3` has the `iceoryx2` package (CI installs it; a machine without
-/// it skips the Python tests with a notice instead of failing them, unless CI is set).
-fn python_ready() -> bool {
-    let ok = std::process::Command::new("python3")
-        .args(["-c", "import iceoryx2"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ok {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI must install the Python package: python3 -m pip install iceoryx2==0.10.0"
-        );
-        eprintln!("NOTE: python3 has no iceoryx2 package (pip install iceoryx2==0.10.0): Python agent test NOT RUN");
-    }
-    ok
 }
 
 /// `bess-hil run SCENARIO` with `program` as one battery's agent (`ID=COMMAND`).
@@ -276,6 +259,13 @@ fn the_python_examples_pass_conformance_and_a_broken_one_fails_naming_the_rule()
     assert!(out.contains("NOT CHECKED"), "{out}");
 }
 
+/// The line of conformance's output with its realtime item.
+fn realtime_item(out: &str) -> &str {
+    out.lines()
+        .find(|l| l.contains("answered in time (realtime)"))
+        .unwrap_or_else(|| panic!("no realtime item in\n{out}"))
+}
+
 /// The realtime item can fail: a program that keeps every rule but is too slow for
 /// the plant's rate (it answers 2 ms after each measurement at 1 kHz) fails it in
 /// all three of its runs, each judged against that run's own bess-agents, and
@@ -292,10 +282,7 @@ fn a_program_too_slow_for_the_tick_rate_fails_answered_in_time_in_every_run() {
         &["python3", "tests/agents/answers_slowly.py"],
     );
     assert_eq!(code, Some(1), "{out}");
-    let line = out
-        .lines()
-        .find(|l| l.contains("answered in time (realtime)"))
-        .unwrap_or_else(|| panic!("no realtime item in\n{out}"));
+    let line = realtime_item(&out);
     assert!(line.trim_start().starts_with("FAIL"), "{line}");
     assert!(
         line.contains("(run 3 of at most 3: the ones before failed with "),
@@ -340,10 +327,7 @@ fn a_program_that_crashes_in_the_realtime_run_fails_answered_in_time() {
         &["python3", "tests/agents/crashes_midway.py"],
     );
     assert_eq!(code, Some(1), "{out}");
-    let line = out
-        .lines()
-        .find(|l| l.contains("answered in time (realtime)"))
-        .unwrap_or_else(|| panic!("no realtime item in\n{out}"));
+    let line = realtime_item(&out);
     assert!(
         line.trim_start().starts_with("FAIL        answered in time (realtime): it crashed during the realtime run (exit code 9"),
         "{line}"

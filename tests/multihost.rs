@@ -746,23 +746,28 @@ fn bad_placements_are_refused_before_anything_starts() {
     // `host` on the plant's host, or a name the file lacks: refused, saying why.
     let two = two_hosts_file();
     let two = two.to_str().unwrap_or("");
-    for (name, why) in [("a", "runs the plant"), ("z", "no host \"z\"")] {
-        let out = common::bess_hil(&[
-            "host",
-            name,
-            "--hosts",
-            two,
-            "--scenario",
-            "default",
-            "--run-id",
-            "x",
-        ]);
+    // So is an external program for a battery another host runs (host b, battery 1).
+    for (name, extra, why) in [
+        ("a", None, "runs the plant"),
+        ("z", None, "no host \"z\""),
+        (
+            "b",
+            Some("1=python3 agent.py"),
+            "battery 1's agent runs on host \"a\"",
+        ),
+    ] {
+        let mut args = vec!["host", name, "--hosts", two, "--scenario", "default"];
+        args.extend(["--run-id", "x"]);
+        if let Some(program) = extra {
+            args.extend(["--agent-program", program]);
+        }
+        let out = common::bess_hil(&args);
         let err = common::text(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{name}: {err}");
         assert!(err.contains(why), "{name}: {err}");
     }
     // An external program is given to the launcher of its battery's host: the
-    // plant's host refuses one for battery 3 (on b), host b one for battery 1.
+    // plant's host refuses one for battery 3 (on b).
     let run = common::bess_hil(&[
         "run",
         "default",
@@ -779,24 +784,6 @@ fn bad_placements_are_refused_before_anything_starts() {
         err.contains("battery 3's agent runs on host \"b\"") && err.contains("bess-hil host b"),
         "{err}"
     );
-    let host = common::bess_hil(&[
-        "host",
-        "b",
-        "--hosts",
-        two,
-        "--scenario",
-        "default",
-        "--run-id",
-        "x",
-        "--agent-program",
-        "1=python3 agent.py",
-    ]);
-    let err = common::text(&host.stderr);
-    assert_eq!(host.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("battery 1's agent runs on host \"a\""),
-        "{err}"
-    );
 }
 
 /// An external agent program on another host: `bess-hil host b --agent-program
@@ -808,16 +795,7 @@ fn bad_placements_are_refused_before_anything_starts() {
 #[test]
 fn an_external_agent_program_runs_on_its_own_host() {
     let Some(_one) = hosts_test() else { return };
-    let python = std::process::Command::new("python3")
-        .args(["-c", "import iceoryx2"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if !python {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI must install the Python package: python3 -m pip install iceoryx2==0.10.0"
-        );
-        eprintln!("NOTE: python3 has no iceoryx2 package: external agent on host b NOT RUN");
+    if !common::python_ready() {
         return;
     }
     let bin = env!("CARGO_BIN_EXE_bess-hil");

@@ -38,12 +38,12 @@ fn assert_steady_within_bound(r: &Report) {
     }
 }
 
-/// Zeno-freedom in discrete time: no directed edge decided twice on consecutive
-/// ticks.
-fn assert_no_two_events_on_consecutive_ticks(r: &Report, e: &bess_hil::report::EstimatorReport) {
+/// Zeno-freedom in discrete time: on no directed edge are two decisions fewer
+/// than `ticks` ticks apart (2: never on consecutive ticks).
+fn assert_min_gap_ticks(r: &Report, e: &bess_hil::report::EstimatorReport, ticks: u64) {
     let min_ticks = e.min_inter_event_ticks.unwrap_or(0);
     assert!(
-        min_ticks >= 2,
+        min_ticks >= ticks,
         "{} {}: shortest gap {min_ticks} ticks",
         r.scenario,
         e.estimator
@@ -70,17 +70,11 @@ fn assert_zeno_free(r: &Report, ticks: u64, c0: Option<f64>) {
                 // With the h̄ observed, the bound can be below one tick (Case 1:
                 // 0.23 s against 0.36 s per tick), and chattering raises h̄ and so
                 // lowers it: it alone cannot catch an edge firing every tick.
-                assert_no_two_events_on_consecutive_ticks(r, e);
+                assert_min_gap_ticks(r, e, 2);
             }
             None => {
                 assert!(r.certified);
-                let min_ticks = e.min_inter_event_ticks.unwrap_or(0);
-                assert!(
-                    min_ticks >= 5,
-                    "{} {}: shortest gap {min_ticks} ticks",
-                    r.scenario,
-                    e.estimator
-                );
+                assert_min_gap_ticks(r, e, 5);
             }
         }
         for d in &e.events {
@@ -223,7 +217,7 @@ fn case5_stable_self_trigger_holds_the_funnel() {
     // Eq. (19) schedules each next event at least a tick ahead; the stable
     // variant's hold keeps events further apart than that.
     for e in &r.estimators {
-        assert_no_two_events_on_consecutive_ticks(&r, e);
+        assert_min_gap_ticks(&r, e, 2);
     }
     assert_steady_within_bound(&r);
     assert!(r.supply_demand.relative_imbalance_before_knee < 5e-3);

@@ -397,12 +397,7 @@ pub fn replay(
             }
             out[i] = kind == SupervisionKind::Departed;
             match kind {
-                SupervisionKind::Departed => sup.crashes.push(Crash {
-                    battery: s.battery,
-                    pid: s.pid,
-                    tick: k,
-                    how: s.how(),
-                }),
+                SupervisionKind::Departed => sup.crashes.push(crash(s, k)),
                 _ => sup.restarts.push((s.battery, k)),
             }
         }
@@ -458,12 +453,7 @@ pub fn replay(
     for (&k, msgs) in x.supervision.range(cov.ticks_covered..) {
         for s in msgs {
             if SupervisionKind::try_from(s.kind) == Ok(SupervisionKind::Departed) {
-                sup.crashes.push(Crash {
-                    battery: s.battery,
-                    pid: s.pid,
-                    tick: k,
-                    how: s.how(),
-                });
+                sup.crashes.push(crash(s, k));
             }
         }
     }
@@ -507,6 +497,16 @@ pub fn replay(
     }
     r.recording = Some(recording_of(log, files));
     Ok((r, metrics.trace.take()))
+}
+
+/// The crash a supervisor's departure notice reports, at the tick it was seen.
+fn crash(s: &SupervisionMsg, tick: u64) -> Crash {
+    Crash {
+        battery: s.battery,
+        pid: s.pid,
+        tick,
+        how: s.how(),
+    }
 }
 
 /// The last plant tick a log holds (where its recording stopped).

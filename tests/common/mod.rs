@@ -351,3 +351,20 @@ pub fn shm_files_of(run_id: &str) -> Vec<String> {
     }
     found
 }
+
+/// Whether `python3` has the `iceoryx2` package (CI installs it; a machine without
+/// it skips the Python tests with a notice instead of failing them, unless CI is set).
+pub fn python_ready() -> bool {
+    let ok = std::process::Command::new("python3")
+        .args(["-c", "import iceoryx2"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must install the Python package: python3 -m pip install iceoryx2==0.10.0"
+        );
+        eprintln!("NOTE: python3 has no iceoryx2 package (pip install iceoryx2==0.10.0): Python agent test NOT RUN");
+    }
+    ok
+}
