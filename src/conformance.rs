@@ -84,16 +84,26 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
             v.ids
         )
     })?;
-    let name = format!("bess-agent {}", o.battery);
+    // The program under test, as the launcher names its process.
+    let name = format!("(battery {})", o.battery);
     let run = |mode: Mode, tag: &str| {
+        // Conformance's own folders: each check replaces the one before it.
+        let claim = launch::claim::Claim::take(launch::claim::Request {
+            what: "bess-hil conformance",
+            scenario_name: &v.scenario.name,
+            scenario: &v.scenario.name,
+            run_id: Some(format!("conf{tag}{}", std::process::id())),
+            out: Some(o.out.join(tag)),
+            force: true,
+        })?;
         launch::run(
             &v,
             RunOptions {
                 scenario_path: &file,
+                scenario_folder: None,
                 mode,
                 policy: bess_bus::OverrunPolicy::Skip,
-                out: o.out.join(tag),
-                run_id: Some(format!("conf{tag}{}", std::process::id())),
+                claim,
                 controls: Default::default(),
                 record: true,
                 segments: Default::default(),
@@ -184,7 +194,7 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
     let exit = outcome
         .exits
         .iter()
-        .find(|(n, _)| *n == name)
+        .find(|(n, _)| n.ends_with(&name))
         .and_then(|(_, s)| *s);
     let clean = exit.is_some_and(|s| s.code() == Some(0));
     let gapless_item = item(
@@ -468,6 +478,7 @@ fn alone(o: &Options, v: &ValidScenario, file: &Path, how: Stop) -> Result<Item>
         program: o.program.program.clone().into(),
         args: o.program.args.clone(),
         external: true,
+        origin: agents::Origin::Flag,
     };
     let id = o.battery.to_string();
     let scenario = file.to_string_lossy().into_owned();

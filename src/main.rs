@@ -12,7 +12,13 @@ fn main() -> std::process::ExitCode {
     match cli::dispatch(cli::Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            // An empty message: the command has said it (a run's verdict line).
+            let said = e
+                .downcast_ref::<bess_bus::Exit>()
+                .is_some_and(|x| x.message.is_empty());
+            if !said {
+                eprintln!("error: {e:#}");
+            }
             std::process::ExitCode::from(bess_bus::code_of(&e))
         }
     }

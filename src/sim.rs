@@ -216,7 +216,7 @@ pub fn simulate_logged(
     let total = sim.ticks();
     while !sim.done() {
         sim.step();
-        if sim.tick % 1000 == 0 {
+        if sim.tick.is_multiple_of(1000) {
             progress(sim.tick, total);
         }
     }

@@ -191,9 +191,9 @@ fn broken_agent_programs_are_named_and_leave_nothing_behind() {
     let failures = r["failures"].as_array().cloned().unwrap_or_default();
     assert!(
         !failures.is_empty()
-            && failures
-                .iter()
-                .all(|f| f.as_str().is_some_and(|f| f.starts_with("bess-agent 2 "))),
+            && failures.iter().all(|f| f
+                .as_str()
+                .is_some_and(|f| f.starts_with("python3 never_answers.py (battery 2) "))),
         "{failures:?}\n{err}"
     );
     assert_eq!(r["coverage"]["complete"], true, "{}", r["coverage"]);

@@ -119,9 +119,14 @@ fn a_certificate_that_fails_is_reported_by_both_ends_at_once() {
         "{:?}",
         soc.guard
     );
-    assert!(r
-        .to_string()
-        .contains("certificate           NOT proven everywhere"));
+    // A failed certificate is a failure, in capitals, with what is still proven.
+    let text = r.to_string();
+    assert!(
+        text.contains("certificate           NOT proven: ")
+            && text.contains("failures (C ≥ 1)")
+            && text.contains("% of"),
+        "{text}"
+    );
 }
 
 /// Lossy links (10 % dropped, 2 % duplicated, no delay): a lost update or
@@ -163,7 +168,15 @@ fn a_lost_update_makes_the_edge_uncertified_briefly_and_it_recovers() {
             e.messages_on_wire as f64 / x.messages_on_wire as f64
         );
     }
-    assert!(c.report.to_string().contains("edge-ticks uncertified"));
+    // Resets alone are no failure: the line leads with what is proven.
+    let text = c.report.to_string();
+    assert!(
+        text.contains("certificate           proven on ")
+            && text.contains("uncertified (longest")
+            && text.contains("edge resets")
+            && !text.contains("NOT proven"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -533,5 +546,10 @@ fn delayed_updates_apply_d_ticks_after_sending_and_keep_both_ends_equal() {
         assert!(e.messages_on_wire < 2 * x.messages_on_wire);
     }
     // Not proven at every tick, and the report says so.
-    assert!(c.report.to_string().contains("NOT proven everywhere"));
+    let text = c.report.to_string();
+    assert!(
+        !text.contains("held at every tick")
+            && (text.contains("NOT proven: ") || text.contains("uncertified (longest")),
+        "{text}"
+    );
 }

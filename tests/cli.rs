@@ -24,6 +24,26 @@ fn check_prints_the_graph_summary() {
     assert!(s.contains("diameter         6"), "{s}");
     assert!(s.contains("λmax(L)          4.0000"), "{s}");
     assert!(s.contains("limit"), "{s}");
+    // The file's spellings, rounded figures, the agents and the planned timeline.
+    let out = bess_hil(&["check", "fault-kill-restart"]);
+    let s = text(&out.stdout);
+    assert!(out.status.success(), "{s}{}", text(&out.stderr));
+    assert!(
+        s.contains("real-time factor 360.0× (360.0 s of simulated"),
+        "{s}"
+    );
+    assert!(
+        s.contains(r#"mode = "event", protocol = "certified""#),
+        "{s}"
+    );
+    assert!(
+        s.contains("agents           bess-agent for every battery"),
+        "{s}"
+    );
+    assert!(
+        s.contains("kill battery 2  [planned]; back at tick 10000"),
+        "{s}"
+    );
 }
 
 #[test]

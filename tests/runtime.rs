@@ -325,6 +325,8 @@ fn a_sigkilled_run_never_blocks_the_next_one_with_the_same_id() {
         "lockstep",
         "--run-id",
         "stale",
+        // The killed run's partial log is there: replacing it is asked for.
+        "--force",
         "--out",
         dir.to_str().unwrap_or(""),
     ]);
@@ -739,10 +741,11 @@ fn a_run_without_a_log_claims_no_funnel_and_no_certificate() {
         dir.to_str().unwrap_or(""),
     ]);
     let stdout = text(&out.stdout);
-    assert!(out.status.success(), "{stdout}{}", text(&out.stderr));
+    let stderr = text(&out.stderr);
+    assert!(out.status.success(), "{stdout}{stderr}");
     assert!(
-        stdout.contains("claims: not measured (--no-record)"),
-        "{stdout}"
+        stderr.contains("verdict: PASS — all 300 ticks played; the paper's claims were not measured (--no-record"),
+        "{stderr}"
     );
     assert_eq!(
         stdout

@@ -122,6 +122,21 @@ fn an_unplanned_agent_crash_is_a_departure_and_the_run_completes_with_its_report
     assert_eq!(sup["crashes"][0]["battery"], 5);
     assert_eq!(sup["crashes"][0]["how"], "signal 9");
     assert_eq!(sup["given_up"][0], 5);
+    // The timeline has the crash, with its pid and how, and the give-up; no rejoin.
+    let timeline = r["timeline"].as_array().cloned().unwrap_or_default();
+    let crash = timeline
+        .iter()
+        .find(|e| e["action"] == "crashed")
+        .unwrap_or_else(|| panic!("no crash in the timeline: {timeline:?}"));
+    assert_eq!(crash["battery"], 5);
+    assert_eq!(crash["pid"], pid);
+    assert_eq!(crash["how"], "signal 9");
+    assert_eq!(crash["source"], "supervisor");
+    assert!(crash.get("rejoin_tick").is_none(), "{crash}");
+    assert!(timeline
+        .iter()
+        .any(|e| e["action"] == "given_up" && e["battery"] == 5));
+    assert!(stdout.contains("crashed battery 5 (pid"), "{stdout}");
     let without = sup["ticks_without_agent"][4].as_u64().unwrap_or(0);
     assert!(
         (3000..11000).contains(&without),
@@ -246,6 +261,20 @@ fn chaos_twenty_sigkills_under_on_failure_lose_nothing_and_keep_untouched_funnel
     assert_eq!(crashes.len(), kills.len(), "{crashes:?}");
     let restarts = sup["restarts"].as_array().map_or(0, Vec::len);
     assert_eq!(restarts, kills.len(), "every killed agent rejoined");
+    // Each crash in the timeline names the tick its battery's new agent rejoined.
+    let timeline = r["timeline"].as_array().cloned().unwrap_or_default();
+    let crashed: Vec<&serde_json::Value> = timeline
+        .iter()
+        .filter(|e| e["action"] == "crashed")
+        .collect();
+    assert_eq!(crashed.len(), kills.len(), "{timeline:?}");
+    for c in crashed {
+        let (tick, back) = (c["tick"].as_u64(), c["rejoin_tick"].as_u64());
+        assert!(
+            back.is_some_and(|b| tick.is_some_and(|t| b >= t)),
+            "a crash without its rejoin: {c}"
+        );
+    }
     // ... and in the log: the launcher's crash notices and the plant's departures.
     let log = bess_recorder::Log::read_file(&dir.join("run.mcap")).expect("the log");
     let notices = log

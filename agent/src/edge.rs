@@ -488,7 +488,7 @@ impl EdgeLink {
                 0.0
             }
             TriggerMode::Continuous | TriggerMode::Periodic => {
-                if ctx.tick % sh.period_ticks == 0 {
+                if ctx.tick.is_multiple_of(sh.period_ticks) {
                     self.own_sample = Some((ctx.tick, ctx.estimate));
                     let value = ctx.estimate;
                     ctx.send(

@@ -49,9 +49,11 @@ pub mod channel;
 pub mod contract;
 pub mod header;
 pub mod namespace;
+pub mod owner;
 pub mod plant_to_agent;
 pub mod plant_to_observers;
 pub mod process;
+pub mod reclaim;
 pub mod recorder_to_observers;
 pub mod run_dir;
 pub mod schema;
@@ -69,8 +71,8 @@ pub use header::{
     LAUNCHER_ID, MAX_HOSTS, PLANT_ID, RECORDER_ID,
 };
 pub use namespace::{
-    read_scenario_card, remove_namespace_files, sanitize_run_id, scenario_card, send, stall_buffer,
-    write_scenario_card, Ipc, IpcThreadsafe, Namespace,
+    own_run_id, owner_file, read_scenario_card, remove_namespace_files, sanitize_run_id,
+    scenario_card, send, stall_buffer, write_scenario_card, Ipc, IpcThreadsafe, Namespace,
 };
 pub use plant_to_agent::MeasurementMsg;
 pub use plant_to_observers::{InForce, PlantTickMsg, AGE_SATURATED, NO_SETPOINT};

@@ -96,7 +96,7 @@ impl Namespace {
             return Err(anyhow!("the run id must contain letters or digits"));
         }
         let mut config = Config::default();
-        let prefix = format!("bess_{run_id}_");
+        let prefix = format!("{PREFIX}{run_id}_");
         config.global.prefix = FileName::new(prefix.as_bytes())
             .map_err(|e| anyhow!("run id {run_id:?} makes an invalid iceoryx2 prefix: {e:?}"))?;
         // The default buffer of expired connections costs ≈ 470 kB heap per subscriber.
@@ -437,7 +437,33 @@ fn wake_name(target: Option<u32>, batteries: usize) -> (String, usize) {
 }
 
 /// Where iceoryx2 keeps its files besides `/dev/shm`.
-const ICEORYX2_ROOT: &str = "/tmp/iceoryx2";
+pub const ICEORYX2_ROOT: &str = "/tmp/iceoryx2";
+
+/// The start of every file name of a run's namespace: `bess_<run id>_`.
+pub const PREFIX: &str = "bess_";
+
+/// The file whose lock says who owns run `run_id` ([`crate::owner`]): among the
+/// run's namespace files, with their prefix, but removed only by its owner (the
+/// lock goes with it), never by [`remove_namespace_files`].
+pub fn owner_file(run_id: &str) -> std::path::PathBuf {
+    std::path::Path::new(ICEORYX2_ROOT).join(format!("{PREFIX}{}_owner", sanitize_run_id(run_id)))
+}
+
+/// Takes the owner lock of run `run_id` for this process (`what`: `bess-hil run`,
+/// `bess-hil host b`), creating `/tmp/iceoryx2` if needed.
+pub fn own_run_id(
+    run_id: &str,
+    what: &str,
+    scenario: &str,
+    out: Option<&std::path::Path>,
+) -> std::result::Result<crate::owner::OwnerLock, crate::owner::LockError> {
+    std::fs::create_dir_all(ICEORYX2_ROOT).map_err(|source| crate::owner::LockError::Io {
+        path: ICEORYX2_ROOT.into(),
+        source,
+    })?;
+    let me = crate::owner::Holder::me(what, &sanitize_run_id(run_id), scenario, out);
+    crate::owner::OwnerLock::take(&owner_file(run_id), &me)
+}
 
 /// The card that names the scenario file a running run's processes read: how
 /// `bess-hil live --run-id ID` finds the run's batteries and graph. It is written
@@ -445,7 +471,7 @@ const ICEORYX2_ROOT: &str = "/tmp/iceoryx2";
 /// ([`remove_namespace_files`]) and is seen only where the run's iceoryx2 files are.
 pub fn scenario_card(run_id: &str) -> std::path::PathBuf {
     std::path::Path::new(ICEORYX2_ROOT)
-        .join(format!("bess_{}_scenario_card", sanitize_run_id(run_id)))
+        .join(format!("{PREFIX}{}_scenario_card", sanitize_run_id(run_id)))
 }
 
 /// Writes run `run_id`'s [`scenario_card`]: the absolute path of `scenario`.
@@ -469,8 +495,11 @@ pub fn read_scenario_card(run_id: &str) -> Option<std::path::PathBuf> {
 /// leaves its segments behind). Call only when no process of the run is alive.
 /// Returns how many files were removed.
 pub fn remove_namespace_files(run_id: &str) -> usize {
-    let prefix = format!("bess_{}_", sanitize_run_id(run_id));
-    let ours = |e: &std::fs::DirEntry| e.file_name().to_string_lossy().starts_with(&prefix);
+    let prefix = format!("{PREFIX}{}_", sanitize_run_id(run_id));
+    let owner = owner_file(run_id);
+    let ours = |e: &std::fs::DirEntry| {
+        e.file_name().to_string_lossy().starts_with(&prefix) && e.path() != owner
+    };
     let mut removed = 0;
     let mut remove = |path: &std::path::Path| {
         let ok = if path.is_dir() {

@@ -16,6 +16,33 @@ pub const PLANT_TIMING: &str = "plant-timing.json";
 pub const LIVE: &str = "live.json";
 /// The scenario a run actually played (after command-line overrides).
 pub const SCENARIO: &str = "scenario.toml";
+/// The lock a running run holds on its directory ([`crate::owner`]); it goes
+/// when the run ends.
+pub const OWNER: &str = ".bess-hil-owner";
+/// The default parent of run directories: each run without `--out` writes
+/// `out/<run id>/`.
+pub const DEFAULT_PARENT: &str = "out";
+/// In [`DEFAULT_PARENT`]: a symbolic link to the newest run's directory.
+pub const LATEST: &str = "latest";
+
+/// The files by which a directory holds a run that was (or is being) written:
+/// what a new run there would overwrite.
+pub fn run_files(dir: &Path) -> Vec<PathBuf> {
+    let mut found: Vec<PathBuf> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            let name = p
+                .file_name()
+                .map_or(String::new(), |n| n.to_string_lossy().into_owned());
+            name == REPORT || (name.starts_with("run") && name.ends_with(".mcap"))
+        })
+        .collect();
+    found.sort();
+    found
+}
 
 /// Log metadata and attachment keys.
 pub mod log_keys {

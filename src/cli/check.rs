@@ -1,4 +1,7 @@
-//! `bess-hil check`: Validate a scenario and print a summary (n, edges, diameter, λmax, step limit).
+//! `bess-hil check`: validate a scenario and print a summary: n, edges, diameter,
+//! λmax, step limit, the trigger and protocol as the file spells them, which
+//! program runs each battery's agent, and the planned timeline. An agent program
+//! that is not there is an error naming the battery.
 
 use super::*;
 
@@ -8,9 +11,44 @@ pub struct Args {
     pub scenario: String,
 }
 
+/// A value as a scenario file spells it (its serde name: `self_triggered`).
+fn spelling<T: serde::Serialize>(x: &T) -> String {
+    serde_json::to_value(x)
+        .ok()
+        .and_then(|v| v.as_str().map(String::from))
+        .unwrap_or_default()
+}
+
 pub fn run(a: Args) -> Result<()> {
     let Args { scenario } = a;
-    let v = load(&scenario)?;
+    let (v, source) = bess_hil::scenarios::load(&scenario)?;
+    // Every agent program the scenario names must be there (a built-in names none).
+    let launches = match &source {
+        bess_hil::scenarios::Source::File(path) => {
+            let launches = bess_hil::launch::agents::plan(
+                &v,
+                path.parent().unwrap_or(Path::new(".")),
+                Path::new("bess-agent"),
+                &[],
+            )?;
+            let missing: Vec<String> = launches
+                .iter()
+                .filter(|l| l.external)
+                .filter_map(|l| l.locate().err().map(|e| format!("{e:#}")))
+                .collect();
+            if !missing.is_empty() {
+                return Err(bess_bus::fail(
+                    bess_bus::exit::ERROR,
+                    format!("{}: {}", path.display(), missing.join("; ")),
+                ));
+            }
+            for w in launches.iter().flat_map(|l| l.missing_arguments()) {
+                eprintln!("warning: {}: {w}", path.display());
+            }
+            launches
+        }
+        bess_hil::scenarios::Source::Builtin(_) => Vec::new(),
+    };
     let s = &v.scenario;
     println!("{}: valid", s.name);
     println!("  batteries        {}", v.len());
@@ -27,15 +65,41 @@ pub fn run(a: Args) -> Result<()> {
         v.step_limit,
         s.time.ticks()
     );
+    let factor = s.time.step * 3600.0 * s.time.tick_rate_hz;
     println!(
-        "  real time        {} Hz → real-time factor {:.1}× ({} s of sim time per wall second)",
+        "  real time        {} Hz → real-time factor {factor:.1}× ({factor:.1} s of simulated time per wall second)",
         s.time.tick_rate_hz,
-        s.time.step * 3600.0 * s.time.tick_rate_hz,
-        s.time.step * 3600.0 * s.time.tick_rate_hz
     );
     println!(
-        "  trigger          {:?}, allocation {:?}",
-        s.trigger.mode, s.allocation.rule
+        "  trigger          mode = \"{}\"{}; allocation rule = \"{}\"",
+        spelling(&s.trigger.mode),
+        s.protocol().map_or(String::new(), |p| format!(
+            ", protocol = \"{}\"",
+            spelling(&p)
+        )),
+        spelling(&s.allocation.rule)
     );
+    let external: Vec<String> = launches
+        .iter()
+        .filter(|l| l.external)
+        .map(|l| format!("battery {}: {}", l.battery, l.run().program))
+        .collect();
+    println!(
+        "  agents           {}",
+        if external.is_empty() {
+            "bess-agent for every battery".to_string()
+        } else {
+            format!("bess-agent, except {}", external.join("; "))
+        }
+    );
+    let timeline = bess_hil::report::timeline::planned(&v);
+    if timeline.is_empty() {
+        println!("  timeline         no planned events");
+    } else {
+        println!("  timeline");
+        for e in &timeline {
+            println!("  {}", bess_hil::report::timeline::line(e));
+        }
+    }
     Ok(())
 }

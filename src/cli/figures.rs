@@ -17,14 +17,23 @@ pub fn figures(out: &Path) -> Result<()> {
         let dir = out.join(case);
         let path = bess_hil::scenarios::as_file(&source, &dir)?;
         eprintln!("{case}: running in lockstep, recorded to {}", dir.display());
+        // `figures` owns its folders: each invocation draws them anew.
+        let claim = bess_hil::launch::claim::Claim::take(bess_hil::launch::claim::Request {
+            what: "bess-hil figures",
+            scenario_name: case,
+            scenario: case,
+            run_id: Some(format!("fig{}", &case[4..5])),
+            out: Some(dir.clone()),
+            force: true,
+        })?;
         let outcome = bess_hil::launch::run(
             &v,
             bess_hil::launch::RunOptions {
                 scenario_path: &path,
+                scenario_folder: None,
                 mode: bess_bus::Mode::Lockstep,
                 policy: bess_bus::OverrunPolicy::Skip,
-                out: dir.clone(),
-                run_id: Some(format!("fig{}", &case[4..5])),
+                claim,
                 controls: Default::default(),
                 record: true,
                 segments: Default::default(),

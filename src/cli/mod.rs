@@ -4,6 +4,7 @@
 
 pub mod baseline;
 pub mod check;
+pub mod clean;
 pub mod compare;
 pub mod conformance;
 pub mod figures;
@@ -63,6 +64,10 @@ pub enum Command {
     /// One other host of a run across hosts (`bess-hil run --hosts` on the plant's
     /// host): starts this host's bridge and agents and waits for the run's end.
     Host(host::Args),
+    /// Remove what dead runs (a launcher killed with SIGKILL, an OOM kill) left in
+    /// /dev/shm and /tmp/iceoryx2; a live run is never touched. Every `run` does
+    /// this on its own at its start.
+    Clean(clean::Args),
     /// Rewrite a killed recorder's file (no summary, no index) as a complete MCAP
     /// file: every message up to the last complete chunk, indexed.
     Recover(recover::Args),
@@ -343,6 +348,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Run(a) => run::run(*a)?,
         Command::Live(a) => live::run(a)?,
         Command::Host(a) => host::run(a)?,
+        Command::Clean(a) => clean::run(a)?,
         Command::Recover(a) => recover::run(a)?,
         Command::Figures { out } => figures::figures(&out)?,
         Command::Baseline { what } => baseline::baseline(what)?,

@@ -15,13 +15,20 @@ pub struct Args {
     #[arg(long, value_enum, default_value = "skip")]
     pub policy: bess_bus::OverrunPolicy,
     /// Directory for the run's files (report.json, run.mcap, recording.json,
-    /// plant-timing.json).
-    #[arg(long, default_value = "out")]
-    pub out: PathBuf,
+    /// plant-timing.json). Default: out/RUN_ID, with out/latest pointing at the
+    /// newest run. A directory holding an earlier run is refused (see --force);
+    /// one in use by a running run always is.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Replace an earlier run's files in --out DIR (without it such a DIR is
+    /// refused, so that no log is overwritten silently).
+    #[arg(long)]
+    pub force: bool,
     /// Also write the report as JSON to this file.
     #[arg(long, value_name = "SUMMARY")]
     pub json: Option<PathBuf>,
-    /// Run id (iceoryx2 namespace); default: scenario name + pid.
+    /// Run id (the iceoryx2 namespace, A-Z a-z 0-9); default: scenario name +
+    /// pid. One run owns it while it runs: a second run with it is refused.
     #[arg(long)]
     pub run_id: Option<String>,
     #[command(flatten)]
@@ -67,6 +74,7 @@ pub fn run(a: Args) -> Result<()> {
         mode,
         policy,
         out,
+        force,
         json,
         run_id,
         controls,
@@ -86,26 +94,54 @@ pub fn run(a: Args) -> Result<()> {
     let hosts = hosts
         .map(|h| bess_hil::launch::hosts::Hosts::load(&h, &v))
         .transpose()?;
-    let mut path = bess_hil::scenarios::as_file(&source, &out)?;
-    if tick_rate_hz.is_some() || ticks.is_some() {
-        // The processes read the scenario file: they get the changed one.
-        let from = path.display().to_string();
-        (v, path) = bess_hil::scenarios::with_time(v, &from, tick_rate_hz, ticks, &out)?;
-    }
     let gates = gates::Gates {
         max_miss_rate,
         max_p99_lateness_us,
     };
     gates.check_values()?;
     gates.check_mode(mode)?;
+    // The run's id and folder are this launcher's before anything is written.
+    let claim = bess_hil::launch::claim::Claim::take(bess_hil::launch::claim::Request {
+        what: "bess-hil run",
+        scenario_name: &v.scenario.name,
+        scenario: &scenario,
+        run_id,
+        out,
+        force,
+    })?;
+    if let Some(note) = claim.reclaimed_note() {
+        eprintln!("note: {note}");
+    }
+    let out = claim.out.clone();
+    let run_id = claim.run_id.clone();
+    let mut path = bess_hil::scenarios::as_file(&source, &out)?;
+    if tick_rate_hz.is_some() || ticks.is_some() {
+        // The processes read the scenario file: they get the changed one.
+        let from = path.display().to_string();
+        (v, path) = bess_hil::scenarios::with_time(v, &from, tick_rate_hz, ticks, &out)?;
+    }
+    // Who the run is and how it ended go to stderr with the processes' progress
+    // lines (the report, the run's data, goes to stdout).
+    eprintln!(
+        "run {run_id}: scenario {} ({} batteries, {} ticks at {} Hz), {mode}{}, files in {}",
+        v.scenario.name,
+        v.len(),
+        v.scenario.time.ticks(),
+        v.scenario.time.tick_rate_hz,
+        if no_record { ", not recorded" } else { "" },
+        out.display()
+    );
     let outcome = bess_hil::launch::run(
         &v,
         bess_hil::launch::RunOptions {
             scenario_path: &path,
+            scenario_folder: match &source {
+                bess_hil::scenarios::Source::File(f) => f.parent(),
+                bess_hil::scenarios::Source::Builtin(_) => None,
+            },
             mode,
             policy,
-            out,
-            run_id,
+            claim,
             controls,
             record: !no_record,
             segments,
@@ -116,39 +152,64 @@ pub fn run(a: Args) -> Result<()> {
             live,
             hosts,
         },
-    )?;
-    let report = outcome.report;
-    println!("{report}");
-    if let Some(s) = &report.schedulability {
-        println!("{s}");
-    }
-    if let Some(t) = &report.timing {
-        println!("real-time controls in force: {}", t.controls.join("; "));
-        for d in &t.agent_deaths {
-            println!("unplanned: {d}");
+    );
+    let outcome = match outcome {
+        Ok(o) => o,
+        Err(e) => {
+            // Nothing ran: the first cause, and no report.
+            let code = bess_bus::code_of(&e);
+            eprintln!(
+                "{}",
+                bess_hil::launch::verdict::before_start(&format!("{e:#}"), code)
+            );
+            return Err(bess_bus::fail(code, String::new()));
+        }
+    };
+    let report = &outcome.report;
+    let started =
+        report.coverage.ticks_covered > 0 || report.timing.as_ref().is_some_and(|t| t.ticks > 0);
+    if started || outcome.code == bess_bus::exit::OK {
+        println!("{report}");
+        if let Some(s) = &report.schedulability {
+            println!("{s}");
+        }
+        if let Some(t) = &report.timing {
+            println!("real-time controls in force: {}", t.controls.join("; "));
+            for d in &t.agent_deaths {
+                println!("unplanned: {d}");
+            }
         }
     }
-    if let Err(e) = write_json(json, &report) {
+    if let Err(e) = write_json(json, report) {
         eprintln!("warning: {e:#}");
     }
-    if outcome.code != bess_bus::exit::OK {
-        let bad = claims_violated(&report);
-        let also = if bad.is_empty() {
-            String::new()
-        } else {
-            format!("; claims violated on what was measured: {}", bad.join("; "))
-        };
-        return Err(bess_bus::fail(
-            outcome.code,
-            format!("{}{also}", outcome.message.unwrap_or_default()),
-        ));
-    }
-    if no_record {
-        // Nothing of the paper's claims was measured: the run is a timing run.
-        println!("claims: not measured (--no-record)");
+    // The verdict: the launcher's, else the claims' (unless not recorded), else
+    // the timing gates'.
+    let (code, why) = if outcome.code != bess_bus::exit::OK {
+        let bad = claims_violated(report);
+        let mut why = vec![outcome.message.clone().unwrap_or_default()];
+        if !bad.is_empty() {
+            why.push(format!(
+                "claims violated on what was measured: {}",
+                bad.join("; ")
+            ));
+        }
+        (outcome.code, why)
     } else {
-        verdict(&report)?;
+        let claims = if no_record { Ok(()) } else { verdict(report) };
+        match claims.and_then(|()| gates.check(report.timing.as_ref())) {
+            Ok(()) => (bess_bus::exit::OK, Vec::new()),
+            Err(e) => (bess_bus::code_of(&e), vec![format!("{e:#}")]),
+        }
+    };
+    eprint!(
+        "{}",
+        bess_hil::launch::verdict::after_run(&outcome, &out, !no_record, code, &why, started)
+    );
+    if code == bess_bus::exit::OK {
+        Ok(())
+    } else {
+        // Said in the verdict above: main prints no second line.
+        Err(bess_bus::fail(code, String::new()))
     }
-    gates.check(report.timing.as_ref())?;
-    Ok(())
 }

@@ -26,9 +26,68 @@ pub struct AgentLaunch {
     pub program: PathBuf,
     pub args: Vec<String>,
     pub external: bool,
+    /// Where the program was named: a scenario's program runs in the scenario
+    /// file's folder (so its relative paths, the program's and its arguments',
+    /// mean what they mean next to the scenario, as a csv load's do); one from
+    /// `--agent-program` runs where bess-hil was started.
+    pub origin: Origin,
+}
+
+/// Where an external agent program was named.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Origin {
+    /// `bess-agent` (ours).
+    Builtin,
+    /// `--agent-program ID=COMMAND`: relative to the working directory.
+    Flag,
+    /// `[[battery]] agent = { program, args }`: relative to this folder, the scenario's.
+    Scenario(PathBuf),
+}
+
+impl Origin {
+    /// The folder the program runs in (`None`: the launcher's own).
+    pub fn dir(&self) -> Option<&Path> {
+        match self {
+            Origin::Scenario(d) => Some(d),
+            _ => None,
+        }
+    }
+    fn says(&self) -> String {
+        match self {
+            Origin::Builtin => "built in".into(),
+            Origin::Flag => "from --agent-program".into(),
+            Origin::Scenario(d) => format!(
+                "from the scenario's [[battery]] agent, relative to its folder {}",
+                d.display()
+            ),
+        }
+    }
 }
 
 impl AgentLaunch {
+    /// What the launcher calls this battery's process in its messages and the
+    /// report's failure, supervision and CPU lines: `bess-agent 2`, or an
+    /// external program under its own name, `python3 my_agent.py (battery 2)`.
+    pub fn process_name(&self) -> String {
+        if !self.external {
+            return format!("bess-agent {}", self.battery);
+        }
+        let short = |p: &str| {
+            Path::new(p)
+                .file_name()
+                .map_or(p.to_string(), |n| n.to_string_lossy().into_owned())
+        };
+        let mut words = vec![short(&self.program.to_string_lossy())];
+        words.extend(
+            self.args
+                .iter()
+                .filter(|a| !a.starts_with('-'))
+                .take(1)
+                .map(|a| short(a)),
+        );
+        format!("{} (battery {})", words.join(" "), self.battery)
+    }
+
     pub fn run(&self) -> AgentRun {
         let mut program = self.program.display().to_string();
         for a in &self.args {
@@ -42,6 +101,7 @@ impl AgentLaunch {
             battery: self.battery,
             program,
             external: self.external,
+            process: self.process_name(),
         }
     }
 }
@@ -69,11 +129,12 @@ pub fn parse_override(s: &str) -> Result<(u32, AgentProgram), String> {
 }
 
 /// One launch per battery (file order): the override, else the scenario's
-/// program, else `bess_agent`. Relative programs with a `/` are taken relative to
-/// the scenario file's directory (scenario) or the working directory (flag).
+/// program, else `bess_agent`. A scenario's program runs in `scenario_folder`
+/// (its relative paths mean what they mean next to the scenario file); a flag's
+/// in the working directory.
 pub fn plan(
     v: &ValidScenario,
-    scenario_path: &Path,
+    scenario_folder: &Path,
     bess_agent: &Path,
     overrides: &[(u32, AgentProgram)],
 ) -> Result<Vec<AgentLaunch>> {
@@ -85,7 +146,12 @@ pub fn plan(
             ));
         }
     }
-    let base = scenario_path.parent().unwrap_or(Path::new("."));
+    let folder = if scenario_folder.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        scenario_folder
+    };
+    let base = std::path::absolute(folder).context("the scenario's folder")?;
     Ok(v.scenario
         .batteries
         .iter()
@@ -94,28 +160,120 @@ pub fn plan(
                 .iter()
                 .rev()
                 .find(|(id, _)| *id == b.id)
-                .map(|(_, p)| (p, Path::new(".")))
-                .or_else(|| b.agent.as_ref().map(|p| (p, base)));
+                .map(|(_, p)| (p, Origin::Flag))
+                .or_else(|| {
+                    b.agent
+                        .as_ref()
+                        .map(|p| (p, Origin::Scenario(base.clone())))
+                });
             match chosen {
-                Some((p, dir)) => AgentLaunch {
+                Some((p, origin)) => AgentLaunch {
                     battery: b.id,
-                    program: if p.program.contains('/') && Path::new(&p.program).is_relative() {
-                        dir.join(&p.program)
-                    } else {
-                        PathBuf::from(&p.program)
-                    },
+                    program: PathBuf::from(&p.program),
                     args: p.args.clone(),
                     external: true,
+                    origin,
                 },
                 None => AgentLaunch {
                     battery: b.id,
                     program: bess_agent.to_path_buf(),
                     args: Vec::new(),
                     external: false,
+                    origin: Origin::Builtin,
                 },
             }
         })
         .collect())
+}
+
+/// An argument that names a file: not a flag, and with a `/` or a file
+/// extension of letters (`agent.py`, `../x/y`; not `0.5` or `-v`).
+fn looks_like_a_file(arg: &str) -> bool {
+    !arg.starts_with('-')
+        && (arg.contains('/')
+            || Path::new(arg)
+                .extension()
+                .is_some_and(|e| e.to_string_lossy().chars().all(|c| c.is_ascii_alphabetic())))
+}
+
+impl AgentLaunch {
+    /// The program's file: a name without `/` looked up on `PATH`, a relative
+    /// path against the folder it runs in. An error names the battery, the
+    /// program, where it was looked for and where it was named.
+    pub fn locate(&self) -> Result<PathBuf> {
+        let shown = self.program.display();
+        if !self.program.to_string_lossy().contains('/') {
+            let path = std::env::var_os("PATH").unwrap_or_default();
+            return std::env::split_paths(&path)
+                .map(|d| d.join(&self.program))
+                .find(|f| f.is_file())
+                .ok_or_else(|| {
+                    anyhow!(
+                        "battery {}'s agent program `{shown}` was not found on PATH ({})",
+                        self.battery,
+                        self.origin.says()
+                    )
+                });
+        }
+        let file = std::path::absolute(self.program_path()).unwrap_or_else(|_| self.program_path());
+        if file.is_file() {
+            Ok(file)
+        } else {
+            Err(anyhow!(
+                "battery {}'s agent program `{shown}` was not found: there is no file {} ({})",
+                self.battery,
+                file.display(),
+                self.origin.says()
+            ))
+        }
+    }
+
+    /// The program as it is started: a relative path made absolute against the
+    /// folder it runs in (a name without `/` stays a name, for `PATH`).
+    pub fn program_path(&self) -> PathBuf {
+        match self.origin.dir() {
+            Some(d)
+                if self.program.is_relative() && self.program.to_string_lossy().contains('/') =>
+            {
+                d.join(&self.program)
+            }
+            _ => self.program.clone(),
+        }
+    }
+
+    /// Arguments that look like files (see [`looks_like_a_file`]) and are not
+    /// there, each with where it was looked for: a warning, since an argument
+    /// may only look like a file.
+    pub fn missing_arguments(&self) -> Vec<String> {
+        let dir = self
+            .origin
+            .dir()
+            .map_or(PathBuf::from("."), Path::to_path_buf);
+        self.args
+            .iter()
+            .filter(|a| looks_like_a_file(a))
+            .filter(|a| !dir.join(a).exists())
+            .map(|a| {
+                format!(
+                    "battery {}'s agent argument `{a}` names no file: there is no {} ({})",
+                    self.battery,
+                    dir.join(a).display(),
+                    self.origin.says()
+                )
+            })
+            .collect()
+    }
+}
+
+/// Every external program of `launches` can be found (the first that cannot is
+/// the error); arguments that look like missing files are returned as warnings.
+pub fn check_programs(launches: &[AgentLaunch]) -> Result<Vec<String>> {
+    let mut warnings = Vec::new();
+    for l in launches.iter().filter(|l| l.external) {
+        l.locate()?;
+        warnings.extend(l.missing_arguments());
+    }
+    Ok(warnings)
 }
 
 /// The command line of battery `id`'s agent in run `run_id`: the contract's
@@ -128,9 +286,13 @@ pub fn for_battery(
     contract_file: Option<&Path>,
 ) -> Command {
     let id = id.to_string();
+    // A scenario's program runs in the scenario's folder: the path must not
+    // depend on where it runs.
+    let scenario = std::path::absolute(scenario)
+        .map_or(scenario.to_string(), |p| p.to_string_lossy().into_owned());
     let contract_args = [
         "--scenario",
-        scenario,
+        &scenario,
         "--id",
         &id,
         "--run-id",
@@ -149,11 +311,17 @@ pub fn command(
     contract_args: &[&str],
     contract_file: Option<&Path>,
 ) -> Command {
-    let mut c = Command::new(&launch.program);
+    let mut c = Command::new(launch.program_path());
     if launch.external {
         c.args(&launch.args);
+        if let Some(dir) = launch.origin.dir() {
+            c.current_dir(dir);
+        }
         if let Some(f) = contract_file {
-            c.env(CONTRACT_ENV, f);
+            c.env(
+                CONTRACT_ENV,
+                std::path::absolute(f).unwrap_or_else(|_| f.to_path_buf()),
+            );
         }
     } else {
         c.args(controls);

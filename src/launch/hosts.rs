@@ -134,11 +134,42 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
     let scenario = scenario_path
         .to_str()
         .ok_or_else(|| anyhow!("scenario path is not UTF-8"))?;
+    // This host's part of the run is this process's: what dead runs left here
+    // goes first, and a second `bess-hil host` with the id is refused.
+    let who = format!("bess-hil host {name}");
+    let reclaimed = bess_bus::reclaim::reclaim(false, &who);
+    if !reclaimed.is_empty() {
+        let ids: Vec<&str> = reclaimed.iter().map(|l| l.run_id.as_str()).collect();
+        eprintln!(
+            "note: reclaimed what dead runs left on this host: {}",
+            ids.join(", ")
+        );
+    }
+    let _owner = bess_bus::own_run_id(&run_id, &who, scenario, None).map_err(|e| match e {
+        bess_bus::owner::LockError::Held(holder) => fail(
+            exit::ERROR,
+            format!(
+                "run id {run_id} is in use on this host by {}",
+                holder.map_or("another process".into(), |h| h.describe())
+            ),
+        ),
+        e => anyhow!(e).context(format!("taking run id {run_id}")),
+    })?;
     sys::catch_stop_signals();
     let agent_bin = sibling("bess-agent")?;
     h.check_programs(agent_programs, me)?;
-    let launches = agents::plan(v, scenario_path, &agent_bin, agent_programs)?;
+    let folder = scenario_path.parent().unwrap_or(Path::new("."));
+    let launches = agents::plan(v, folder, &agent_bin, agent_programs)?;
     let remote: Vec<bool> = (0..v.len()).map(|i| !h.runs_here(v, i, me)).collect();
+    let here: Vec<agents::AgentLaunch> = launches
+        .iter()
+        .zip(&remote)
+        .filter(|(_, &elsewhere)| !elsewhere)
+        .map(|(l, _)| l.clone())
+        .collect();
+    for w in agents::check_programs(&here)? {
+        eprintln!("warning: {w}");
+    }
     // This host's launcher port: the plant's kill and start requests come in
     // through the bridge, crash, respawn and give-up notices go back.
     let ns = bess_bus::Namespace::new(&run_id, v.len(), v.scenario.time.tick_rate_hz)?;
@@ -186,9 +217,10 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
             continue;
         }
         match spawn(i).spawn() {
-            Ok(child) => slots.push(Some(Proc::new(format!("bess-agent {}", v.ids[i]), child))),
+            Ok(child) => slots.push(Some(Proc::agent(&launches[i], child))),
             Err(e) => {
-                failure = Some(anyhow!(e).context(format!("starting bess-agent {}", v.ids[i])));
+                failure =
+                    Some(anyhow!(e).context(format!("starting {}", launches[i].process_name())));
                 slots.push(None);
             }
         }
@@ -199,6 +231,7 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
         ports,
         remote.clone(),
         bess_bus::host_launcher_id(me),
+        launches.clone(),
     );
     if failure.is_none() {
         println!(

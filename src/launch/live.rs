@@ -20,11 +20,26 @@ pub struct LiveArgs {
     /// ADDR (default 127.0.0.1:8765; open it in Foxglove or Lichtblick) and the
     /// built-in dashboard at http://HOST:PORT+1/. Anything but 127.0.0.1 exposes
     /// every sample of the run, unauthenticated, to whoever reaches ADDR.
-    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = bess_live::DEFAULT_ADDR)]
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = bess_live::DEFAULT_ADDR, value_parser = parse_addr)]
     pub live: Option<SocketAddr>,
     /// Samples per second per series the live view forwards (0: every sample).
     #[arg(long, value_name = "HZ", default_value_t = bess_live::DEFAULT_RATE_HZ)]
     pub live_rate_hz: f64,
+}
+
+/// `HOST:PORT`; a scenario given where the address goes (`run --live default`)
+/// is recognised and the right order suggested.
+pub fn parse_addr(s: &str) -> Result<SocketAddr, String> {
+    s.parse().map_err(|e| {
+        if crate::scenarios::builtin(s).is_some() || s.ends_with(".toml") {
+            format!("{s:?} is a scenario, not an address: did you mean `bess-hil run {s} --live`?")
+        } else {
+            format!(
+                "{s:?}: {e} (expected HOST:PORT, e.g. {})",
+                bess_live::DEFAULT_ADDR
+            )
+        }
+    })
 }
 
 /// The observer's command line: the one place it is built.

@@ -10,9 +10,11 @@
 
 use bess_bus::{exit, fail, Mode, OverrunPolicy};
 pub mod agents;
+pub mod claim;
 pub mod hosts;
 pub mod live;
 pub mod supervisor;
+pub mod verdict;
 mod watch;
 use watch::{launcher_ports, AgentSupervisor};
 
@@ -28,11 +30,15 @@ use std::time::{Duration, Instant};
 
 pub struct RunOptions<'a> {
     pub scenario_path: &'a Path,
+    /// The folder the scenario's relative paths (agent programs and their
+    /// arguments) mean something in: the folder of the file the user named,
+    /// when `scenario_path` is a rewritten copy (`--ticks`); `None`: its own.
+    pub scenario_folder: Option<&'a Path>,
     pub mode: Mode,
     pub policy: OverrunPolicy,
-    pub out: PathBuf,
-    /// Run id (namespace); default: scenario name + launcher pid.
-    pub run_id: Option<String>,
+    /// The run's id (its iceoryx2 namespace) and output directory, owned by this
+    /// launcher until the run ends ([`claim::Claim`]).
+    pub claim: claim::Claim,
     /// Real-time overrides for every process (on top of the scenario's `[realtime]`).
     pub controls: RunControls,
     /// Record every sample to `out/run.mcap` (bess-recorder).
@@ -96,6 +102,8 @@ impl RunControls {
 
 struct Proc {
     name: String,
+    /// One of our binaries: its exit codes mean what [`exit`] says.
+    ours: bool,
     child: Child,
     status: Option<std::process::ExitStatus>,
     /// CPU seconds it has used, as last read (a zombie's stat still holds its total,
@@ -107,9 +115,25 @@ impl Proc {
     fn new(name: String, child: Child) -> Proc {
         Proc {
             name,
+            ours: true,
             child,
             status: None,
             cpu_s: 0.0,
+        }
+    }
+    /// Battery `l`'s agent process, under the name it is reported by.
+    fn agent(l: &agents::AgentLaunch, child: Child) -> Proc {
+        Proc {
+            ours: !l.external,
+            ..Proc::new(l.process_name(), child)
+        }
+    }
+    /// How it ended, with the meaning of our exit codes where it is ours.
+    fn ended(&self) -> String {
+        match self.status {
+            None => "unknown".into(),
+            Some(s) if self.ours => describe_exit(s),
+            Some(s) => describe(s),
         }
     }
     fn poll(&mut self) -> Result<Option<std::process::ExitStatus>> {
@@ -413,29 +437,20 @@ pub fn estimated_log_bytes(v: &ValidScenario) -> u64 {
 /// once processes run, every way out (a clean end, a crash, a dead recorder, a
 /// signal) returns an [`Outcome`] with a report of what happened up to then.
 pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
-    let run_id = bess_bus::sanitize_run_id(&o.run_id.clone().unwrap_or_else(|| {
-        let name: String = v
-            .scenario
-            .name
-            .chars()
-            .filter(char::is_ascii_alphanumeric)
-            .take(12)
-            .collect();
-        format!("{name}{}", std::process::id())
-    }));
+    let run_id = o.claim.run_id.clone();
+    let out_dir = o.claim.out.clone();
     let (mode, policy) = (o.mode, o.policy);
     let scenario = o
         .scenario_path
         .to_str()
         .ok_or_else(|| anyhow!("scenario path is not UTF-8"))?;
-    let out = o
-        .out
+    let out = out_dir
         .to_str()
         .ok_or_else(|| anyhow!("--out path is not UTF-8"))?;
-    std::fs::create_dir_all(&o.out).with_context(|| format!("creating {out}"))?;
+    std::fs::create_dir_all(&out_dir).with_context(|| format!("creating {out}"))?;
     if o.record {
         let need = estimated_log_bytes(v);
-        if let Some(free) = sys::free_bytes(&o.out).filter(|&free| free < need) {
+        if let Some(free) = sys::free_bytes(&out_dir).filter(|&free| free < need) {
             let text = format!(
                 "{out} has {:.1} MB free; the log of this run needs about {:.1} MB ({} ticks × {} batteries × {} B)",
                 free as f64 / 1e6,
@@ -461,10 +476,10 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         run_dir::PLANT_TIMING,
         run_dir::LIVE,
     ] {
-        let _ = std::fs::remove_file(o.out.join(stale));
+        let _ = std::fs::remove_file(out_dir.join(stale));
     }
     // An earlier run's log in the same directory must not be read as this one's.
-    for e in std::fs::read_dir(&o.out).into_iter().flatten().flatten() {
+    for e in std::fs::read_dir(&out_dir).into_iter().flatten().flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
         if name.starts_with("run") && name.ends_with(".mcap") {
             let _ = std::fs::remove_file(e.path());
@@ -478,14 +493,31 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
     if let Some(h) = &o.hosts {
         h.check_programs(&o.agent_programs, h.placement.plant)?;
     }
-    let launches = agents::plan(v, o.scenario_path, &agent_bin, &o.agent_programs)?;
+    let folder = o
+        .scenario_folder
+        .unwrap_or_else(|| o.scenario_path.parent().unwrap_or(Path::new(".")));
+    let launches = agents::plan(v, folder, &agent_bin, &o.agent_programs)?;
+    // Only this host's programs are to be found here.
+    let here: Vec<agents::AgentLaunch> = launches
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| {
+            o.hosts
+                .as_ref()
+                .is_none_or(|h| h.runs_here(v, *i, h.placement.plant))
+        })
+        .map(|(_, l)| l.clone())
+        .collect();
+    for w in agents::check_programs(&here)? {
+        eprintln!("warning: {w}");
+    }
     let ns = bess_bus::Namespace::new(&run_id, v.len(), v.scenario.time.tick_rate_hz)?;
     // External programs get a contract file: what to open, with which QoS.
     let contracts = launches
         .iter()
         .map(|l| {
             l.external
-                .then(|| agents::write_contract(v, &ns, l.battery, mode, &o.out))
+                .then(|| agents::write_contract(v, &ns, l.battery, mode, &out_dir))
                 .transpose()
         })
         .collect::<Result<Vec<_>>>()?;
@@ -526,7 +558,7 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         None
     };
     // The live observer next, so that it sees tick 0 too.
-    let mut observer = match live::start(&o.live, o.scenario_path, &run_id, &o.out) {
+    let mut observer = match live::start(&o.live, o.scenario_path, &run_id, &out_dir) {
         Ok(p) => p,
         Err(e) => {
             if let Some(mut r) = recorder {
@@ -570,7 +602,8 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         .filter(|&i| remote[i])
         .map(|i| v.ids[i].to_string())
         .collect();
-    let plant = Command::new(&plant_bin)
+    let mut plant = Command::new(&plant_bin);
+    plant
         .args([
             "--scenario",
             scenario,
@@ -590,9 +623,8 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
                 .into_iter()
                 .flatten(),
         )
-        .args(o.controls.plant())
-        .spawn()
-        .context("starting bess-plant");
+        .args(o.controls.plant());
+    let plant = spawn_announced(plant, "bess-plant", "ports open", false).map(|(c, ..)| c);
     let plant = match plant {
         Ok(p) => p,
         Err(e) => {
@@ -621,10 +653,9 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
             continue;
         }
         match agent_command(index).spawn() {
-            Ok(child) => procs.agents.push(Some(Proc::new(
-                format!("bess-agent {}", v.ids[index]),
-                child,
-            ))),
+            Ok(child) => procs
+                .agents
+                .push(Some(Proc::agent(&launches[index], child))),
             Err(e) => {
                 procs.stop(true);
                 if let Some(b) = bridge.as_mut() {
@@ -638,7 +669,9 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
                 }
                 drop((notices, requests, node));
                 bess_bus::remove_namespace_files(&run_id);
-                return Err(anyhow!(e).context(format!("starting bess-agent {}", v.ids[index])));
+                return Err(
+                    anyhow!(e).context(format!("starting {}", launches[index].process_name()))
+                );
             }
         }
     }
@@ -649,6 +682,7 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         (notices, requests),
         remote,
         bess_bus::LAUNCHER_ID,
+        launches.clone(),
     );
 
     // Supervise until the plant exits or the run must stop.
@@ -762,19 +796,13 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         procs.all().map(|p| (p.name.clone(), p.status)).collect();
     let summary = procs
         .all()
-        .map(|p| {
-            format!(
-                "{}: {}",
-                p.name,
-                p.status.map_or("unknown".into(), describe_exit)
-            )
-        })
+        .map(|p| format!("{}: {}", p.name, p.ended()))
         .collect::<Vec<_>>()
         .join(", ");
 
     let mut report = report_of_run(
         v,
-        &o.out,
+        &out_dir,
         o.record,
         plant_ok,
         stop.as_ref().map(|s| s.1.as_str()),
@@ -818,7 +846,7 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
         let agents = (0..v.len()).filter(|&i| !remote[i]).map(|i| {
             let cpu_s = retired_cpu[i] + procs.agents[i].as_ref().map_or(0.0, |p| p.cpu_s);
             ProcessCpu {
-                process: format!("bess-agent {}", v.ids[i]),
+                process: launches[i].process_name(),
                 cpu_s,
                 utilisation: cpu_s / wall_s.max(1e-9),
             }
@@ -846,7 +874,7 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
     }
     if let Some(text) = &recorder_failed {
         let at = crate::replay::load_with(
-            &[crate::replay::run_log(&o.out)],
+            &[crate::replay::run_log(&out_dir)],
             bess_recorder::ReadOptions { skip_corrupt: true },
         )
         .ok()
@@ -860,7 +888,7 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
             None => format!("recording stopped {at}: {text}"),
         });
     }
-    if let Err(e) = run_dir::write_json(&o.out.join(run_dir::REPORT), &report) {
+    if let Err(e) = run_dir::write_json(&out_dir.join(run_dir::REPORT), &report) {
         eprintln!("bess-hil: warning: {e:#} (the report is printed below)");
     }
     let (code, message) = match stop {
@@ -946,7 +974,11 @@ fn report_of_run(
                 }
                 report.schedulability = Some(s)
             }
-            Err(e) => eprintln!("bess-hil: no schedulability report from the log: {e:#}"),
+            // A log without a tick has nothing to say about timing.
+            Err(e) if report.coverage.ticks_covered > 0 => {
+                eprintln!("bess-hil: no schedulability report from the log: {e:#}")
+            }
+            Err(_) => {}
         }
     }
     report

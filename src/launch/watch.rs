@@ -4,7 +4,7 @@
 //! backoff or with giving the battery up; the plant's requests (a scenario
 //! `restart` or `kill`, or a silent agent) are carried out here.
 
-use super::{describe_exit, supervisor, Proc};
+use super::{agents::AgentLaunch, supervisor, Proc};
 use anyhow::{anyhow, Context, Result};
 use bess_bus::exit;
 use bess_bus::process::sys;
@@ -34,6 +34,8 @@ pub(super) struct AgentSupervisor {
     /// Batteries the timeline kills: their SIGKILL is planned, not a crash.
     planned_kills: Vec<u32>,
     ids: Vec<u32>,
+    /// Per battery: what runs its agent (the process's name and whose exit codes).
+    launches: Vec<AgentLaunch>,
     /// Per battery: its agent runs on another host (not ours to restart).
     pub(super) remote: Vec<bool>,
     /// The header sender of its notices: [`bess_bus::LAUNCHER_ID`] on the plant's
@@ -66,6 +68,7 @@ impl AgentSupervisor {
         (notices, requests): SupervisionPorts,
         remote: Vec<bool>,
         sender: u32,
+        launches: Vec<AgentLaunch>,
     ) -> AgentSupervisor {
         AgentSupervisor {
             budget: supervisor::RestartBudget::new(config, v.len()),
@@ -85,6 +88,7 @@ impl AgentSupervisor {
                 .filter_map(|e| e.battery)
                 .collect(),
             ids: v.ids.clone(),
+            launches,
             remote,
             sender,
         }
@@ -149,7 +153,7 @@ impl AgentSupervisor {
                 }
                 self.clean_exit[i] = None;
                 let pid = p.child.id();
-                let text = format!("{} (pid {pid}) {}", p.name, describe_exit(status));
+                let text = format!("{} (pid {pid}) {}", p.name, p.ended());
                 eprintln!("bess-hil: {text} before the run ended");
                 self.failures.push(text);
                 self.notify(Kind::Crashed, i, pid, Some(status))?;
@@ -171,12 +175,12 @@ impl AgentSupervisor {
             self.respawn_at[i] = None;
             let child = spawn(i)
                 .spawn()
-                .with_context(|| format!("restarting bess-agent {id}"))?;
+                .with_context(|| format!("restarting {}", self.launches[i].process_name()))?;
             self.notify(Kind::Respawned, i, child.id(), None)?;
             if let Some(old) = slot.take() {
                 self.retired_cpu[i] += old.cpu_s;
             }
-            *slot = Some(Proc::new(format!("bess-agent {id}"), child));
+            *slot = Some(Proc::agent(&self.launches[i], child));
         }
         Ok(())
     }
@@ -220,11 +224,11 @@ impl AgentSupervisor {
             }
             let child = spawn(i)
                 .spawn()
-                .with_context(|| format!("restarting bess-agent {}", m.battery))?;
+                .with_context(|| format!("restarting {}", self.launches[i].process_name()))?;
             if let Some(old) = agents[i].take() {
                 self.retired_cpu[i] += old.cpu_s;
             }
-            agents[i] = Some(Proc::new(format!("bess-agent {}", m.battery), child));
+            agents[i] = Some(Proc::agent(&self.launches[i], child));
         }
         Ok(())
     }

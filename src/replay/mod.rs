@@ -462,6 +462,8 @@ pub fn replay(
     cov.ticks_covered = r.ticks;
     r.coverage = cov;
     if !(sup.crashes.is_empty() && sup.given_up.is_empty()) {
+        r.timeline =
+            crate::report::timeline::with_supervision(std::mem::take(&mut r.timeline), &sup, &v);
         r.supervision = Some(sup);
     }
     let ticks: Vec<PlantTickMsg> = x.ticks.into_values().collect();

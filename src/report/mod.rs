@@ -7,6 +7,7 @@
 //! or `_s` (seconds of simulated time); power in per-unit SoC per hour.
 
 pub mod schedulability;
+pub mod timeline;
 pub mod trace;
 pub mod wire;
 
@@ -109,6 +110,10 @@ pub struct Metrics {
     /// Sampled time series for figures (off unless asked for).
     pub trace: Option<crate::report::trace::Trace>,
     certified: bool,
+    /// Edge-ticks with the edge up (the certificate's denominator).
+    active_edge_ticks: u64,
+    /// The scenario's planned events ([`timeline::planned`]).
+    timeline: Vec<timeline::TimelineEntry>,
 }
 
 impl Metrics {
@@ -145,6 +150,8 @@ impl Metrics {
             last_soc: s.batteries.iter().map(|b| b.soc0).collect(),
             last_connected: vec![true; v.len()],
             trace: None,
+            active_edge_ticks: 0,
+            timeline: timeline::planned(v),
         }
     }
 
@@ -288,6 +295,7 @@ impl Metrics {
 
     pub fn observe(&mut self, o: &Observation) {
         self.ticks += 1;
+        self.active_edge_ticks += o.links_up.iter().filter(|&&up| up).count() as u64;
         self.last_time = o.time + self.dt;
         if o.topology_changed {
             self.recompute_components(o.participating, o.links_up);
@@ -400,6 +408,34 @@ impl Metrics {
         }
     }
 
+    /// Why estimator `k` had no steady window: too little time after the last
+    /// topology change, or a funnel that never came within 2ρ∞.
+    fn no_steady_window(&self, k: usize) -> String {
+        let p = self.params[k];
+        if self.ticks == 0 {
+            return "no tick covered".into();
+        }
+        let settle = STEADY_TRACKING_CONSTANTS / p.k_r;
+        let settled_at = self.last_change.max(0.0) + settle;
+        if settled_at > self.last_time {
+            let since = if self.last_change.is_finite() {
+                format!("the last topology change at {:.2} h", self.last_change)
+            } else {
+                "the start".into()
+            };
+            format!(
+                "no steady window: the run ends at {:.2} h, before 5/k_r = {settle:.2} h have passed since {since}",
+                self.last_time
+            )
+        } else {
+            format!(
+                "no steady window: from {settled_at:.2} h on, some active edge's funnel ρ stayed above 2ρ∞ = {:.1e} until the end ({:.2} h)",
+                STEADY_RHO_FACTOR * p.rho_inf,
+                self.last_time
+            )
+        }
+    }
+
     /// The report; `plant` gives the final SoC and the floor-crossing times.
     pub fn report(&self, plant: &Plant) -> Report {
         let estimators = [Estimator::Power, Estimator::Soc]
@@ -446,6 +482,7 @@ impl Metrics {
                     edges,
                     steady_window_start_h: p.steady_start,
                     steady_window_ticks: p.steady_ticks,
+                    no_steady_window: (p.steady_ticks == 0).then(|| self.no_steady_window(k)),
                     steady_error: (p.steady_ticks > 0).then_some(p.steady_error),
                     steady_bound: self.graph.diameter().unwrap_or(0) as f64 * pr.rho_inf / 2.0,
                     steady_bound_exact: self.graph.mean_distance_factor().unwrap_or(0.0)
@@ -479,6 +516,7 @@ impl Metrics {
                         resyncs: p.resyncs,
                         uncertified_ticks: p.uncertified_ticks,
                         uncertified_max_ticks: p.uncertified_max_ticks,
+                        edge_ticks: self.active_edge_ticks,
                     },
                 }
             })
@@ -539,6 +577,7 @@ impl Metrics {
             coverage: Coverage::whole(self.ticks),
             supervision: None,
             failures: Vec::new(),
+            timeline: self.timeline.clone(),
             agents: Vec::new(),
         }
     }
@@ -614,6 +653,9 @@ pub struct GuardReport {
     pub uncertified_ticks: u64,
     #[serde(default)]
     pub uncertified_max_ticks: u64,
+    /// Edge-ticks with the edge up: what the certificate is judged over.
+    #[serde(default)]
+    pub edge_ticks: u64,
 }
 
 /// Messages the lossy-link transport dropped, duplicated or delayed.
@@ -637,6 +679,9 @@ pub struct EstimatorReport {
     /// topology change.
     pub steady_window_start_h: Option<f64>,
     pub steady_window_ticks: u64,
+    /// Why there is no steady window (and so no steady error), when there is none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub no_steady_window: Option<String>,
     /// max_i |x̂_i − true average| in the steady window (P: vs D_a, SoC: vs E_a).
     pub steady_error: Option<f64>,
     /// Paper's bound Diam(G)·ρ∞/2 (eq. 11/18) on the scenario graph.
@@ -707,6 +752,10 @@ pub struct AgentRun {
     /// `bess-agent`, or the external program with its own arguments.
     pub program: String,
     pub external: bool,
+    /// What its process is called in messages and CPU lines
+    /// (`python3 my_agent.py (battery 2)`).
+    #[serde(default)]
+    pub process: String,
 }
 
 /// The report of one run (`bess-hil sim --json` writes this).
@@ -745,6 +794,9 @@ pub struct Report {
     /// as the launcher saw it; empty for a clean run.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub failures: Vec<String>,
+    /// Every planned scenario event and every supervision event, in tick order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub timeline: Vec<timeline::TimelineEntry>,
     /// What ran each battery's agent that this run's launcher started (a run across
     /// hosts: the plant host's; each other host prints its own). Empty in `sim` and replay.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -824,8 +876,25 @@ impl Report {
     }
 }
 
-fn opt(v: Option<f64>, digits: usize) -> String {
-    v.map_or("—".to_string(), |x| format!("{x:.digits$}"))
+impl Report {
+    /// Battery `id`'s agent as the report names it: `agent 2`, or an external
+    /// program under its own name (`python3 my_agent.py (battery 2)`).
+    pub fn agent_name(&self, id: u32) -> String {
+        self.agents
+            .iter()
+            .find(|a| a.battery == id && a.external && !a.process.is_empty())
+            .map_or(format!("agent {id}"), |a| a.process.clone())
+    }
+}
+
+/// "proven on 99.98 % of edge-ticks" (of the edge-ticks with the edge up).
+fn proven_share(g: &GuardReport) -> String {
+    if g.edge_ticks == 0 {
+        return "no edge-tick measured".into();
+    }
+    let unproven = g.uncertified_ticks + g.certificate_failures + g.prediction_misses;
+    let share = 100.0 * (1.0 - unproven as f64 / g.edge_ticks as f64).max(0.0);
+    format!("proven on {share:.2} % of {} edge-ticks", g.edge_ticks)
 }
 
 impl std::fmt::Display for Report {
@@ -881,19 +950,27 @@ impl std::fmt::Display for Report {
             } else {
                 writeln!(f, "  funnel ratio max      not measured (no tick covered)")?;
             }
+            match (e.steady_error, e.steady_window_start_h) {
+                (Some(err), Some(from)) => writeln!(
+                    f,
+                    "  steady error          {err:.6} (bound Diam·ρ∞/2 = {:.3e}, exact {:.3e}; from {from:.2} h)",
+                    e.steady_bound, e.steady_bound_exact,
+                )?,
+                _ => writeln!(
+                    f,
+                    "  steady error          — ({}; bound Diam·ρ∞/2 = {:.3e})",
+                    e.no_steady_window.as_deref().unwrap_or("no steady window"),
+                    e.steady_bound
+                )?,
+            }
             writeln!(
                 f,
-                "  steady error          {} (bound Diam·ρ∞/2 = {:.3e}, exact {:.3e}; from {} h)",
-                opt(e.steady_error, 6),
-                e.steady_bound,
-                e.steady_bound_exact,
-                opt(e.steady_window_start_h, 2)
-            )?;
-            writeln!(
-                f,
-                "  events                {} trigger decisions; min inter-event {} s",
+                "  events                {} trigger decisions; min inter-event {}",
                 e.events_total,
-                opt(e.min_inter_event_time_s, 2)
+                e.min_inter_event_time_s.map_or(
+                    "— (no directed edge had two events)".to_string(),
+                    |s| format!("{s:.2} s")
+                )
             )?;
             let causes: Vec<String> = e
                 .messages_by_cause
@@ -943,7 +1020,7 @@ impl std::fmt::Display for Report {
                     f,
                     "  max C per edge        {}",
                     if bounds.is_empty() {
-                        "—".to_string()
+                        "— (no end computed a certificate)".to_string()
                     } else {
                         bounds.join(", ")
                     }
@@ -959,11 +1036,19 @@ impl std::fmt::Display for Report {
                     .collect();
                 if !measured {
                     writeln!(f, "  certificate           not proven: no tick covered")?;
-                } else if g.certificate_failures + g.prediction_misses + g.resyncs > 0 {
+                } else if g.certificate_failures + g.prediction_misses > 0 {
+                    // A certificate that failed: the funnel is not proven there.
                     writeln!(
                         f,
-                        "  certificate           NOT proven everywhere: {} failures (C ≥ 1), {} prediction misses, {} edge resets ({} edge-ticks uncertified, longest {})",
-                        g.certificate_failures, g.prediction_misses, g.resyncs, g.uncertified_ticks, g.uncertified_max_ticks
+                        "  certificate           NOT proven: {} failures (C ≥ 1), {} prediction misses; {}",
+                        g.certificate_failures, g.prediction_misses, proven_share(g)
+                    )?;
+                } else if g.resyncs > 0 && uncertified.is_empty() {
+                    // Resets leave a few edge-ticks unproven; nothing failed.
+                    writeln!(
+                        f,
+                        "  certificate           {}; {} uncertified (longest {}) after {} edge resets (a late or lost update, or skipped ticks); no certificate failed",
+                        proven_share(g), g.uncertified_ticks, g.uncertified_max_ticks, g.resyncs
                     )?;
                 } else if !uncertified.is_empty() {
                     writeln!(
@@ -990,21 +1075,34 @@ impl std::fmt::Display for Report {
         let sd = &self.supply_demand;
         writeln!(
             f,
-            "supply–demand ∫|ΣP−ΣD|: {:.3e} before the knee ({:.3}% of demand), {:.3e} after; knee at {} h",
+            "supply–demand ∫|ΣP−ΣD|: {:.3e} before the knee ({:.3}% of demand), {:.3e} after; knee at {}",
             sd.imbalance_before_knee,
             100.0 * sd.relative_imbalance_before_knee,
             sd.imbalance_after_knee,
-            opt(sd.knee_h, 3)
+            sd.knee_h.map_or(
+                "— (the connected buses' average SoC never fell to the floor a1)".to_string(),
+                |h| format!("{h:.3} h")
+            )
         )?;
         let d = &self.depletion;
         writeln!(
             f,
-            "depletion: {}/{} reached a1, spread of times {} h, final SoC spread {:.3e}",
+            "depletion: {}/{} reached a1, spread of times {}, final SoC spread {:.3e}",
             d.batteries_reached_floor,
             d.floor_times_h.len(),
-            opt(d.floor_time_spread_h, 3),
+            d.floor_time_spread_h.map_or(
+                "— (not every battery on the bus reached a1)".to_string(),
+                |h| format!("{h:.3} h")
+            ),
             d.final_soc_spread
         )?;
+        if !self.timeline.is_empty() {
+            write!(f, "timeline")?;
+            for e in &self.timeline {
+                write!(f, "\n{}", timeline::line(e))?;
+            }
+            writeln!(f)?;
+        }
         write!(f, "non-finite values: {}", self.non_finite_values)?;
         for x in &self.failures {
             write!(f, "\nFAILED: {x}")?;
@@ -1024,8 +1122,11 @@ impl std::fmt::Display for Report {
             for c in &s.crashes {
                 write!(
                     f,
-                    "\n  agent {} (pid {}) crashed at tick {}: {}",
-                    c.battery, c.pid, c.tick, c.how
+                    "\n  {} (pid {}) crashed at tick {}: {}",
+                    self.agent_name(c.battery),
+                    c.pid,
+                    c.tick,
+                    c.how
                 )?;
             }
             if !s.given_up.is_empty() {
@@ -1039,13 +1140,21 @@ impl std::fmt::Display for Report {
                 )?;
             }
         }
-        if let Some(t) = &self.timing {
-            write!(
+        match &self.timing {
+            Some(t) if t.mode == bess_bus::Mode::Lockstep.as_str() => write!(
                 f,
-                "\ntiming ({}): {} ticks in {:.2} s; lateness p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; {} misses, {} overruns ({}); late setpoints {:?}",
+                "\ntiming (lockstep): {} ticks in {:.2} s ({:.0} ticks/s); no deadlines, so no lateness or late setpoints",
+                t.ticks,
+                t.wall_s,
+                t.ticks as f64 / t.wall_s.max(1e-9)
+            )?,
+            Some(t) => write!(
+                f,
+                "\ntiming ({}): {} ticks in {:.2} s; lateness p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; {} misses, {} overruns ({}); late setpoints per battery {:?}",
                 t.mode, t.ticks, t.wall_s, t.lateness_p50_us, t.lateness_p99_us, t.lateness_max_us,
                 t.deadline_misses, t.overruns, t.overrun_policy, t.late_setpoints
-            )?;
+            )?,
+            None => {}
         }
         let external: Vec<String> = self
             .agents

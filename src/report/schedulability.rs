@@ -87,37 +87,56 @@ impl std::fmt::Display for Schedulability {
                 "PARTIAL: {why}; every figure below is of those ticks only"
             )?;
         }
-        writeln!(f, "plant lateness      {}", p(&self.lateness_us))?;
-        let most = self
-            .lateness_histogram
-            .iter()
-            .map(|b| b.ticks)
-            .max()
-            .unwrap_or(1)
-            .max(1);
-        for b in self.lateness_histogram.iter().filter(|b| b.ticks > 0) {
-            let to = b.to_us.map_or("∞".to_string(), |t| format!("{t}"));
-            // A log-scaled bar: a single late tick still shows.
-            let width = ((b.ticks as f64).ln_1p() / (most as f64).ln_1p() * 40.0).ceil() as usize;
+        let lockstep = self.mode == bess_bus::Mode::Lockstep.as_str();
+        if lockstep {
+            // No deadline, so nothing is late: no zeros that read as measurements.
             writeln!(
                 f,
-                "  {:>7}–{:<7} µs {:>9}  {}",
-                b.from_us,
-                to,
-                b.ticks,
-                "#".repeat(width)
+                "deadlines           none (lockstep: the plant ticks as soon as every agent answered): no lateness, overruns or late setpoints"
             )?;
+        } else {
+            writeln!(
+                f,
+                "plant lateness      {}  (bars below log-scaled: one late tick still shows)",
+                p(&self.lateness_us)
+            )?;
+            let most = self
+                .lateness_histogram
+                .iter()
+                .map(|b| b.ticks)
+                .max()
+                .unwrap_or(1)
+                .max(1);
+            for b in self.lateness_histogram.iter().filter(|b| b.ticks > 0) {
+                let to = b.to_us.map_or("∞".to_string(), |t| format!("{t}"));
+                let width =
+                    ((b.ticks as f64).ln_1p() / (most as f64).ln_1p() * 40.0).ceil() as usize;
+                writeln!(
+                    f,
+                    "  {:>7}–{:<7} µs {:>9}  {}",
+                    b.from_us,
+                    to,
+                    b.ticks,
+                    "#".repeat(width)
+                )?;
+            }
         }
         writeln!(f, "plant compute       {}", p(&self.compute_us))?;
         writeln!(f, "plant idle          {}", p(&self.idle_us))?;
-        writeln!(
-            f,
-            "overruns            {} (worst {} periods); deadline-miss rate {:.4} %",
-            self.overruns,
-            self.overrun_max_periods,
-            100.0 * self.miss_rate
-        )?;
-        writeln!(f, "late setpoints      {:?}", self.late_setpoints)?;
+        if !lockstep {
+            writeln!(
+                f,
+                "overruns            {} (worst {} periods); deadline-miss rate {:.4} %",
+                self.overruns,
+                self.overrun_max_periods,
+                100.0 * self.miss_rate
+            )?;
+            writeln!(
+                f,
+                "late setpoints      {:?} (per battery, file order)",
+                self.late_setpoints
+            )?;
+        }
         writeln!(
             f,
             "agent step compute  p99.9 {:.1} µs, worst {:.1} µs (per agent: {})",

@@ -56,7 +56,7 @@ impl Trace {
     }
 
     pub(crate) fn wants(&self, tick: u64) -> bool {
-        tick < self.dense || tick % self.every == 0
+        tick < self.dense || tick.is_multiple_of(self.every)
     }
 
     pub(crate) fn sample(&mut self, o: &Observation, truth: Vec<[f64; 2]>, funnels: &EdgeFunnels) {

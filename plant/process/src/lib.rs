@@ -110,6 +110,10 @@ pub fn run(o: PlantOptions) -> Result<(bess_bus::timing::TimingReport, u8)> {
     let time = v.scenario.time;
     let ns = Namespace::new(o.run_id, n, time.tick_rate_hz)?;
     let ports = Ports::open(&ns, v)?;
+    // The launcher starts the agents once this line says the plant listens, so
+    // that an agent failing at once is told to the plant, which then ends the
+    // start at once instead of waiting out its start-up timeout.
+    println!("bess-plant: ports open, waiting for {n} agents");
     let plant_controls = o.controls.apply("bess-plant");
     let mut agents = Agents {
         latest: vec![None; n],
