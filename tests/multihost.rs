@@ -894,3 +894,123 @@ fn an_external_agent_program_runs_on_its_own_host() {
     hosts.assert_nothing_left(&run_id);
     assert!(common::shm_files_of(&run_id).is_empty());
 }
+
+/// SIGKILLs `bess-hil host b` (its bridge and agents die with it) and reaps it.
+fn kill_host(mut b: common::procs::Reaped) {
+    // SIGKILL to the `bess-hil host` process this test started.
+    bess_bus::process::sys::signal(b.0.id(), bess_bus::process::sys::SIGKILL);
+    let _ = b.0.wait();
+}
+
+/// Host b SIGKILLed mid-run and started again: the plant took b's batteries out
+/// as lost, the restarted host's bridge reconnects, its agents announce
+/// themselves and rejoin through the funnel-restart handshake, the funnels hold
+/// after the rejoin, the report and its timeline show the loss and the rejoin,
+/// and nothing is left on either host. Realtime `default` (14 000 ticks at 1 kHz)
+/// and lockstep Case 1 (90 000 ticks: long enough to still be going when b is back).
+#[test]
+fn a_lost_host_started_again_rejoins_the_run() {
+    let Some(_one) = hosts_test() else {
+        return;
+    };
+    for (mode, scenario, ticks) in [
+        ("realtime", "default", 14_000u64),
+        ("lockstep", "case1-event", 90_000),
+    ] {
+        rejoin_after_loss(mode, scenario, ticks);
+    }
+}
+
+fn rejoin_after_loss(mode: &str, scenario: &str, ticks: u64) {
+    let out = Scratch::new(&format!("multihost-rejoin-{mode}"));
+    let run_id = format!("mhrejoin{}{}", &mode[..1], std::process::id());
+    let hosts = Hosts::new(&format!("bmr{}", &mode[..1]), 2);
+    let host_b = || {
+        let (b, lines) = spawn_lines(
+            hosts
+                .command(1, env!("CARGO_BIN_EXE_bess-hil"))
+                .args(["host", "b", "--hosts"])
+                .arg(two_hosts_file())
+                .args(["--scenario", scenario, "--run-id", &run_id, "--mode", mode]),
+        );
+        address_after(&lines, "ready on tcp/");
+        b
+    };
+    let b = host_b();
+    let (run, b2_status) = std::thread::scope(|s| {
+        let a = s.spawn(|| {
+            hosts
+                .command(0, env!("CARGO_BIN_EXE_bess-hil"))
+                .args(["run", scenario, "--mode", mode, "--hosts"])
+                .arg(two_hosts_file())
+                .args(["--ticks", &ticks.to_string(), "--run-id", &run_id, "--out"])
+                .arg(&*out)
+                .output()
+                .expect("bess-hil run on host a")
+        });
+        std::thread::sleep(Duration::from_secs(4));
+        kill_host(b);
+        std::thread::sleep(Duration::from_millis(500));
+        let mut b2 = host_b();
+        let run = a.join().expect("run thread");
+        (run, wait_exit(&mut b2, Duration::from_secs(60)))
+    });
+    let said = format!(
+        "{}{}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let report = json(&out.join("report.json"));
+    let sup = &report["supervision"];
+    let lost: Vec<u64> = sup["crashes"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default()
+        .iter()
+        .filter(|c| {
+            c["how"]
+                .as_str()
+                .is_some_and(|h| h.contains("host was lost"))
+        })
+        .filter_map(|c| c["battery"].as_u64())
+        .collect();
+    assert_eq!(lost, [3, 4], "{mode}: {sup}\n{said}");
+    let mut rejoined: Vec<u64> = sup["restarts"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default()
+        .iter()
+        .filter_map(|r| r[0].as_u64())
+        .collect();
+    rejoined.sort_unstable();
+    assert_eq!(
+        rejoined,
+        [3, 4],
+        "{mode}: b's batteries rejoined: {sup}\n{said}"
+    );
+    // The timeline has each loss and the tick its battery came back.
+    let timeline = report["timeline"].as_array().cloned().unwrap_or_default();
+    let mut back = Vec::new();
+    for id in [3, 4] {
+        let crash = timeline
+            .iter()
+            .find(|e| e["action"] == "crashed" && e["battery"] == id)
+            .unwrap_or_else(|| panic!("{mode}: no loss of battery {id}: {timeline:?}"));
+        let (at, rejoin) = (crash["tick"].as_u64(), crash["rejoin_tick"].as_u64());
+        assert!(rejoin.is_some(), "{mode}: {crash}");
+        back.push((id, at, rejoin));
+    }
+    assert_eq!(report["ticks"], ticks, "{mode}: the run went on to its end");
+    // The funnels hold over the whole run, the rejoined edges' included.
+    common::assert_funnel_held_json(&report);
+    assert!(
+        b2_status.success(),
+        "{mode}: the restarted host b ended cleanly: {b2_status}"
+    );
+    // A fault of the rig all the same: exit 8, naming the lost host's batteries.
+    assert_eq!(run.status.code(), Some(8), "{mode}: {said}");
+    println!("{mode}: host b lost and started again; (battery, lost at, back at) {back:?}");
+    hosts.assert_nothing_left(&run_id);
+    assert!(common::shm_files_of(&run_id).is_empty());
+    assert!(common::pids_of(&run_id, &["bess-agent", "bess-bridge", "bess-plant"]).is_empty());
+}

@@ -111,7 +111,7 @@ impl Claim {
             LockError::Held(h) => fail(
                 exit::ERROR,
                 format!(
-                    "{} is in use by run {} ({}); choose another --out (or none: each run gets out/RUN_ID)",
+                    "{} is in use by run {}: {}; choose another --out (or none: each run gets out/RUN_ID)",
                     out.display(),
                     h.as_ref().map_or("?", |h| h.run_id.as_str()),
                     h.as_ref().map_or("another process".into(), Holder::describe)
@@ -176,7 +176,12 @@ fn describe_file(p: &Path) -> String {
                 .ok()
                 .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
                 .map_or("?".into(), |d| bess_bus::owner::utc(d.as_secs()));
-            format!("{name}: {:.1} MB, {when}", m.len() as f64 / 1e6)
+            let size = if m.len() < 1_000_000 {
+                format!("{:.1} kB", m.len() as f64 / 1e3)
+            } else {
+                format!("{:.1} MB", m.len() as f64 / 1e6)
+            };
+            format!("{name}: {size}, {when}")
         }
         Err(_) => name,
     }

@@ -406,6 +406,15 @@ impl Inward {
         Ok(())
     }
 
+    /// Host `name`'s token is there (again): should it go, that is a new loss.
+    fn host_back(&mut self, name: &str) {
+        if let Some(x) = self.placement.index_of(name) {
+            if self.gone.remove(&x) {
+                eprintln!("bess-bridge: host {name} is back; its agents rejoin as they announce themselves");
+            }
+        }
+    }
+
     /// Host `name` went before the run's stop: each of its agents is told to the
     /// plant as crashed, on the port the other launchers' notices come by.
     fn host_lost(&mut self, name: &str) -> Result<()> {
@@ -606,10 +615,16 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
                     continue;
                 };
                 if let Ok(Some(s)) = watch.recv_timeout(Duration::from_millis(50)) {
-                    let lost = s.kind() == zenoh::sample::SampleKind::Delete && !ending.stopped();
-                    if let Some(n) = host_of_token(s.key_expr().as_str()).filter(|_| lost) {
-                        let mut i = inward.lock().unwrap_or_else(|e| e.into_inner());
-                        i.host_lost(n)?;
+                    let Some(n) = host_of_token(s.key_expr().as_str()) else {
+                        continue;
+                    };
+                    let mut i = inward.lock().unwrap_or_else(|e| e.into_inner());
+                    match s.kind() {
+                        zenoh::sample::SampleKind::Delete if !ending.stopped() => i.host_lost(n)?,
+                        // A host started again (`bess-hil host` after a loss): its
+                        // agents rejoin as newcomers, and a later loss is told again.
+                        zenoh::sample::SampleKind::Put => i.host_back(n),
+                        _ => {}
                     }
                 }
             }
