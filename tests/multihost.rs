@@ -547,16 +547,7 @@ fn a_killed_bridge_loses_its_hosts_agents_and_says_so() {
         .as_array()
         .cloned()
         .unwrap_or_default();
-    let lost: Vec<u64> = crashes
-        .iter()
-        .filter(|c| {
-            c["how"]
-                .as_str()
-                .is_some_and(|h| h.contains("host was lost"))
-        })
-        .filter_map(|c| c["battery"].as_u64())
-        .collect();
-    assert_eq!(lost, [3, 4], "{crashes:?}\n{said}");
+    assert_eq!(lost_with_host(&report), [3, 4], "{crashes:?}\n{said}");
     let deaths = serde_json::to_string(&crashes).unwrap_or_default();
     assert_eq!(report["ticks"], 10_000, "the run went on with host a");
     // A fault of the rig: exit 8, and the report's failures say which batteries.
@@ -895,6 +886,22 @@ fn an_external_agent_program_runs_on_its_own_host() {
     assert!(common::shm_files_of(&run_id).is_empty());
 }
 
+/// The batteries a report's crashes say were lost with their host.
+fn lost_with_host(report: &serde_json::Value) -> Vec<u64> {
+    report["supervision"]["crashes"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default()
+        .iter()
+        .filter(|c| {
+            c["how"]
+                .as_str()
+                .is_some_and(|h| h.contains("host was lost"))
+        })
+        .filter_map(|c| c["battery"].as_u64())
+        .collect()
+}
+
 /// SIGKILLs `bess-hil host b` (its bridge and agents die with it) and reaps it.
 fn kill_host(mut b: common::procs::Reaped) {
     // SIGKILL to the `bess-hil host` process this test started.
@@ -962,19 +969,7 @@ fn rejoin_after_loss(mode: &str, scenario: &str, ticks: u64) {
     );
     let report = json(&out.join("report.json"));
     let sup = &report["supervision"];
-    let lost: Vec<u64> = sup["crashes"]
-        .as_array()
-        .cloned()
-        .unwrap_or_default()
-        .iter()
-        .filter(|c| {
-            c["how"]
-                .as_str()
-                .is_some_and(|h| h.contains("host was lost"))
-        })
-        .filter_map(|c| c["battery"].as_u64())
-        .collect();
-    assert_eq!(lost, [3, 4], "{mode}: {sup}\n{said}");
+    assert_eq!(lost_with_host(&report), [3, 4], "{mode}: {sup}\n{said}");
     let mut rejoined: Vec<u64> = sup["restarts"]
         .as_array()
         .cloned()

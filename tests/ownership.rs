@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::procs::Reaped;
+use common::procs::{Launcher, Reaped};
 use common::{pids_of, processes_of, shm_files_of, text, Scratch};
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
@@ -15,31 +15,6 @@ use std::time::{Duration, Instant};
 fn bess_hil() -> Command {
     common::ensure_built();
     Command::new(env!("CARGO_BIN_EXE_bess-hil"))
-}
-
-/// A `bess-hil run` in the background; if the test ends before it does (a failed
-/// assertion), it gets SIGTERM, which stops its whole run within a second.
-struct Launcher(Option<std::process::Child>);
-impl Launcher {
-    fn pid(&self) -> u32 {
-        self.0.as_ref().map_or(0, |c| c.id())
-    }
-    fn finish(mut self) -> Output {
-        self.0
-            .take()
-            .expect("running")
-            .wait_with_output()
-            .expect("wait")
-    }
-}
-impl Drop for Launcher {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.0.take() {
-            // SIGTERM to the launcher this test started.
-            bess_bus::process::sys::signal(c.id(), bess_bus::process::sys::SIGTERM);
-            let _ = c.wait();
-        }
-    }
 }
 
 /// `bess-hil run default ARGS` in the background, once its plant and 4 agents run.
@@ -62,18 +37,6 @@ fn start(run_id: &str, args: &[&str]) -> Launcher {
         "run {run_id} did not come up"
     );
     launcher
-}
-
-fn finish(l: Launcher) -> Output {
-    l.finish()
-}
-
-/// SIGKILLs a launcher this test started and reaps it.
-fn kill_launcher(mut l: Launcher) {
-    if let Some(mut c) = l.0.take() {
-        sigkill(c.id());
-        let _ = c.wait();
-    }
 }
 
 fn report(dir: &Path) -> serde_json::Value {
@@ -154,7 +117,7 @@ fn a_second_run_with_a_taken_id_is_refused_and_the_first_keeps_everything() {
     assert!(!db.exists(), "the refused run created its folder");
     let gone: Vec<&String> = before.iter().filter(|f| !Path::new(f).exists()).collect();
     assert!(gone.is_empty(), "the refused run removed {gone:?}");
-    let out = finish(first);
+    let out = first.finish();
     assert_complete_and_clean(&out, &da, &id, false);
     assert_eq!(report(&da)["ticks"], 6000);
 }
@@ -178,7 +141,7 @@ fn a_folder_in_use_is_refused_and_a_finished_log_is_not_overwritten_silently() {
     assert_eq!(second.status.code(), Some(2), "{err}");
     assert!(err.contains(&format!("is in use by run {ia}")), "{err}");
     assert!(shm_files_of(&ib).is_empty(), "{:?}", shm_files_of(&ib));
-    let out = finish(first);
+    let out = first.finish();
     assert_complete_and_clean(&out, &dir, &ia, false);
     let log = std::fs::read(dir.join("run.mcap")).expect("the first log");
     // A third run on the finished folder is refused, naming what is there ...
@@ -252,7 +215,7 @@ fn a_sigkilled_launchers_files_are_reclaimed_and_a_live_run_keeps_all_of_its_own
         &killed,
         &["--ticks", "30000", "--out", dk.to_str().unwrap_or("")],
     );
-    kill_launcher(k);
+    k.kill();
     wait_gone(&killed);
     let left = shm_files_of(&killed);
     println!("a SIGKILLed launcher left {} files", left.len());
@@ -294,7 +257,7 @@ fn a_sigkilled_launchers_files_are_reclaimed_and_a_live_run_keeps_all_of_its_own
         &again,
         &["--ticks", "30000", "--out", dk2.to_str().unwrap_or("")],
     );
-    kill_launcher(k2);
+    k2.kill();
     wait_gone(&again);
     assert!(!shm_files_of(&again).is_empty());
     let dn = Scratch::new("ownnext");
@@ -318,7 +281,7 @@ fn a_sigkilled_launchers_files_are_reclaimed_and_a_live_run_keeps_all_of_its_own
         lost.is_empty(),
         "the next run removed the live run's {lost:?}"
     );
-    let out = finish(l);
+    let out = l.finish();
     assert_complete_and_clean(&out, &dl, &live, true);
 }
 
@@ -353,7 +316,7 @@ fn a_sigkilled_live_observer_leaves_nothing_behind_once_the_run_ends() {
     }
     sigkill(live.0.id());
     let _ = live.0.wait();
-    let out = finish(run);
+    let out = run.finish();
     assert_complete_and_clean(&out, &dir, &id, true);
     assert!(pids_of(&id, &["bess-live"]).is_empty());
 }
@@ -433,7 +396,7 @@ fn every_way_a_run_ends_has_a_verdict_line_with_its_files_and_exit_code() {
     bess_bus::process::sys::signal(recorder, bess_bus::process::sys::SIGSTOP);
     std::thread::sleep(Duration::from_secs(2));
     bess_bus::process::sys::signal(recorder, bess_bus::process::sys::SIGCONT);
-    let o = finish(run);
+    let o = run.finish();
     let v = verdict_of(&text(&o.stderr));
     println!("{v}");
     assert_eq!(o.status.code(), Some(7), "{v}");
@@ -452,7 +415,7 @@ fn every_way_a_run_ends_has_a_verdict_line_with_its_files_and_exit_code() {
     std::thread::sleep(Duration::from_secs(1));
     // SIGINT to the launcher this test started.
     bess_bus::process::sys::signal(run.pid(), bess_bus::process::sys::SIGINT);
-    let o = finish(run);
+    let o = run.finish();
     let v = verdict_of(&text(&o.stderr));
     println!("{v}");
     assert_eq!(o.status.code(), Some(5), "{v}");
@@ -486,6 +449,16 @@ fn every_way_a_run_ends_has_a_verdict_line_with_its_files_and_exit_code() {
         !out.contains("estimator"),
         "an empty report was printed: {out}"
     );
+}
+
+/// `bess-hil check FILE` run from `cwd`.
+fn check_in(file: &Path, cwd: &Path) -> Output {
+    bess_hil()
+        .arg("check")
+        .arg(file)
+        .current_dir(cwd)
+        .output()
+        .expect("check")
 }
 
 #[test]
@@ -548,12 +521,7 @@ fn agent_programs_are_named_when_missing_and_found_next_to_their_scenario() {
     std::fs::write(dir.join("relative.toml"), with_agent).expect("scenario");
     let elsewhere = Scratch::new("relagent-cwd");
     std::fs::create_dir_all(&*elsewhere).expect("cwd");
-    let check = bess_hil()
-        .args(["check"])
-        .arg(dir.join("relative.toml"))
-        .current_dir(&*elsewhere)
-        .output()
-        .expect("check");
+    let check = check_in(&dir.join("relative.toml"), &elsewhere);
     assert_eq!(check.status.code(), Some(0), "{}", text(&check.stderr));
     assert!(
         !text(&check.stderr).contains("warning"),
@@ -589,12 +557,7 @@ fn agent_programs_are_named_when_missing_and_found_next_to_their_scenario() {
         1,
     );
     std::fs::write(dir.join("missing.toml"), broken).expect("scenario");
-    let check = bess_hil()
-        .args(["check"])
-        .arg(dir.join("missing.toml"))
-        .current_dir(&*elsewhere)
-        .output()
-        .expect("check");
+    let check = check_in(&dir.join("missing.toml"), &elsewhere);
     let err = text(&check.stderr);
     assert_eq!(check.status.code(), Some(2), "{err}");
     assert!(
@@ -608,12 +571,7 @@ fn agent_programs_are_named_when_missing_and_found_next_to_their_scenario() {
         1,
     );
     std::fs::write(dir.join("csv.toml"), csv).expect("scenario");
-    let check = bess_hil()
-        .args(["check"])
-        .arg(dir.join("csv.toml"))
-        .current_dir(&*elsewhere)
-        .output()
-        .expect("check");
+    let check = check_in(&dir.join("csv.toml"), &elsewhere);
     let err = text(&check.stderr);
     assert_eq!(check.status.code(), Some(2), "{err}");
     assert!(

@@ -6,9 +6,10 @@
 
 mod common;
 
+use common::procs::Launcher;
 use common::{agent_pid, out_dir, pids_of, processes_of, shm_files_of, text, Scratch};
 use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 fn bess_hil(args: &[&str]) -> Output {
@@ -18,28 +19,6 @@ fn bess_hil(args: &[&str]) -> Output {
 fn report(dir: &Path) -> serde_json::Value {
     let s = std::fs::read_to_string(dir.join("report.json")).expect("report.json");
     serde_json::from_str(&s).expect("valid JSON")
-}
-
-/// A `bess-hil run` in the background. If the test ends before it does (a failed
-/// assertion), it gets SIGTERM, which stops its whole run within a second.
-struct Launcher(Option<Child>);
-impl Launcher {
-    fn finish(mut self) -> Output {
-        self.0
-            .take()
-            .expect("running")
-            .wait_with_output()
-            .expect("wait")
-    }
-}
-impl Drop for Launcher {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.0.take() {
-            // SIGTERM to the launcher this test started.
-            bess_bus::process::sys::signal(c.id(), bess_bus::process::sys::SIGTERM);
-            let _ = c.wait();
-        }
-    }
 }
 
 /// Starts `bess-hil run SCENARIO ARGS` in the background and waits for `agents`

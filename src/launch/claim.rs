@@ -37,8 +37,9 @@ pub struct Claim {
     pub out: PathBuf,
     /// Dead runs' files removed before this claim.
     pub reclaimed: Vec<bess_bus::reclaim::Leftover>,
-    id_lock: OwnerLock,
-    out_lock: OwnerLock,
+    /// Held for as long as the claim lives; their drop removes the lock files.
+    _id_lock: OwnerLock,
+    _out_lock: OwnerLock,
 }
 
 impl Claim {
@@ -94,17 +95,7 @@ impl Claim {
         out: PathBuf,
         reclaimed: Vec<bess_bus::reclaim::Leftover>,
     ) -> Result<Claim> {
-        let id_lock = bess_bus::own_run_id(&run_id, r.what, r.scenario, Some(&out))
-            .map_err(|e| match e {
-                LockError::Held(h) => fail(
-                    exit::ERROR,
-                    format!(
-                        "run id {run_id} is in use by {}; choose another --run-id (or none: one is made up)",
-                        h.map_or("another process".into(), |h| h.describe())
-                    ),
-                ),
-                e => anyhow!(e).context(format!("taking run id {run_id}")),
-            })?;
+        let id_lock = own_run_id(&run_id, r.what, r.scenario, Some(&out))?;
         std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
         let me = Holder::me(r.what, &run_id, r.scenario, Some(&out));
         let out_lock = OwnerLock::take(&out.join(run_dir::OWNER), &me).map_err(|e| match e {
@@ -138,33 +129,53 @@ impl Claim {
             run_id,
             out,
             reclaimed,
-            id_lock,
-            out_lock,
+            _id_lock: id_lock,
+            _out_lock: out_lock,
         })
     }
 
-    /// The two owner files this claim holds (a test checks they go with it).
-    pub fn lock_files(&self) -> [&Path; 2] {
-        [self.id_lock.path(), self.out_lock.path()]
-    }
-
-    /// One line on what was reclaimed, if anything.
+    /// One line on what was reclaimed before this claim, if anything.
     pub fn reclaimed_note(&self) -> Option<String> {
-        if self.reclaimed.is_empty() {
-            return None;
-        }
-        let files: usize = self.reclaimed.iter().map(|l| l.files.len()).sum();
-        let bytes: u64 = self.reclaimed.iter().map(|l| l.bytes).sum();
-        let ids: Vec<&str> = self.reclaimed.iter().map(|l| l.run_id.as_str()).collect();
-        Some(format!(
-            "reclaimed {files} files ({:.1} MB) that dead runs left: {}",
-            bytes as f64 / 1e6,
-            ids.join(", ")
-        ))
+        reclaimed_note(&self.reclaimed)
     }
 }
 
-/// "run.mcap (74.8 MB, 2026-12-23 23:50:02 UTC)".
+/// Takes run `run_id`'s owner lock on this host for this process (`what`:
+/// `bess-hil run`, `bess-hil host b`); a live holder is refused by name (exit 2).
+pub fn own_run_id(
+    run_id: &str,
+    what: &str,
+    scenario: &str,
+    out: Option<&Path>,
+) -> Result<OwnerLock> {
+    bess_bus::own_run_id(run_id, what, scenario, out).map_err(|e| match e {
+        LockError::Held(h) => fail(
+            exit::ERROR,
+            format!(
+                "run id {run_id} is in use by {}; choose another --run-id (or none: one is made up)",
+                h.as_ref().map_or("another process".into(), Holder::describe)
+            ),
+        ),
+        e => anyhow!(e).context(format!("taking run id {run_id}")),
+    })
+}
+
+/// One line on what dead runs left and was reclaimed, if anything.
+pub fn reclaimed_note(taken: &[bess_bus::reclaim::Leftover]) -> Option<String> {
+    if taken.is_empty() {
+        return None;
+    }
+    let files: usize = taken.iter().map(|l| l.files.len()).sum();
+    let bytes: u64 = taken.iter().map(|l| l.bytes).sum();
+    let ids: Vec<&str> = taken.iter().map(|l| l.run_id.as_str()).collect();
+    Some(format!(
+        "reclaimed {files} files ({:.1} MB) that dead runs left: {}",
+        bytes as f64 / 1e6,
+        ids.join(", ")
+    ))
+}
+
+/// "run.mcap: 74.8 MB, 2026-12-23 23:50:02 UTC".
 fn describe_file(p: &Path) -> String {
     let name = p
         .file_name()

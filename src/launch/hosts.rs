@@ -137,24 +137,10 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
     // This host's part of the run is this process's: what dead runs left here
     // goes first, and a second `bess-hil host` with the id is refused.
     let who = format!("bess-hil host {name}");
-    let reclaimed = bess_bus::reclaim::reclaim(false, &who);
-    if !reclaimed.is_empty() {
-        let ids: Vec<&str> = reclaimed.iter().map(|l| l.run_id.as_str()).collect();
-        eprintln!(
-            "note: reclaimed what dead runs left on this host: {}",
-            ids.join(", ")
-        );
+    if let Some(note) = super::claim::reclaimed_note(&bess_bus::reclaim::reclaim(false, &who)) {
+        eprintln!("note: {note}");
     }
-    let _owner = bess_bus::own_run_id(&run_id, &who, scenario, None).map_err(|e| match e {
-        bess_bus::owner::LockError::Held(holder) => fail(
-            exit::ERROR,
-            format!(
-                "run id {run_id} is in use on this host by {}",
-                holder.map_or("another process".into(), |h| h.describe())
-            ),
-        ),
-        e => anyhow!(e).context(format!("taking run id {run_id}")),
-    })?;
+    let _owner = super::claim::own_run_id(&run_id, &who, scenario, None)?;
     sys::catch_stop_signals();
     let agent_bin = sibling("bess-agent")?;
     h.check_programs(agent_programs, me)?;

@@ -25,6 +25,40 @@ impl Drop for Reaped {
     }
 }
 
+/// A `bess-hil run` in the background. If the test ends before it does (a failed
+/// assertion), it gets SIGTERM, which stops its whole run within a second.
+pub struct Launcher(pub Option<Child>);
+impl Launcher {
+    pub fn pid(&self) -> u32 {
+        self.0.as_ref().map_or(0, |c| c.id())
+    }
+    /// Waits for its end and takes its output.
+    pub fn finish(mut self) -> std::process::Output {
+        self.0
+            .take()
+            .expect("running")
+            .wait_with_output()
+            .expect("wait")
+    }
+    /// SIGKILL (it gets no chance to clean up) and reap.
+    pub fn kill(mut self) {
+        if let Some(mut c) = self.0.take() {
+            // SIGKILL to the launcher this test started.
+            bess_bus::process::sys::signal(c.id(), bess_bus::process::sys::SIGKILL);
+            let _ = c.wait();
+        }
+    }
+}
+impl Drop for Launcher {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.0.take() {
+            // SIGTERM to the launcher this test started.
+            bess_bus::process::sys::signal(c.id(), bess_bus::process::sys::SIGTERM);
+            let _ = c.wait();
+        }
+    }
+}
+
 /// Spawns a process with its stdout read line by line in a thread; the lines
 /// arrive on the receiver (and are echoed, for the test's log).
 pub fn spawn_lines(c: &mut Command) -> (Reaped, mpsc::Receiver<String>) {
