@@ -47,6 +47,17 @@ fn check_prints_the_graph_summary() {
 }
 
 #[test]
+fn a_scenario_where_the_live_address_goes_is_recognised() {
+    let out = bess_hil(&["run", "--live", "default"]);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("\"default\" is a scenario, not an address: did you mean `bess-hil run default --live`?"),
+        "{err}"
+    );
+}
+
+#[test]
 fn bad_scenario_fails_with_the_field_named_and_no_backtrace() {
     let dir = std::env::temp_dir().join(format!("bess-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");

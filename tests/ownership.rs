@@ -197,6 +197,34 @@ fn a_folder_in_use_is_refused_and_a_finished_log_is_not_overwritten_silently() {
     }
     let latest = std::fs::read_link(cwd.join("out/latest")).expect("out/latest");
     assert_eq!(latest, Path::new(&ids[1]));
+    // `replay report` and `timing` without a file read the newest run's, and say so.
+    for cmd in [&["replay", "report"][..], &["timing"][..]] {
+        let o = bess_hil()
+            .args(cmd)
+            .current_dir(&*cwd)
+            .output()
+            .expect("offline");
+        let err = text(&o.stderr);
+        assert_eq!(o.status.code(), Some(0), "{cmd:?}: {err}");
+        assert!(
+            err.contains(&format!(
+                "reading the newest run's, out/latest → {}",
+                ids[1]
+            )),
+            "{cmd:?}: {err}"
+        );
+    }
+    let o = bess_hil()
+        .arg("timing")
+        .current_dir(db_cwd(&cwd))
+        .output()
+        .expect("timing");
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("no log named, and no out/latest here"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -321,6 +349,13 @@ fn a_sigkilled_live_observer_leaves_nothing_behind_once_the_run_ends() {
     assert!(pids_of(&id, &["bess-live"]).is_empty());
 }
 
+/// An empty folder inside `cwd` (no out/latest in it).
+fn db_cwd(cwd: &Path) -> std::path::PathBuf {
+    let d = cwd.join("empty");
+    std::fs::create_dir_all(&d).expect("empty folder");
+    d
+}
+
 /// The verdict block of a run's stderr: from its `verdict:` line on.
 fn verdict_of(err: &str) -> String {
     err.find("verdict:")
@@ -352,7 +387,8 @@ fn every_way_a_run_ends_has_a_verdict_line_with_its_files_and_exit_code() {
     assert!(v.contains("report.json"), "{v}");
     assert!(
         v.contains(&format!(
-            "next:  bess-hil replay plot {}",
+            "next:  {} replay plot {}",
+            env!("CARGO_BIN_EXE_bess-hil"),
             d.join("run.mcap").display()
         )),
         "{v}"
@@ -383,7 +419,13 @@ fn every_way_a_run_ends_has_a_verdict_line_with_its_files_and_exit_code() {
         v.contains("exit 6 (timing gate missed)") && v.contains("run.mcap ("),
         "{v}"
     );
-    assert!(v.contains("next:  bess-hil replay report"), "{v}");
+    assert!(
+        v.contains(&format!(
+            "next:  {} replay report",
+            env!("CARGO_BIN_EXE_bess-hil")
+        )),
+        "{v}"
+    );
     // Partial: the recorder stalled past its queues (SIGSTOP for 2 s of a 1 kHz
     // run): the log has gaps, so the claims cover only part of the run.
     let id = format!("verdictpart{pid}");
@@ -549,6 +591,12 @@ fn agent_programs_are_named_when_missing_and_found_next_to_their_scenario() {
         r["agents"][1]["process"], "python3 shim.py (battery 2)",
         "{}",
         r["agents"]
+    );
+    // Its CPU line names it too, not as bess-agent 2.
+    let cpu = r["timing"]["cpu"].to_string();
+    assert!(
+        cpu.contains("\"python3 shim.py (battery 2)\"") && !cpu.contains("bess-agent 2"),
+        "{cpu}"
     );
     // A missing program and a missing csv load: `check` names each by field.
     let broken = text_in.replacen(

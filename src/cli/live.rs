@@ -20,8 +20,9 @@ pub struct Args {
     /// but 127.0.0.1 exposes every sample of the run, unauthenticated.
     #[arg(long, default_value = bess_live::DEFAULT_ADDR)]
     pub addr: SocketAddr,
-    /// Samples per second per series forwarded (0: every sample).
-    #[arg(long, value_name = "HZ", default_value_t = bess_live::DEFAULT_RATE_HZ)]
+    /// Samples per second per series forwarded (0: every sample); the same flag
+    /// as `bess-hil run --live-rate-hz` (`--rate-hz` is an older spelling of it).
+    #[arg(long = "live-rate-hz", alias = "rate-hz", value_name = "HZ", default_value_t = bess_live::DEFAULT_RATE_HZ)]
     pub rate_hz: f64,
     /// Write the observer's final counters (per channel: received, forwarded,
     /// downsampled, lost; the plant's misses) here as JSON.

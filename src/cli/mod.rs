@@ -186,8 +186,9 @@ pub enum BaselineCommand {
 #[derive(clap::Args)]
 pub struct LogArgs {
     /// The run's .mcap file, its segment files, or a directory holding them. A
-    /// killed, unfinished file is read up to its last complete chunk.
-    #[arg(required = true, value_name = "FILE.mcap")]
+    /// killed, unfinished file is read up to its last complete chunk. Default:
+    /// the newest run's, out/latest (what `bess-hil run` without --out wrote).
+    #[arg(value_name = "FILE.mcap")]
     files: Vec<PathBuf>,
     /// Drop chunks that fail their CRC check instead of refusing the log; the
     /// result is then marked partial (exit 7) and lists what was dropped.
@@ -279,7 +280,28 @@ fn open_log(log: &LogArgs) -> Result<(bess_recorder::Log, Vec<PathBuf>)> {
     let options = bess_recorder::ReadOptions {
         skip_corrupt: log.skip_corrupt,
     };
-    let (l, files) = bess_hil::replay::load_with(&log.files, options)?;
+    let named = if log.files.is_empty() {
+        // The newest run's folder, as `run` left it, said so.
+        let latest = Path::new(bess_bus::run_dir::DEFAULT_PARENT).join(bess_bus::run_dir::LATEST);
+        let target = std::fs::read_link(&latest).map_err(|_| {
+            bess_bus::fail(
+                bess_bus::exit::ERROR,
+                format!(
+                    "no log named, and no {} here (a run without --out makes it): name a run's .mcap file or folder",
+                    latest.display()
+                ),
+            )
+        })?;
+        eprintln!(
+            "note: no log named: reading the newest run's, {} → {}",
+            latest.display(),
+            target.display()
+        );
+        vec![latest]
+    } else {
+        log.files.clone()
+    };
+    let (l, files) = bess_hil::replay::load_with(&named, options)?;
     if let Some(at) = l.truncated_at {
         eprintln!(
             "note: the log ends early (at byte {at} of {}): read up to its last complete record",

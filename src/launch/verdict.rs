@@ -128,14 +128,16 @@ pub fn after_run(
     ));
     let log = out.join(run_dir::LOG);
     if log.exists() {
+        // As the user invoked us (`target/release/bess-hil`), so it can be pasted.
+        let me = std::env::args().next().unwrap_or_else(|| "bess-hil".into());
         let next = if code == exit::OK {
             format!(
-                "bess-hil replay plot {} --out {}",
+                "{me} replay plot {} --out {}",
                 log.display(),
                 out.join("figures").display()
             )
         } else {
-            format!("bess-hil replay report {}", log.display())
+            format!("{me} replay report {}", log.display())
         };
         lines.push(format!("  next:  {next}"));
     }
