@@ -911,8 +911,10 @@ fn kill_host(mut b: common::procs::Reaped) {
 
 /// Host b SIGKILLed mid-run and started again: the plant took b's batteries out
 /// as lost, the restarted host's bridge reconnects, its agents announce
-/// themselves and rejoin through the funnel-restart handshake, the funnels hold
-/// after the rejoin, the report and its timeline show the loss and the rejoin,
+/// themselves and rejoin through the funnel-restart handshake, the rejoined
+/// batteries' edges hold their funnels (the survivors' edge 1–2 is reported: it
+/// goes through the departure without a restart, which the funnel does not
+/// cover), the report and its timeline show the loss and the rejoin,
 /// and nothing is left on either host. Realtime `default` (14 000 ticks at 1 kHz)
 /// and lockstep Case 1 (90 000 ticks: long enough to still be going when b is back).
 #[test]

@@ -65,18 +65,21 @@ fn wait_gone(id: &str) {
 }
 
 /// The run ended with exit 0, a complete report and log, no iceoryx2 warning
-/// (with `killed_peer`: none but the notice iceoryx2 gives when it cleans up a
-/// SIGKILLed peer's node with its default config), and nothing left.
-fn assert_complete_and_clean(out: &Output, dir: &Path, id: &str, killed_peer: bool) {
+/// but one notice: iceoryx2 cleans up any dead node it finds when a node is
+/// made or dropped, and for one whose details are gone (a SIGKILLed process of
+/// this or an earlier run) it falls back to its default config and says
+/// "No config file was loaded" once per process; and nothing left.
+fn assert_complete_and_clean(out: &Output, dir: &Path, id: &str) {
     let err = text(&out.stderr);
     assert_eq!(out.status.code(), Some(0), "{err}");
     let warnings = err
         .lines()
-        .filter(|l| l.contains("[W]"))
-        .filter(|l| !(killed_peer && l.contains("Config::global_config()")))
+        .filter(|l| l.contains("[W]") && !l.contains("\"Config::global_config()\""))
         .count();
     assert!(
-        !err.contains("static storage was already removed") && warnings == 0,
+        !err.contains("static storage was already removed")
+            && !err.contains("corrupted")
+            && warnings == 0,
         "iceoryx2 warnings: {err}"
     );
     let r = report(dir);
@@ -118,7 +121,7 @@ fn a_second_run_with_a_taken_id_is_refused_and_the_first_keeps_everything() {
     let gone: Vec<&String> = before.iter().filter(|f| !Path::new(f).exists()).collect();
     assert!(gone.is_empty(), "the refused run removed {gone:?}");
     let out = first.finish();
-    assert_complete_and_clean(&out, &da, &id, false);
+    assert_complete_and_clean(&out, &da, &id);
     assert_eq!(report(&da)["ticks"], 6000);
 }
 
@@ -142,7 +145,7 @@ fn a_folder_in_use_is_refused_and_a_finished_log_is_not_overwritten_silently() {
     assert!(err.contains(&format!("is in use by run {ia}")), "{err}");
     assert!(shm_files_of(&ib).is_empty(), "{:?}", shm_files_of(&ib));
     let out = first.finish();
-    assert_complete_and_clean(&out, &dir, &ia, false);
+    assert_complete_and_clean(&out, &dir, &ia);
     let log = std::fs::read(dir.join("run.mcap")).expect("the first log");
     // A third run on the finished folder is refused, naming what is there ...
     let third = bess_hil()
@@ -310,7 +313,7 @@ fn a_sigkilled_launchers_files_are_reclaimed_and_a_live_run_keeps_all_of_its_own
         "the next run removed the live run's {lost:?}"
     );
     let out = l.finish();
-    assert_complete_and_clean(&out, &dl, &live, true);
+    assert_complete_and_clean(&out, &dl, &live);
 }
 
 #[test]
@@ -345,7 +348,7 @@ fn a_sigkilled_live_observer_leaves_nothing_behind_once_the_run_ends() {
     sigkill(live.0.id());
     let _ = live.0.wait();
     let out = run.finish();
-    assert_complete_and_clean(&out, &dir, &id, true);
+    assert_complete_and_clean(&out, &dir, &id);
     assert!(pids_of(&id, &["bess-live"]).is_empty());
 }
 
