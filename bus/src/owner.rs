@@ -152,10 +152,6 @@ impl OwnerLock {
         )))
     }
 
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
     /// Takes the lock at `path` only if it is free and its file already exists
     /// (a reclaimer's: it never creates an owner file of its own).
     pub fn take_existing(path: &Path, holder: &Holder) -> Option<OwnerLock> {
