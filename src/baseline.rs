@@ -227,25 +227,25 @@ pub fn flood(
     seconds: f64,
 ) -> Result<u64> {
     use bess_bus::{Header, MeasurementMsg, PlantTickMsg, SetpointMsg, TelemetryMsg};
-    let ns = Namespace::new(run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+    let ns = Namespace::of_run(run_id, v)?;
     let node = ns.node("bench_flood")?;
     let measurements = v
         .ids
         .iter()
-        .map(|&id| ns.measurement_publisher(&node, id))
+        .map(|&id| ns.publisher(&node, Channel::Measurement(id)))
         .collect::<Result<Vec<_>>>()?;
     let setpoints = v
         .ids
         .iter()
-        .map(|_| ns.setpoint_publisher(&node))
+        .map(|_| ns.publisher(&node, Channel::Setpoint))
         .collect::<Result<Vec<_>>>()?;
     let telemetry = v
         .ids
         .iter()
-        .map(|_| ns.telemetry_publisher(&node))
+        .map(|_| ns.publisher(&node, Channel::Telemetry))
         .collect::<Result<Vec<_>>>()?;
-    let ticks_out = ns.plant_tick_publisher(&node)?;
-    let wake = ns.wake_notifier(&node, None)?;
+    let ticks_out = ns.publisher(&node, Channel::PlantTick)?;
+    let wake = ns.wake_notifier(&node, Wake::Plant)?;
     std::thread::sleep(Duration::from_millis(300));
     let period = (1e9 / rate_hz).round() as u64;
     let ticks = (seconds * rate_hz).round() as u64;

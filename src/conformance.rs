@@ -471,7 +471,7 @@ enum Stop {
 /// Starts the program with a contract of a run that has no plant.
 fn alone(o: &Options, v: &ValidScenario, file: &Path, how: Stop) -> Result<Item> {
     let run_id = format!("confalone{}", std::process::id());
-    let ns = Namespace::new(&run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+    let ns = Namespace::of_run(&run_id, v)?;
     let contract = agents::write_contract(v, &ns, o.battery, Mode::Realtime, o.out)?;
     let launch = agents::AgentLaunch {
         battery: o.battery,

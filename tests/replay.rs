@@ -199,10 +199,10 @@ fn a_segmented_realtime_run_replays_verifies_exports_and_plays() {
     // play: republished at 10× onto iceoryx2; a subscriber in this process gets
     // every measurement of battery 1, in about a tenth of the recorded time.
     let v = bess_hil::replay::scenario_of(&log).expect("scenario");
-    let ns = Namespace::new("playt", v.len(), v.scenario.time.tick_rate_hz).expect("namespace");
+    let ns = Namespace::of_run("playt", v).expect("namespace");
     let node = ns.node("test_listener").expect("node");
-    let sub = ns.measurement_subscriber(&node, 1).expect("subscriber");
-    let setpoints = ns.setpoint_subscriber(&node).expect("subscriber");
+    let sub = ns.subscriber(&node, Channel::Measurement(1)).expect("subscriber");
+    let setpoints = ns.subscriber(&node, Channel::Setpoint).expect("subscriber");
     let mut player = std::process::Command::new(env!("CARGO_BIN_EXE_bess-hil"))
         .args([
             "replay",

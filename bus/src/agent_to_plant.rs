@@ -3,34 +3,31 @@
 use crate::header::{has_header, HasHeader, Header};
 use iceoryx2::prelude::*;
 
-/// Agent → plant, every tick (and once with `ready = 1` before tick 0).
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
-)]
-#[repr(C)]
-#[type_name("bess_hil::Setpoint")]
-pub struct SetpointMsg {
-    pub header: Header,
-    /// P_i.
-    pub power: f64,
-    /// P̂_a,i(t_k).
-    pub power_estimate: f64,
-    /// Ê_a,i(t_k).
-    pub soc_estimate: f64,
-    /// max |dh̃/dt| this tick, per estimator.
-    pub h_tilde_rate: [f64; 2],
-    /// Edge messages this agent applied this tick.
-    pub messages_applied: u32,
-    /// The agent's process id (in the ready announcement), so the plant can
-    /// execute `kill` events on the real process.
-    pub pid: u32,
-    pub ready: u8,
-    /// Ready announcement: real-time controls asked for / in force (bit sets of
-    /// `bess_bus::process::controls`).
-    pub controls_requested: u8,
-    pub controls_granted: u8,
-    #[serde(skip)]
-    pub _reserved: [u8; 5],
+crate::message! { "bess_hil::Setpoint", "bess_hil/msg/Setpoint",
+    /// Agent → plant, every tick (and once with `ready = 1` before tick 0).
+    pub struct SetpointMsg {
+        pub header: Header,
+        /// P_i.
+        pub power: f64,
+        /// P̂_a,i(t_k).
+        pub power_estimate: f64,
+        /// Ê_a,i(t_k).
+        pub soc_estimate: f64,
+        /// max |dh̃/dt| this tick, per estimator.
+        pub h_tilde_rate: [f64; 2],
+        /// Edge messages this agent applied this tick.
+        pub messages_applied: u32,
+        /// The agent's process id (in the ready announcement), so the plant can
+        /// execute `kill` events on the real process.
+        pub pid: u32,
+        pub ready: u8,
+        /// Ready announcement: real-time controls asked for / in force (bit sets of
+        /// `bess_bus::process::controls`).
+        pub controls_requested: u8,
+        pub controls_granted: u8,
+        #[serde(skip)]
+        pub _reserved: [u8; 5],
+    }
 }
 
 /// The columns the plant and the metrics need from the setpoints in force at a

@@ -2,24 +2,21 @@
 
 use iceoryx2::prelude::*;
 
-/// Sender, sequence number, the tick and sim time it belongs to, and a
-/// CLOCK_MONOTONIC send stamp (iceoryx2 headers carry no time).
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
-)]
-#[repr(C)]
-#[type_name("bess_hil::Header")]
-pub struct Header {
-    /// Battery id, or [`PLANT_ID`] for the plant.
-    pub sender: u32,
-    #[serde(skip)]
-    pub _reserved: u32,
-    pub seq: u64,
-    pub tick: u64,
-    /// Simulated time of `tick` (hours).
-    pub sim_time: f64,
-    /// CLOCK_MONOTONIC at send, ns.
-    pub send_stamp_ns: u64,
+crate::message! { "bess_hil::Header", "bess_hil/Header",
+    /// Sender, sequence number, the tick and sim time it belongs to, and a
+    /// CLOCK_MONOTONIC send stamp (iceoryx2 headers carry no time).
+    pub struct Header {
+        /// Battery id, or [`PLANT_ID`] for the plant.
+        pub sender: u32,
+        #[serde(skip)]
+        pub _reserved: u32,
+        pub seq: u64,
+        pub tick: u64,
+        /// Simulated time of `tick` (hours).
+        pub sim_time: f64,
+        /// CLOCK_MONOTONIC at send, ns.
+        pub send_stamp_ns: u64,
+    }
 }
 
 /// Sender id of the plant.

@@ -46,7 +46,7 @@ pub mod agent_to_agent;
 pub mod agent_to_observers;
 pub mod agent_to_plant;
 pub mod channel;
-pub mod contract;
+pub mod fields;
 pub mod header;
 pub mod namespace;
 pub mod owner;
@@ -65,7 +65,7 @@ pub use agent_to_observers::{
     AgentEventKind, AgentEventMsg, AppliedRef, TelemetryMsg, APPLIED_PER_SAMPLE,
 };
 pub use agent_to_plant::{setpoint_columns, SetpointColumns, SetpointMsg};
-pub use channel::{edge_readers, Channel, Wake};
+pub use channel::{edge_readers, rows, Channel, Live, Message, Role, Row, Topology, Visit, Wake};
 pub use header::{
     host_launcher_id, is_launcher, is_supervisor, HasHeader, Header, SequenceGaps, BRIDGE_ID,
     LAUNCHER_ID, MAX_HOSTS, PLANT_ID, RECORDER_ID,

@@ -2,10 +2,10 @@
 //! its services, opened with one set of QoS (whoever creates a
 //! service fixes its QoS, so every process must open it identically).
 //!
-//! The channels and their QoS are listed in the crate doc.
+//! The channels and their QoS come from the channel table ([`crate::channel::rows`]).
 
-use crate::channel::{Channel, Wake};
-use crate::*;
+use crate::channel::{Channel, Message, Row, Topology, Visit, Wake};
+
 use anyhow::{anyhow, Context, Result};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -36,26 +36,6 @@ pub fn stall_buffer(tick_rate_hz: f64, per_tick: usize) -> usize {
     (2 * during_stall).max(1024)
 }
 
-/// One publish-subscribe service: its name, the publishers and (own) subscribers it
-/// admits, and how many samples one publisher sends per tick at most.
-struct Service {
-    name: String,
-    publishers: usize,
-    subscribers: usize,
-    per_tick: usize,
-}
-
-impl Service {
-    fn new(channel: Channel, publishers: usize, subscribers: usize, per_tick: usize) -> Service {
-        Service {
-            name: channel.topic(),
-            publishers,
-            subscribers,
-            per_tick,
-        }
-    }
-}
-
 /// The QoS of one service as every process of a run opens it.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Qos {
@@ -78,6 +58,8 @@ pub struct Namespace {
     pub batteries: usize,
     /// Plant rate (sizes subscriber buffers).
     pub tick_rate_hz: f64,
+    /// The batteries and graph the channel table sizes the services by.
+    pub topology: Topology,
     config: Config,
 }
 
@@ -90,6 +72,15 @@ pub fn sanitize_run_id(s: &str) -> String {
 }
 
 impl Namespace {
+    /// The namespace of run `run_id` of scenario `v`.
+    pub fn of_run(run_id: &str, v: &bess_config::ValidScenario) -> Result<Namespace> {
+        let mut ns = Namespace::new(run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+        ns.topology = Topology::of(v);
+        Ok(ns)
+    }
+
+    /// A namespace sized for `batteries` batteries `1..=batteries` without a graph
+    /// (benchmarks, ping-pongs and liveness checks: no edge services).
     pub fn new(run_id: &str, batteries: usize, tick_rate_hz: f64) -> Result<Namespace> {
         let run_id = sanitize_run_id(run_id);
         if run_id.is_empty() {
@@ -104,10 +95,12 @@ impl Namespace {
             .defaults
             .publish_subscribe
             .subscriber_expired_connection_buffer = 4;
+        let ids: Vec<u32> = (1..=batteries as u32).collect();
         Ok(Namespace {
             run_id,
             batteries,
             tick_rate_hz,
+            topology: Topology::new(ids, vec![Vec::new(); batteries]),
             config,
         })
     }
@@ -148,62 +141,89 @@ impl Namespace {
         self.batteries + 4 + OBSERVERS
     }
 
-    /// The QoS every process opens the services an agent touches with, for a run
-    /// of `v` (the agent contract's table; all have history 0 and safe overflow).
-    pub fn agent_qos(&self, v: &bess_config::ValidScenario, id: u32) -> Vec<Qos> {
-        let pubsub = |s: Service| Qos {
-            service: s.name,
-            kind: "publish-subscribe",
-            publishers: s.publishers,
-            subscribers: s.subscribers + OBSERVERS,
-            max_nodes: self.max_nodes(),
-            buffer: stall_buffer(self.tick_rate_hz, s.per_tick),
-        };
-        let event = |name: String, notifiers: usize| Qos {
-            service: name,
-            kind: "event",
-            publishers: notifiers + OBSERVERS,
-            subscribers: 1 + OBSERVERS,
-            max_nodes: self.max_nodes(),
-            buffer: 0,
-        };
-        let mut out = vec![
-            pubsub(self.measurement(id)),
-            event(wake_name(Some(id), self.batteries).0, 1),
-            pubsub(self.setpoint()),
-            event(wake_name(None, self.batteries).0, self.batteries),
-            pubsub(self.edge(id, crate::edge_readers(v, id))),
-        ];
-        let peers = v
-            .index_of(id)
-            .map(|i| v.graph.neighbours(i).to_vec())
-            .unwrap_or_default();
-        for j in peers {
-            let p = v.ids[j];
-            out.push(pubsub(self.edge(p, crate::edge_readers(v, p))));
+    /// The QoS every process opens the services an agent touches with (the agent
+    /// contract's table; all have history 0 and safe overflow), in table order.
+    pub fn agent_qos(&self, id: u32) -> Vec<Qos> {
+        struct Collect<'a>(&'a Namespace, u32, Vec<Qos>);
+        impl Visit for Collect<'_> {
+            type Error = std::convert::Infallible;
+            fn row<T: Message>(&mut self, row: Row) -> std::result::Result<(), Self::Error> {
+                let ns = self.0;
+                if row.touches_agent(&ns.topology, self.1) {
+                    self.2.push(Qos {
+                        service: row.channel.topic(),
+                        kind: "publish-subscribe",
+                        publishers: row.publishers,
+                        subscribers: row.readers + OBSERVERS,
+                        max_nodes: ns.max_nodes(),
+                        buffer: stall_buffer(ns.tick_rate_hz, row.per_tick),
+                    });
+                    if let Some(wake) = row.wakes.filter(|w| *w == Wake::Plant || *w == Wake::Agent(self.1)) {
+                        self.2.push(Qos {
+                            service: wake.topic(),
+                            kind: "event",
+                            publishers: ns.notifiers(wake) + OBSERVERS,
+                            subscribers: 1 + OBSERVERS,
+                            max_nodes: ns.max_nodes(),
+                            buffer: 0,
+                        });
+                    }
+                }
+                Ok(())
+            }
         }
-        out.push(pubsub(self.agent_event()));
-        out.push(pubsub(self.telemetry()));
-        out
+        let mut c = Collect(self, id, Vec::new());
+        let _ = self.rows(&mut c);
+        c.2
     }
 
-    fn pubsub<S: Flavour, T: std::fmt::Debug + ZeroCopySend + 'static>(
+    /// Visits the channel table ([`crate::channel::rows`]) sized for this run.
+    pub fn rows<V: Visit>(&self, v: &mut V) -> std::result::Result<(), V::Error> {
+        crate::channel::rows(&self.topology, v)
+    }
+
+    /// The row of `channel` in this run's table, checked to carry `T`.
+    pub fn row_of<T: Message>(&self, channel: Channel) -> Result<Row> {
+        struct Find(Channel, Option<Row>, Option<&'static str>);
+        impl Visit for Find {
+            type Error = std::convert::Infallible;
+            fn row<U: Message>(&mut self, row: Row) -> std::result::Result<(), Self::Error> {
+                if row.channel == self.0 {
+                    self.1 = Some(row);
+                    self.2 = Some(U::IPC_TYPE_NAME);
+                }
+                Ok(())
+            }
+        }
+        let mut f = Find(channel, None, None);
+        let _ = self.rows(&mut f);
+        match (f.1, f.2) {
+            (Some(row), Some(name)) if name == T::IPC_TYPE_NAME => Ok(row),
+            (Some(_), Some(name)) => Err(anyhow!(
+                "{channel} carries {name}, not {}",
+                T::IPC_TYPE_NAME
+            )),
+            _ => Err(anyhow!("{channel} is no channel of this run")),
+        }
+    }
+
+    /// The service of one row, opened (or created) with the QoS every process uses.
+    pub fn service<T: Message, S: Flavour>(
         &self,
         node: &Node<S>,
-        name: &str,
-        publishers: usize,
-        subscribers: usize,
-        per_tick: usize,
+        row: &Row,
     ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>> {
+        let name = row.channel.topic();
         let service: ServiceName = name
+            .as_str()
             .try_into()
             .map_err(|e| anyhow!("service name {name}: {e:?}"))?;
         node.service_builder(&service)
             .publish_subscribe::<T>()
-            .max_publishers(publishers)
-            .max_subscribers(subscribers + OBSERVERS)
+            .max_publishers(row.publishers)
+            .max_subscribers(row.readers + OBSERVERS)
             .max_nodes(self.max_nodes())
-            .subscriber_max_buffer_size(stall_buffer(self.tick_rate_hz, per_tick))
+            .subscriber_max_buffer_size(stall_buffer(self.tick_rate_hz, row.per_tick))
             .history_size(0)
             // Overwrite the oldest on overflow: a stalled or killed reader never
             // blocks a writer (RetryUntilDelivered without overflow would).
@@ -212,227 +232,90 @@ impl Namespace {
             .map_err(|e| anyhow!("opening service {name}: {e:?}"))
     }
 
+    /// A publisher on `channel`, which must carry `T`.
+    pub fn publisher<T: Message, S: Flavour>(
+        &self,
+        node: &Node<S>,
+        channel: Channel,
+    ) -> Result<Publisher<S, T, ()>> {
+        let row = self.row_of::<T>(channel)?;
+        self.row_publisher(node, &row)
+    }
+
+    /// A subscriber on `channel`, which must carry `T`.
+    pub fn subscriber<T: Message, S: Flavour>(
+        &self,
+        node: &Node<S>,
+        channel: Channel,
+    ) -> Result<Subscriber<S, T, ()>> {
+        let row = self.row_of::<T>(channel)?;
+        self.row_subscriber(node, &row)
+    }
+
+    /// A publisher on the service of `row` (a table consumer's [`Visit`]).
+    pub fn row_publisher<T: Message, S: Flavour>(
+        &self,
+        node: &Node<S>,
+        row: &Row,
+    ) -> Result<Publisher<S, T, ()>> {
+        self.service::<T, S>(node, row)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| anyhow!("{}: {e:?}", row.channel))
+    }
+
+    /// A subscriber on the service of `row` (a table consumer's [`Visit`]).
+    pub fn row_subscriber<T: Message, S: Flavour>(
+        &self,
+        node: &Node<S>,
+        row: &Row,
+    ) -> Result<Subscriber<S, T, ()>> {
+        self.service::<T, S>(node, row)?
+            .subscriber_builder()
+            .buffer_size(stall_buffer(self.tick_rate_hz, row.per_tick))
+            .create()
+            .map_err(|e| anyhow!("{}: {e:?}", row.channel))
+    }
+
+    /// Who may notify `wake`: the plant wakes an agent; every agent the plant.
+    fn notifiers(&self, wake: Wake) -> usize {
+        match wake {
+            Wake::Agent(_) => 1,
+            Wake::Plant => self.batteries,
+        }
+    }
+
     fn event<S: Flavour>(
         &self,
         node: &Node<S>,
-        name: &str,
-        notifiers: usize,
+        wake: Wake,
     ) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>> {
+        let name = wake.topic();
         let service: ServiceName = name
+            .as_str()
             .try_into()
             .map_err(|e| anyhow!("service name {name}: {e:?}"))?;
         node.service_builder(&service)
             .event()
-            .max_notifiers(notifiers + OBSERVERS)
+            .max_notifiers(self.notifiers(wake) + OBSERVERS)
             .max_listeners(1 + OBSERVERS)
             .max_nodes(self.max_nodes())
             .open_or_create()
             .map_err(|e| anyhow!("opening event service {name}: {e:?}"))
     }
 
-    fn publisher<S: Flavour, T: std::fmt::Debug + ZeroCopySend + 'static>(
-        &self,
-        node: &Node<S>,
-        s: Service,
-    ) -> Result<Publisher<S, T, ()>> {
-        self.pubsub::<S, T>(node, &s.name, s.publishers, s.subscribers, s.per_tick)?
-            .publisher_builder()
-            .create()
-            .map_err(|e| anyhow!("{}: {e:?}", s.name))
-    }
-
-    fn subscriber<S: Flavour, T: std::fmt::Debug + ZeroCopySend + 'static>(
-        &self,
-        node: &Node<S>,
-        s: Service,
-    ) -> Result<Subscriber<S, T, ()>> {
-        self.pubsub::<S, T>(node, &s.name, s.publishers, s.subscribers, s.per_tick)?
-            .subscriber_builder()
-            .buffer_size(stall_buffer(self.tick_rate_hz, s.per_tick))
-            .create()
-            .map_err(|e| anyhow!("{}: {e:?}", s.name))
-    }
-
-    /// Plant → agent `id`, one per tick.
-    fn measurement(&self, id: u32) -> Service {
-        Service::new(Channel::Measurement(id), 1, 1, 1)
-    }
-    /// Every agent → plant, one per agent and tick.
-    fn setpoint(&self) -> Service {
-        Service::new(Channel::Setpoint, self.batteries, 1, 1)
-    }
-    /// Agent `id` → its neighbours (`readers`: [`crate::edge_readers`]);
-    /// at most a request and a reply per estimator and edge per tick.
-    fn edge(&self, id: u32, readers: usize) -> Service {
-        Service::new(Channel::Edge(id), 1, readers, 4 * readers.max(1))
-    }
-    fn agent_event(&self) -> Service {
-        Service::new(Channel::AgentEvent, self.batteries, 1, 4)
-    }
-    fn telemetry(&self) -> Service {
-        Service::new(Channel::Telemetry, self.batteries, 0, 4)
-    }
-    fn plant_tick(&self) -> Service {
-        Service::new(Channel::PlantTick, 1, 0, 1)
-    }
-    fn recorder_status(&self) -> Service {
-        Service::new(Channel::RecorderStatus, 1, 0, 1)
-    }
-    /// At most one a drain pass, which takes at least one plant tick.
-    fn recorder_progress(&self) -> Service {
-        Service::new(Channel::RecorderProgress, 1, 1, 1)
-    }
-    pub fn recorder_progress_publisher<S: Flavour>(
-        &self,
-        node: &Node<S>,
-    ) -> Result<Publisher<S, RecorderProgressMsg, ()>> {
-        self.publisher(node, self.recorder_progress())
-    }
-    pub fn recorder_progress_subscriber<S: Flavour>(
-        &self,
-        node: &Node<S>,
-    ) -> Result<Subscriber<S, RecorderProgressMsg, ()>> {
-        self.subscriber(node, self.recorder_progress())
-    }
-    /// The launcher, the plant and a bridge (the other hosts' launchers' notices,
-    /// a host that went away) publish; the plant, the launcher and a bridge (the
-    /// plant's requests to other hosts) read, and observers. Rare.
-    fn supervision(&self) -> Service {
-        Service::new(Channel::Supervision, 3, 3, 4)
-    }
-    pub fn supervision_publisher<S: Flavour>(
-        &self,
-        node: &Node<S>,
-    ) -> Result<Publisher<S, SupervisionMsg, ()>> {
-        self.publisher(node, self.supervision())
-    }
-    pub fn supervision_subscriber<S: Flavour>(
-        &self,
-        node: &Node<S>,
-    ) -> Result<Subscriber<S, SupervisionMsg, ()>> {
-        self.subscriber(node, self.supervision())
-    }
-
-    pub fn measurement_publisher<S: Flavour>(
-        &self,
-        node: &Node<S>,
-        id: u32,
-    ) -> Result<Publisher<S, MeasurementMsg, ()>> {
-        self.publisher(node, self.measurement(id))
-    }
-    pub fn measurement_subscriber<S: Flavour>(
-        &self,
-        node: &Node<S>,
-        id: u32,
-    ) -> Result<Subscriber<S, MeasurementMsg, ()>> {
-        self.subscriber(node, self.measurement(id))
-    }
-    pub fn setpoint_publisher<S: Flavour>(
-        &self,
-        node: &Node<S>,
-    ) -> Result<Publisher<S, SetpointMsg, ()>> {
-        self.publisher(node, self.setpoint())
-    }
-    pub fn setpoint_subscriber<S: Flavour>(
-        &self,
-        node: &Node<S>,
-    ) -> Result<Subscriber<S, SetpointMsg, ()>> {
-        self.subscriber(node, self.setpoint())
-    }
-    /// `readers`: [`crate::edge_readers`] of the sender.
-    pub fn edge_publisher<S: Flavour>(
-        &self,
-        node: &Node<S>,
-        id: u32,
-        readers: usize,
-    ) -> Result<Publisher<S, EdgeMsg, ()>> {
-        self.publisher(node, self.edge(id, readers))
-    }
-    pub fn edge_subscriber<S: Flavour>(
-        &self,
-        node: &Node<S>,
-        id: u32,
-        readers: usize,
-    ) -> Result<Subscriber<S, EdgeMsg, ()>> {
-        self.subscriber(node, self.edge(id, readers))
-    }
-    pub fn event_publisher<S: Flavour>(
-        &self,
-        node: &Node<S>,
-    ) -> Result<Publisher<S, AgentEventMsg, ()>> {
-        self.publisher(node, self.agent_event())
-    }
-    pub fn event_subscriber<S: Flavour>(
-        &self,
-        node: &Node<S>,
-    ) -> Result<Subscriber<S, AgentEventMsg, ()>> {
-        self.subscriber(node, self.agent_event())
-    }
-    pub fn telemetry_publisher<S: Flavour>(
-        &self,
-        node: &Node<S>,
-    ) -> Result<Publisher<S, TelemetryMsg, ()>> {
-        self.publisher(node, self.telemetry())
-    }
-    pub fn telemetry_subscriber<S: Flavour>(
-        &self,
-        node: &Node<S>,
-    ) -> Result<Subscriber<S, TelemetryMsg, ()>> {
-        self.subscriber(node, self.telemetry())
-    }
-    pub fn plant_tick_publisher<S: Flavour>(
-        &self,
-        node: &Node<S>,
-    ) -> Result<Publisher<S, PlantTickMsg, ()>> {
-        self.publisher(node, self.plant_tick())
-    }
-    pub fn plant_tick_subscriber<S: Flavour>(
-        &self,
-        node: &Node<S>,
-    ) -> Result<Subscriber<S, PlantTickMsg, ()>> {
-        self.subscriber(node, self.plant_tick())
-    }
-    pub fn recorder_status_publisher<S: Flavour>(
-        &self,
-        node: &Node<S>,
-    ) -> Result<Publisher<S, RecorderStatusMsg, ()>> {
-        self.publisher(node, self.recorder_status())
-    }
-    pub fn recorder_status_subscriber<S: Flavour>(
-        &self,
-        node: &Node<S>,
-    ) -> Result<Subscriber<S, RecorderStatusMsg, ()>> {
-        self.subscriber(node, self.recorder_status())
-    }
-    /// `target`: a battery id, or `None` for the plant's wake-up.
-    pub fn wake_notifier<S: Flavour>(
-        &self,
-        node: &Node<S>,
-        target: Option<u32>,
-    ) -> Result<Notifier<S>> {
-        let (name, notifiers) = wake_name(target, self.batteries);
-        self.event(node, &name, notifiers)?
+    pub fn wake_notifier<S: Flavour>(&self, node: &Node<S>, wake: Wake) -> Result<Notifier<S>> {
+        self.event(node, wake)?
             .notifier_builder()
             .create()
-            .map_err(|e| anyhow!("{name}: {e:?}"))
+            .map_err(|e| anyhow!("{}: {e:?}", wake.topic()))
     }
-    pub fn wake_listener<S: Flavour>(
-        &self,
-        node: &Node<S>,
-        target: Option<u32>,
-    ) -> Result<Listener<S>> {
-        let (name, notifiers) = wake_name(target, self.batteries);
-        self.event(node, &name, notifiers)?
+
+    pub fn wake_listener<S: Flavour>(&self, node: &Node<S>, wake: Wake) -> Result<Listener<S>> {
+        self.event(node, wake)?
             .listener_builder()
             .create()
-            .map_err(|e| anyhow!("{name}: {e:?}"))
-    }
-}
-
-fn wake_name(target: Option<u32>, batteries: usize) -> (String, usize) {
-    match target {
-        Some(id) => (Wake::Agent(id).topic(), 1),
-        None => (Wake::Plant.topic(), batteries),
+            .map_err(|e| anyhow!("{}: {e:?}", wake.topic()))
     }
 }
 

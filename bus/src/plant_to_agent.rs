@@ -7,38 +7,23 @@ use iceoryx2::prelude::*;
 /// where the agent's driver decodes it.
 pub use bess_config::graph::{all_links_up, link_bit};
 
-/// Plant → one agent, every tick: its measurement and the state of its links.
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
-)]
-#[repr(C)]
-#[type_name("bess_hil::Measurement")]
-pub struct MeasurementMsg {
-    pub header: Header,
-    pub soc: f64,
-    pub load: f64,
-    /// D_a, only for the node baseline's leader (else 0).
-    pub average_load: f64,
-    /// Bit `p − 1` set ⇔ the link to neighbour `p` carries traffic this tick
-    /// ([`link_bit`]).
-    pub links_up: u64,
-    pub connected: u8,
-    /// 1: the run is over; the agent answers nothing and exits.
-    pub stop: u8,
-    #[serde(skip)]
-    pub _reserved: [u8; 6],
+crate::message! { "bess_hil::Measurement", "bess_hil/msg/Measurement",
+    /// Plant → one agent, every tick: its measurement and the state of its links.
+    pub struct MeasurementMsg {
+        pub header: Header,
+        pub soc: f64,
+        pub load: f64,
+        /// D_a, only for the node baseline's leader (else 0).
+        pub average_load: f64,
+        /// Bit `p − 1` set ⇔ the link to neighbour `p` carries traffic this tick
+        /// ([`link_bit`]).
+        pub links_up: u64,
+        pub connected: u8,
+        /// 1: the run is over; the agent answers nothing and exits.
+        pub stop: u8,
+        #[serde(skip)]
+        pub _reserved: [u8; 6],
+    }
 }
 
 has_header!(MeasurementMsg);
-
-impl MeasurementMsg {
-    /// What the agent's step takes from it.
-    pub fn measurement(&self) -> bess_agent::Measurement {
-        bess_agent::Measurement {
-            soc: self.soc,
-            load: self.load,
-            connected: self.connected != 0,
-            average_load: self.average_load,
-        }
-    }
-}

@@ -18,37 +18,34 @@ pub enum InForce {
     AtOrBefore(u64),
 }
 
-/// Plant → observers, every tick: the tick's timing and which setpoint each agent
-/// had in force when the plant integrated eq. (1), so a replay of a realtime run
-/// applies exactly what the plant applied.
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
-)]
-#[repr(C)]
-#[type_name("bess_hil::PlantTick")]
-pub struct PlantTickMsg {
-    pub header: Header,
-    /// The tick's absolute deadline (CLOCK_MONOTONIC ns; 0 in lockstep).
-    pub deadline_ns: u64,
-    /// Wake-up minus deadline, ns (0 in lockstep).
-    pub lateness_ns: u64,
-    /// Plant work of the tick (wake-up to sleep), ns.
-    pub compute_ns: u64,
-    /// Time left before the deadline when the plant went to sleep, ns.
-    pub idle_ns: u64,
-    /// Whole periods the wake-up was late by (> 0: an overrun).
-    pub overrun_periods: u64,
-    /// Largest measurement send → setpoint received by the plant, over the agents
-    /// that answered this tick, ns (lockstep only; 0 in realtime).
-    pub chain_max_ns: u64,
-    /// Live agents whose setpoint for this tick was not there at the deadline.
-    pub late_setpoints: u32,
-    /// Agents with a setpoint of this very tick.
-    pub fresh_setpoints: u32,
-    /// Per battery index (0–31, 32–63): ticks since the setpoint in force was
-    /// computed, saturating at 254; [`NO_SETPOINT`] if none was in force.
-    pub in_force_age: [u8; 32],
-    pub in_force_age_hi: [u8; 32],
+crate::message! { "bess_hil::PlantTick", "bess_hil/msg/PlantTick",
+    /// Plant → observers, every tick: the tick's timing and which setpoint each agent
+    /// had in force when the plant integrated eq. (1), so a replay of a realtime run
+    /// applies exactly what the plant applied.
+    pub struct PlantTickMsg {
+        pub header: Header,
+        /// The tick's absolute deadline (CLOCK_MONOTONIC ns; 0 in lockstep).
+        pub deadline_ns: u64,
+        /// Wake-up minus deadline, ns (0 in lockstep).
+        pub lateness_ns: u64,
+        /// Plant work of the tick (wake-up to sleep), ns.
+        pub compute_ns: u64,
+        /// Time left before the deadline when the plant went to sleep, ns.
+        pub idle_ns: u64,
+        /// Whole periods the wake-up was late by (> 0: an overrun).
+        pub overrun_periods: u64,
+        /// Largest measurement send → setpoint received by the plant, over the agents
+        /// that answered this tick, ns (lockstep only; 0 in realtime).
+        pub chain_max_ns: u64,
+        /// Live agents whose setpoint for this tick was not there at the deadline.
+        pub late_setpoints: u32,
+        /// Agents with a setpoint of this very tick.
+        pub fresh_setpoints: u32,
+        /// Per battery index (0–31, 32–63): ticks since the setpoint in force was
+        /// computed, saturating at 254; [`NO_SETPOINT`] if none was in force.
+        pub in_force_age: [u8; 32],
+        pub in_force_age_hi: [u8; 32],
+    }
 }
 
 impl PlantTickMsg {

@@ -47,9 +47,9 @@ pub fn run_files(dir: &Path) -> Vec<PathBuf> {
 /// Log metadata and attachment keys.
 pub mod log_keys {
     /// Metadata: the file was rewritten by `recover` from one that ended early.
-    pub use bess_recorder::RECOVERED;
+    pub const RECOVERED: &str = "recovered";
     /// Metadata: how the run was started (mode, policy, rate, …).
-    pub use bess_recorder::RUN_INFO;
+    pub const RUN_INFO: &str = "run_info";
     /// Metadata: the recorder's counters per channel.
     pub const RECORDER_STATS: &str = "recorder_stats";
     /// Metadata: the plant's timing, as `plant_timing_json`.

@@ -39,32 +39,29 @@ crate::kind_codes!(
     KillRequested,
 );
 
-/// Launcher → plant (+ observers): an agent process crashed, was respawned, or is
-/// given up; plant → observers: the tick at which it took the battery out or back
-/// in (a replay applies exactly these), and its requests to start or kill an
-/// agent (to the launcher of the agent's host). Header sender: a launcher
-/// ([`LAUNCHER_ID`], or another host's [`crate::host_launcher_id`]), a bridge
-/// ([`crate::BRIDGE_ID`]: a host was lost) or [`PLANT_ID`]; the header's tick is
-/// the plant's tick (0 from a launcher or a bridge).
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
-)]
-#[repr(C)]
-#[type_name("bess_hil::Supervision")]
-pub struct SupervisionMsg {
-    pub header: Header,
-    pub battery: u32,
-    /// The agent process it is about.
-    pub pid: u32,
-    /// A [`SupervisionKind`].
-    pub kind: u8,
-    #[serde(skip)]
-    pub _reserved: [u8; 3],
-    /// How the process ended: its exit code (`signal == 0`) or the signal.
-    pub exit_code: u32,
-    pub signal: u32,
-    #[serde(skip)]
-    pub _reserved2: u32,
+crate::message! { "bess_hil::Supervision", "bess_hil/msg/Supervision",
+    /// Launcher → plant (+ observers): an agent process crashed, was respawned, or is
+    /// given up; plant → observers: the tick at which it took the battery out or back
+    /// in (a replay applies exactly these), and its requests to start or kill an
+    /// agent (to the launcher of the agent's host). Header sender: a launcher
+    /// ([`LAUNCHER_ID`], or another host's [`crate::host_launcher_id`]), a bridge
+    /// ([`crate::BRIDGE_ID`]: a host was lost) or [`PLANT_ID`]; the header's tick is
+    /// the plant's tick (0 from a launcher or a bridge).
+    pub struct SupervisionMsg {
+        pub header: Header,
+        pub battery: u32,
+        /// The agent process it is about.
+        pub pid: u32,
+        /// A [`SupervisionKind`].
+        pub kind: u8,
+        #[serde(skip)]
+        pub _reserved: [u8; 3],
+        /// How the process ended: its exit code (`signal == 0`) or the signal.
+        pub exit_code: u32,
+        pub signal: u32,
+        #[serde(skip)]
+        pub _reserved2: u32,
+    }
 }
 
 /// [`SupervisionMsg::exit_code`] of a crash a bridge reports: the agent's host

@@ -14,6 +14,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod bus_log;
 mod reader;
 mod scan;
 mod schema;
@@ -23,7 +24,10 @@ mod writer;
 pub use reader::{ChannelInfo, Log, LoggedMessage, RECOVERED, RUN_INFO};
 pub use scan::{CorruptChunk, ReadOptions};
 pub use schema::{decode_with_schema, encode, Field, FieldType, Ros2Message, Value};
-pub use segments::{segment_path, SegmentPolicy, SegmentedWriter};
+pub use bus_log::messages;
+pub use segments::{
+    segment_path, SegmentArgs, SegmentPolicy, SegmentedWriter, LOG_BYTES_PER_AGENT_TICK,
+};
 pub use writer::{LogWriter, WriterOptions};
 
 use thiserror::Error;

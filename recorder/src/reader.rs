@@ -62,12 +62,9 @@ pub struct Log {
     pub chunks: u64,
 }
 
-/// The metadata record written before the first message of every segment.
-pub const RUN_INFO: &str = "run_info";
+pub use bess_bus::run_dir::log_keys::RUN_INFO;
 
-/// The metadata record [`Log::mark_recovered`] adds: the file is complete, but
-/// rewritten from one that ended early, so what it holds ends early too.
-pub const RECOVERED: &str = "recovered";
+pub use bess_bus::run_dir::log_keys::RECOVERED;
 
 impl Log {
     /// Reads a file, failing on a corrupt chunk (see [`Log::read_with`]).

@@ -1,89 +1,12 @@
-//! ros2msg schemas generated from a field list, CDR encoding, and a small
-//! schema-driven CDR decoder used to test schema text against the Rust types field
+//! CDR encoding of what the log's ros2msg schemas describe (the schemas and
+//! field lists are the bus's, `bess_bus::fields`), and a small schema-driven CDR
+//! decoder used to test schema text against the Rust types field
 //! by field (CDR carries no names: a swapped field would swap values silently).
 
 use crate::RecorderError;
 use serde::Serialize;
 
-/// A primitive or nested field type of a ros2msg schema.
-#[derive(Debug, Clone, Copy)]
-pub enum FieldType {
-    U8,
-    U32,
-    U64,
-    F64,
-    /// A fixed-size array of a primitive.
-    Array(&'static FieldType, usize),
-    /// A nested message (its fields, its full ros2 name).
-    Nested(&'static str, fn() -> Vec<Field>),
-}
-
-/// A nested message type: its ros2 name and its field list.
-type NestedType = (&'static str, fn() -> Vec<Field>);
-
-/// One field: name and type, in declaration (= serialisation) order.
-#[derive(Debug, Clone, Copy)]
-pub struct Field {
-    pub name: &'static str,
-    pub ty: FieldType,
-}
-
-impl FieldType {
-    fn ros_name(&self) -> String {
-        match self {
-            FieldType::U8 => "uint8".into(),
-            FieldType::U32 => "uint32".into(),
-            FieldType::U64 => "uint64".into(),
-            FieldType::F64 => "float64".into(),
-            FieldType::Array(t, n) => format!("{}[{n}]", t.ros_name()),
-            FieldType::Nested(name, _) => name.to_string(),
-        }
-    }
-}
-
-/// A message that can be recorded: its ros2 type name (`pkg/msg/Name`) and fields.
-pub trait Ros2Message: Serialize {
-    const TYPE_NAME: &'static str;
-    fn fields() -> Vec<Field>;
-
-    /// The ros2msg schema text, with nested types appended after `===` separators
-    /// as MCAP's ros2msg profile expects.
-    fn schema() -> String {
-        let mut out = lines(&Self::fields());
-        let mut nested: Vec<NestedType> = Vec::new();
-        collect_nested(&Self::fields(), &mut nested);
-        for (name, fields) in nested {
-            out.push_str(&format!(
-                "{}\nMSG: {name}\n{}",
-                "=".repeat(80),
-                lines(&fields())
-            ));
-        }
-        out
-    }
-}
-
-fn lines(fields: &[Field]) -> String {
-    fields
-        .iter()
-        .map(|f| format!("{} {}\n", f.ty.ros_name(), f.name))
-        .collect()
-}
-
-fn collect_nested(fields: &[Field], out: &mut Vec<NestedType>) {
-    for f in fields {
-        let mut t = f.ty;
-        while let FieldType::Array(inner, _) = t {
-            t = *inner;
-        }
-        if let FieldType::Nested(name, sub) = t {
-            if !out.iter().any(|(n, _)| *n == name) {
-                out.push((name, sub));
-                collect_nested(&sub(), out);
-            }
-        }
-    }
-}
+pub use bess_bus::fields::{Field, FieldType, Ros2Message};
 
 /// CDR (little endian, encapsulation header included) of a message.
 pub fn encode<T: Serialize>(msg: &T) -> Result<Vec<u8>, RecorderError> {

@@ -195,6 +195,42 @@ impl SegmentedWriter {
     }
 }
 
+/// When the recorder starts a new file (`bess-hil run` and `bess-recorder` flags).
+#[derive(Debug, Clone, Copy, Default, clap::Args)]
+pub struct SegmentArgs {
+    /// Start a new segment file after this many seconds of recording.
+    #[arg(long, value_name = "SECONDS")]
+    pub segment_s: Option<f64>,
+    /// Start a new segment file once the current one reaches this many MB.
+    #[arg(long, value_name = "MB")]
+    pub segment_mb: Option<f64>,
+}
+
+impl SegmentArgs {
+    pub fn policy(&self) -> SegmentPolicy {
+        SegmentPolicy {
+            max_duration_ns: self.segment_s.map(|s| (s.max(0.1) * 1e9) as u64),
+            max_bytes: self.segment_mb.map(|mb| (mb.max(0.01) * 1e6) as u64),
+        }
+    }
+    /// The same, as command-line flags for a child process.
+    pub fn flags(&self) -> Vec<String> {
+        let mut f = Vec::new();
+        if let Some(s) = self.segment_s {
+            f.extend(["--segment-s".to_string(), s.to_string()]);
+        }
+        if let Some(mb) = self.segment_mb {
+            f.extend(["--segment-mb".to_string(), mb.to_string()]);
+        }
+        f
+    }
+}
+
+/// Log bytes per agent and tick, compressed: lockstep Case 1 wrote 74.9 MB for
+/// 90 000 ticks of 4 agents (208 B) when this was set, rounded up; sizes the
+/// free-space check before a recorded run.
+pub const LOG_BYTES_PER_AGENT_TICK: u64 = 220;
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -89,7 +89,7 @@ pub fn replay(what: ReplayCommand) -> Result<()> {
             let still_used = bess_hil::replay::scenario_of(&l)
                 .ok()
                 .and_then(|v| {
-                    bess_bus::Namespace::new(&run_id, v.len(), v.scenario.time.tick_rate_hz).ok()
+                    bess_bus::Namespace::of_run(&run_id, v).ok()
                 })
                 .is_some_and(|ns| ns.has_live_nodes());
             if !still_used {

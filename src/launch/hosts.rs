@@ -158,7 +158,7 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
     }
     // This host's launcher port: the plant's kill and start requests come in
     // through the bridge, crash, respawn and give-up notices go back.
-    let ns = bess_bus::Namespace::new(&run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+    let ns = bess_bus::Namespace::of_run(&run_id, v)?;
     // This host's external programs get their contract file, as on the plant's.
     let contracts = launches
         .iter()

@@ -511,7 +511,7 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
     for w in agents::check_programs(&here)? {
         eprintln!("warning: {w}");
     }
-    let ns = bess_bus::Namespace::new(&run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+    let ns = bess_bus::Namespace::of_run(&run_id, v)?;
     // External programs get a contract file: what to open, with which QoS.
     let contracts = launches
         .iter()

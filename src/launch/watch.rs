@@ -55,8 +55,8 @@ pub(super) fn launcher_ports(
     ns: &bess_bus::Namespace,
 ) -> Result<(iceoryx2::node::Node<bess_bus::Ipc>, SupervisionPorts)> {
     let node = ns.node("bess_launcher")?;
-    let notices = ns.supervision_publisher(&node)?;
-    let requests = ns.supervision_subscriber(&node)?;
+    let notices = ns.publisher(&node, Channel::Supervision)?;
+    let requests = ns.subscriber(&node, Channel::Supervision)?;
     Ok((node, (notices, requests)))
 }
 

@@ -43,7 +43,7 @@ pub struct PlayStats {
 /// Publishes the log; returns what it did.
 pub fn play(log: &Log, o: &PlayOptions) -> Result<PlayStats> {
     let v = scenario_of(log)?;
-    let ns = Namespace::new(o.run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+    let ns = Namespace::of_run(o.run_id, v)?;
     let node = ns.node("bess_play")?;
     let mut measurements: HashMap<u32, MeasurementPort> = HashMap::new();
     let mut edges: HashMap<u32, Publisher<Ipc, EdgeMsg, ()>> = HashMap::new();
@@ -51,20 +51,20 @@ pub fn play(log: &Log, o: &PlayOptions) -> Result<PlayStats> {
         measurements.insert(
             id,
             (
-                ns.measurement_publisher(&node, id)?,
-                ns.wake_notifier(&node, Some(id))?,
+                ns.publisher(&node, Channel::Measurement(id))?,
+                ns.wake_notifier(&node, Wake::Agent(id))?,
             ),
         );
         if !o.exclude.contains(&id) {
-            edges.insert(id, ns.edge_publisher(&node, id, edge_readers(&v, id))?);
+            edges.insert(id, ns.publisher(&node, Channel::Edge(id))?);
         }
     }
-    let setpoints = ns.setpoint_publisher(&node)?;
-    let plant_wake = ns.wake_notifier(&node, None)?;
-    let events = ns.event_publisher(&node)?;
-    let telemetry = ns.telemetry_publisher(&node)?;
-    let ticks = ns.plant_tick_publisher(&node)?;
-    let status = ns.recorder_status_publisher(&node)?;
+    let setpoints = ns.publisher(&node, Channel::Setpoint)?;
+    let plant_wake = ns.wake_notifier(&node, Wake::Plant)?;
+    let events = ns.publisher(&node, Channel::AgentEvent)?;
+    let telemetry = ns.publisher(&node, Channel::Telemetry)?;
+    let ticks = ns.publisher(&node, Channel::PlantTick)?;
+    let status = ns.publisher(&node, Channel::RecorderStatus)?;
     std::thread::sleep(o.lead_in);
 
     let first = log.messages.first().map_or(0, |m| m.log_time);

@@ -9,10 +9,11 @@
 
 use anyhow::{Context, Result};
 use bess_agent::{AgentConfig, EdgeMessage, StepDriver};
+use bess_agent_wire::{AgentEventWire, EdgeWire, MeasurementWire};
 use bess_bus::process::controls::Controls;
 use bess_bus::{
-    self as ipc, edge_readers, exit, AgentEventMsg, AppliedRef, EdgeMsg, Header, MeasurementMsg,
-    Mode, Namespace, SetpointMsg, TelemetryMsg, APPLIED_PER_SAMPLE,
+    self as ipc, exit, AgentEventMsg, AppliedRef, Channel, EdgeMsg, Header, MeasurementMsg,
+    Mode, Namespace, SetpointMsg, TelemetryMsg, Wake, APPLIED_PER_SAMPLE,
 };
 use bess_config::ValidScenario;
 use std::time::{Duration, Instant};
@@ -34,20 +35,20 @@ pub fn run(o: AgentOptions) -> Result<u8> {
         AgentConfig::from_scenario(v, o.id).with_context(|| format!("battery {}", o.id))?;
     let neighbours = config.neighbours.clone();
     let mut driver = StepDriver::new(config);
-    let ns = Namespace::new(o.run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+    let ns = Namespace::of_run(o.run_id, v)?;
     let node = ns.node(&format!("bess_agent_{}", o.id))?;
-    let measurements = ns.measurement_subscriber(&node, o.id)?;
-    let wake = ns.wake_listener(&node, Some(o.id))?;
-    let setpoints = ns.setpoint_publisher(&node)?;
-    let events = ns.event_publisher(&node)?;
-    let plant = ns.wake_notifier(&node, None)?;
-    let edges_out = ns.edge_publisher(&node, o.id, edge_readers(v, o.id))?;
-    let telemetry = ns.telemetry_publisher(&node)?;
+    let measurements = ns.subscriber::<MeasurementMsg, _>(&node, Channel::Measurement(o.id))?;
+    let wake = ns.wake_listener(&node, Wake::Agent(o.id))?;
+    let setpoints = ns.publisher(&node, Channel::Setpoint)?;
+    let events = ns.publisher(&node, Channel::AgentEvent)?;
+    let plant = ns.wake_notifier(&node, Wake::Plant)?;
+    let edges_out = ns.publisher(&node, Channel::Edge(o.id))?;
+    let telemetry = ns.publisher(&node, Channel::Telemetry)?;
     let in_force = o.controls.apply(&format!("bess-agent {}", o.id));
     let mut applied: Vec<AppliedRef> = Vec::new();
     let edges_in = neighbours
         .iter()
-        .map(|&p| ns.edge_subscriber(&node, p, edge_readers(v, p)))
+        .map(|&p| ns.subscriber::<EdgeMsg, _>(&node, Channel::Edge(p)))
         .collect::<Result<Vec<_>>>()?;
 
     // One sequence per service, so a reader can count gaps (lost samples).

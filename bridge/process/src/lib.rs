@@ -459,7 +459,7 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
         .get(me)
         .map(|h| h.name.clone())
         .ok_or_else(|| anyhow!("no host {me} in the placement"))?;
-    let ns = Namespace::new(o.run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+    let ns = Namespace::of_run(o.run_id, v)?;
     let set = route_set(v, p);
     let peers: Vec<usize> = if me == p.plant {
         (0..p.hosts.len()).filter(|&x| x != me).collect()

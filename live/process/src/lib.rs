@@ -174,14 +174,14 @@ impl Observed {
                 .ids
                 .iter()
                 .map(|&id| {
-                    let sub = ns.measurement_subscriber(node, id)?;
+                    let sub = ns.subscriber(node, Channel::Measurement(id))?;
                     Forwarded::open(ctx, Channel::Measurement(id), sub, rate, true)
                 })
                 .collect::<Result<Vec<_>>>()?,
             setpoints: Forwarded::open(
                 ctx,
                 Channel::Setpoint,
-                ns.setpoint_subscriber(node)?,
+                ns.subscriber(node, Channel::Setpoint)?,
                 rate,
                 true,
             )?,
@@ -189,42 +189,42 @@ impl Observed {
                 .ids
                 .iter()
                 .map(|&id| {
-                    let sub = ns.edge_subscriber(node, id, edge_readers(v, id))?;
+                    let sub = ns.subscriber(node, Channel::Edge(id))?;
                     Forwarded::open(ctx, Channel::Edge(id), sub, rate, true)
                 })
                 .collect::<Result<Vec<_>>>()?,
             events: Forwarded::open(
                 ctx,
                 Channel::AgentEvent,
-                ns.event_subscriber(node)?,
+                ns.subscriber(node, Channel::AgentEvent)?,
                 rate,
                 false,
             )?,
             telemetry: Forwarded::open(
                 ctx,
                 Channel::Telemetry,
-                ns.telemetry_subscriber(node)?,
+                ns.subscriber(node, Channel::Telemetry)?,
                 rate,
                 true,
             )?,
             ticks: Forwarded::open(
                 ctx,
                 Channel::PlantTick,
-                ns.plant_tick_subscriber(node)?,
+                ns.subscriber(node, Channel::PlantTick)?,
                 rate,
                 true,
             )?,
             supervision: Forwarded::open(
                 ctx,
                 Channel::Supervision,
-                ns.supervision_subscriber(node)?,
+                ns.subscriber(node, Channel::Supervision)?,
                 rate,
                 false,
             )?,
             status: Forwarded::open(
                 ctx,
                 Channel::RecorderStatus,
-                ns.recorder_status_subscriber(node)?,
+                ns.subscriber(node, Channel::RecorderStatus)?,
                 rate,
                 false,
             )?,
@@ -346,7 +346,7 @@ fn foxglove_channel(ctx: &Arc<FoxgloveContext>, c: &ChannelInfo) -> Result<Arc<R
 /// sample; returns the exit code.
 pub fn run(o: LiveOptions) -> Result<u8> {
     let v = o.scenario;
-    let ns = Namespace::new(o.run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+    let ns = Namespace::of_run(o.run_id, v)?;
     // An observer never makes a run's services: without a live process in the
     // namespace there is no run to watch (a mistyped id, or a run that ended).
     if !ns.has_live_nodes() {

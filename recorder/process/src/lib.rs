@@ -15,46 +15,18 @@ use anyhow::{Context, Result};
 use bess_bus::process::clock;
 use bess_bus::run_dir::{self, log_keys, ChannelCount, RecordingReport};
 use bess_bus::{
-    self as ipc, edge_readers, exit, Channel, HasHeader, Header, Ipc, Mode, Namespace,
-    RecorderProgressMsg, RecorderStatusMsg, SequenceGaps, RECORDER_ID,
+    self as ipc, exit, Channel, Header, Ipc, Message, Mode, Namespace, RecorderProgressMsg,
+    RecorderStatusMsg, Role, Row, SequenceGaps, Visit, Wake, RECORDER_ID,
 };
 use bess_config::ValidScenario;
-use bess_recorder::{Ros2Message, SegmentPolicy, SegmentedWriter, WriterOptions};
+use bess_recorder::{SegmentPolicy, SegmentedWriter, WriterOptions};
+use iceoryx2::node::Node;
 use iceoryx2::port::subscriber::Subscriber;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
 
-/// When the recorder starts a new file (`bess-hil run` and `bess-recorder` flags).
-#[derive(Debug, Clone, Copy, Default, clap::Args)]
-pub struct SegmentArgs {
-    /// Start a new segment file after this many seconds of recording.
-    #[arg(long, value_name = "SECONDS")]
-    pub segment_s: Option<f64>,
-    /// Start a new segment file once the current one reaches this many MB.
-    #[arg(long, value_name = "MB")]
-    pub segment_mb: Option<f64>,
-}
-
-impl SegmentArgs {
-    pub fn policy(&self) -> SegmentPolicy {
-        SegmentPolicy {
-            max_duration_ns: self.segment_s.map(|s| (s.max(0.1) * 1e9) as u64),
-            max_bytes: self.segment_mb.map(|mb| (mb.max(0.01) * 1e6) as u64),
-        }
-    }
-    /// The same, as command-line flags for a child process.
-    pub fn flags(&self) -> Vec<String> {
-        let mut f = Vec::new();
-        if let Some(s) = self.segment_s {
-            f.extend(["--segment-s".to_string(), s.to_string()]);
-        }
-        if let Some(mb) = self.segment_mb {
-            f.extend(["--segment-mb".to_string(), mb.to_string()]);
-        }
-        f
-    }
-}
+pub use bess_recorder::{SegmentArgs, LOG_BYTES_PER_AGENT_TICK};
 
 pub struct RecorderOptions<'a> {
     pub scenario: &'a ValidScenario,
@@ -106,25 +78,10 @@ impl Lag {
     }
 }
 
-/// What a recorded payload must be.
-pub trait Recordable:
-    Ros2Message + HasHeader + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy + 'static
-{
-}
-impl<
-        T: Ros2Message
-            + HasHeader
-            + std::fmt::Debug
-            + iceoryx2::prelude::ZeroCopySend
-            + Copy
-            + 'static,
-    > Recordable for T
-{
-}
-
 /// One logged channel: its MCAP channel id, its subscriber and its counters.
-struct Recorded<T: Recordable> {
+struct Recorded<T: Message> {
     id: u16,
+    channel: Channel,
     topic: String,
     sub: Subscriber<Ipc, T, ()>,
     stats: ChannelStats,
@@ -132,24 +89,17 @@ struct Recorded<T: Recordable> {
     last_tick: Option<u64>,
 }
 
-impl<T: Recordable> Recorded<T> {
-    fn open(
-        w: &mut SegmentedWriter,
-        channel: Channel,
-        sub: Subscriber<Ipc, T, ()>,
-    ) -> Result<Self> {
-        let topic = channel.topic();
-        let id = w.channel::<T>(&topic)?;
-        Ok(Recorded {
-            id,
-            topic,
-            sub,
-            stats: ChannelStats::default(),
-            last_tick: None,
-        })
-    }
-
+/// A recorded channel whatever its payload: what the drain loop needs.
+trait Drain {
     /// Writes everything waiting; returns how many samples it took.
+    fn drain(&mut self, w: &mut SegmentedWriter, lag: &mut Lag) -> Result<usize>;
+    fn channel(&self) -> Channel;
+    fn topic(&self) -> &str;
+    fn stats(&self) -> &ChannelStats;
+    fn last_tick(&self) -> Option<u64>;
+}
+
+impl<T: Message> Drain for Recorded<T> {
     fn drain(&mut self, w: &mut SegmentedWriter, lag: &mut Lag) -> Result<usize> {
         let mut n = 0;
         while let Some(s) = self
@@ -169,12 +119,62 @@ impl<T: Recordable> Recorded<T> {
         }
         Ok(n)
     }
+    fn channel(&self) -> Channel {
+        self.channel
+    }
+    fn topic(&self) -> &str {
+        &self.topic
+    }
+    fn stats(&self) -> &ChannelStats {
+        &self.stats
+    }
+    fn last_tick(&self) -> Option<u64> {
+        self.last_tick
+    }
+}
+
+/// Opens a subscriber and a log channel for every recorded row of the channel
+/// table that another process publishes, in the table's order (the drain order;
+/// see the crate doc for why setpoints come before edges and events). The
+/// recorder's own status is logged as it publishes it.
+struct OpenRecorded<'a> {
+    ns: &'a Namespace,
+    node: &'a Node<Ipc>,
+    w: &'a mut SegmentedWriter,
+    out: Vec<Box<dyn Drain>>,
+}
+
+impl Visit for OpenRecorded<'_> {
+    type Error = anyhow::Error;
+    fn row<T: Message>(&mut self, row: Row) -> Result<()> {
+        if !row.recorded || row.from == Role::Recorder {
+            return Ok(());
+        }
+        let topic = row.channel.topic();
+        self.out.push(Box::new(Recorded::<T> {
+            id: self.w.channel::<T>(&topic)?,
+            channel: row.channel,
+            topic,
+            sub: self.ns.row_subscriber(self.node, &row)?,
+            stats: ChannelStats::default(),
+            last_tick: None,
+        }));
+        Ok(())
+    }
+}
+
+/// The plant's ticks among the recorded channels (they pace lockstep's progress).
+fn plant_ticks(recorded: &[Box<dyn Drain>]) -> Option<&dyn Drain> {
+    recorded
+        .iter()
+        .find(|c| c.channel() == Channel::PlantTick)
+        .map(|c| c.as_ref())
 }
 
 /// Records until SIGINT/SIGTERM; returns the exit code.
 pub fn run(o: RecorderOptions) -> Result<u8> {
     let v = o.scenario;
-    let ns = Namespace::new(o.run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+    let ns = Namespace::of_run(o.run_id, v)?;
     let node = ns.node("bess_recorder")?;
     let s = &v.scenario;
     let run_info = BTreeMap::from([
@@ -214,44 +214,20 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
         )?;
     }
 
-    let mut measurements = v
-        .ids
-        .iter()
-        .map(|&id| {
-            Recorded::open(
-                &mut w,
-                Channel::Measurement(id),
-                ns.measurement_subscriber(&node, id)?,
-            )
-        })
-        .collect::<Result<Vec<_>>>()?;
-    let mut setpoints = Recorded::open(&mut w, Channel::Setpoint, ns.setpoint_subscriber(&node)?)?;
-    let mut edges = v
-        .ids
-        .iter()
-        .map(|&id| {
-            Recorded::open(
-                &mut w,
-                Channel::Edge(id),
-                ns.edge_subscriber(&node, id, edge_readers(v, id))?,
-            )
-        })
-        .collect::<Result<Vec<_>>>()?;
-    let mut events = Recorded::open(&mut w, Channel::AgentEvent, ns.event_subscriber(&node)?)?;
-    let mut telemetry =
-        Recorded::open(&mut w, Channel::Telemetry, ns.telemetry_subscriber(&node)?)?;
-    let mut ticks = Recorded::open(&mut w, Channel::PlantTick, ns.plant_tick_subscriber(&node)?)?;
-    let mut supervision = Recorded::open(
-        &mut w,
-        Channel::Supervision,
-        ns.supervision_subscriber(&node)?,
-    )?;
+    let mut open = OpenRecorded {
+        ns: &ns,
+        node: &node,
+        w: &mut w,
+        out: Vec::new(),
+    };
+    ns.rows(&mut open)?;
+    let mut recorded = open.out;
     let status_channel = w.channel::<RecorderStatusMsg>(&Channel::RecorderStatus.topic())?;
-    let status = ns.recorder_status_publisher(&node)?;
-    let progress = ns.recorder_progress_publisher(&node)?;
+    let status = ns.publisher(&node, Channel::RecorderStatus)?;
+    let progress = ns.publisher(&node, Channel::RecorderProgress)?;
     let mut progressed: Option<u64> = None;
     // Woken with the plant (agents notify it after every setpoint).
-    let wake = ns.wake_listener(&node, None)?;
+    let wake = ns.wake_listener(&node, Wake::Plant)?;
     println!("bess-recorder: recording to {}", o.out.display());
 
     let mut lag = Lag::default();
@@ -265,20 +241,13 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
         let stop = node.wait(Duration::ZERO).is_err();
         let _ = wake.timed_wait(|_| {}, Duration::from_millis(10));
         let mut n = 0;
-        for c in measurements.iter_mut() {
+        for c in recorded.iter_mut() {
             n += c.drain(&mut w, &mut lag)?;
         }
-        n += setpoints.drain(&mut w, &mut lag)?;
-        for c in edges.iter_mut() {
-            n += c.drain(&mut w, &mut lag)?;
-        }
-        n += events.drain(&mut w, &mut lag)?;
-        n += telemetry.drain(&mut w, &mut lag)?;
-        n += ticks.drain(&mut w, &mut lag)?;
-        n += supervision.drain(&mut w, &mut lag)?;
         lag.backlog(n as u64);
-        if ticks.last_tick > progressed {
-            progressed = ticks.last_tick;
+        let ticked = plant_ticks(&recorded).and_then(|c| c.last_tick());
+        if ticked > progressed {
+            progressed = ticked;
             let msg = RecorderProgressMsg {
                 header: Header {
                     sender: RECORDER_ID,
@@ -294,21 +263,7 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
         if now - last_status >= 100_000_000 || stop {
             // Flush (and maybe start the next segment), then say how far behind we are.
             w.flush(now)?;
-            lost = measurements
-                .iter()
-                .map(|c| c.stats.lost)
-                .chain(edges.iter().map(|c| c.stats.lost))
-                .chain(
-                    [
-                        &setpoints.stats,
-                        &events.stats,
-                        &telemetry.stats,
-                        &ticks.stats,
-                        &supervision.stats,
-                    ]
-                    .map(|s| s.lost),
-                )
-                .sum();
+            lost = recorded.iter().map(|c| c.stats().lost).sum();
             status_seq += 1;
             let msg = RecorderStatusMsg {
                 header: Header {
@@ -347,17 +302,9 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
             lost: s.lost,
         });
     };
-    for c in &measurements {
-        note(&c.topic, &c.stats);
+    for c in &recorded {
+        note(c.topic(), c.stats());
     }
-    note(&setpoints.topic, &setpoints.stats);
-    for c in &edges {
-        note(&c.topic, &c.stats);
-    }
-    note(&events.topic, &events.stats);
-    note(&telemetry.topic, &telemetry.stats);
-    note(&ticks.topic, &ticks.stats);
-    note(&supervision.topic, &supervision.stats);
     let cpu_s = clock::cpu_seconds(std::process::id()).unwrap_or(0.0) - cpu_start;
     let wall_s = (ipc::monotonic_ns() - wall_start) as f64 / 1e9;
     let cpu_utilisation = cpu_s / wall_s.max(1e-9);
@@ -384,7 +331,11 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
         .sum();
     let recording = RecordingReport {
         bytes,
-        bytes_per_agent_tick: RecordingReport::per_agent_tick(bytes, ticks.stats.messages, v.len()),
+        bytes_per_agent_tick: RecordingReport::per_agent_tick(
+            bytes,
+            plant_ticks(&recorded).map_or(0, |c| c.stats().messages),
+            v.len(),
+        ),
         files: files.iter().map(|f| f.display().to_string()).collect(),
         messages: channels.iter().map(|c| c.messages).sum(),
         lost,
@@ -399,11 +350,6 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
     }
     Ok(exit::OK)
 }
-
-/// Log bytes per agent and tick, compressed: lockstep Case 1 wrote 74.9 MB for
-/// 90 000 ticks of 4 agents (208 B) when this was set, rounded up; sizes the
-/// free-space check before a recorded run.
-pub const LOG_BYTES_PER_AGENT_TICK: u64 = 220;
 
 /// Reads every CSV load file of `v` (relative to the scenario file's directory).
 pub fn load_files(

@@ -30,10 +30,10 @@ fn namespace(run_id: &str, batteries: &str) -> Result<Namespace> {
 
 fn echo(ns: &Namespace, id: u32) -> Result<()> {
     let node = ns.node(&format!("bess_pingpong_echo_{}", std::process::id()))?;
-    let measurements = ns.measurement_subscriber(&node, id)?;
-    let wake = ns.wake_listener(&node, Some(id))?;
-    let setpoints = ns.setpoint_publisher(&node)?;
-    let plant = ns.wake_notifier(&node, None)?;
+    let measurements = ns.subscriber(&node, Channel::Measurement(id))?;
+    let wake = ns.wake_listener(&node, Wake::Agent(id))?;
+    let setpoints = ns.publisher(&node, Channel::Setpoint)?;
+    let plant = ns.wake_notifier(&node, Wake::Plant)?;
     println!("echo ready as battery {id}");
     let mut last = Instant::now();
     let mut seq = 0;
@@ -75,10 +75,10 @@ fn echo(ns: &Namespace, id: u32) -> Result<()> {
 
 fn ping(ns: &Namespace, id: u32, rounds: usize) -> Result<()> {
     let node = ns.node(&format!("bess_pingpong_ping_{}", std::process::id()))?;
-    let measurements = ns.measurement_publisher(&node, id)?;
-    let agent = ns.wake_notifier(&node, Some(id))?;
-    let setpoints = ns.setpoint_subscriber(&node)?;
-    let wake = ns.wake_listener(&node, None)?;
+    let measurements = ns.publisher(&node, Channel::Measurement(id))?;
+    let agent = ns.wake_notifier(&node, Wake::Agent(id))?;
+    let setpoints = ns.subscriber(&node, Channel::Setpoint)?;
+    let wake = ns.wake_listener(&node, Wake::Plant)?;
     let mut seq = 0;
     // One round: measurement of `tick` out, wait until its setpoint is back.
     let mut round = |tick: u64, stop: bool, within: Duration| -> Result<Option<Duration>> {
