@@ -1,32 +1,94 @@
-//! The plant's bookkeeping of the agent processes: latest setpoints, pids (for
-//! `kill` events), readiness, liveness, late setpoints.
+//! The plant's bookkeeping of the agent processes, one [`AgentRow`] per battery:
+//! its ports, latest setpoint, pid (for `kill` events), readiness, liveness, late
+//! setpoints.
 
-use super::ports::Ports;
+use super::ports::{AgentPorts, Ports};
 use anyhow::{anyhow, Result};
 use bess_bus::process::{controls::InForce, sys};
 use bess_bus::{exit, fail, SetpointMsg};
 use bess_config::ValidScenario;
+use std::ops::{Index, IndexMut};
 use std::time::{Duration, Instant};
 
-/// Per-agent bookkeeping of the plant.
-#[derive(Default)]
+/// Per-agent bookkeeping of the plant: one row per battery, in the scenario's order.
 pub(super) struct Agents {
-    pub latest: Vec<Option<SetpointMsg>>,
-    /// When the plant received `latest` (CLOCK_MONOTONIC ns).
-    pub received_ns: Vec<u64>,
-    pub pid: Vec<Option<u32>>,
-    pub controls: Vec<InForce>,
-    pub ready: Vec<bool>,
-    pub last_heard: Vec<Option<Instant>>,
-    pub late: Vec<u64>,
+    rows: Vec<AgentRow>,
     pub deaths: Vec<String>,
-    /// Per battery: its agent runs on another host (its pid is not ours to signal).
-    pub remote: Vec<bool>,
     /// The run's id: a pid is signalled only if its command line names it.
     pub run_id: String,
 }
 
+/// One battery's agent, as the plant sees it.
+pub(super) struct AgentRow {
+    pub ports: AgentPorts,
+    /// The sequence of its measurement service (one per agent, so readers can
+    /// count gaps).
+    pub seq: u64,
+    /// When its measurement of the tick was sent (for the chain latency).
+    pub sent_ns: u64,
+    pub latest: Option<SetpointMsg>,
+    /// When the plant received `latest` (CLOCK_MONOTONIC ns).
+    pub received_ns: u64,
+    /// Its setpoints that missed their tick (realtime).
+    pub late: u64,
+    pub process: AgentProcess,
+}
+
+/// What the plant knows of one agent's process.
+#[derive(Default)]
+pub(super) struct AgentProcess {
+    pub pid: Option<u32>,
+    pub controls: InForce,
+    pub ready: bool,
+    pub last_heard: Option<Instant>,
+    /// Its agent runs on another host (its pid is not ours to signal).
+    pub remote: bool,
+}
+
 impl Agents {
+    /// One row per battery of `v`, with its ports; none has announced itself yet.
+    pub fn new(
+        v: &ValidScenario,
+        ports: Vec<AgentPorts>,
+        remote_agents: &[u32],
+        run_id: &str,
+    ) -> Agents {
+        let rows = v
+            .ids
+            .iter()
+            .zip(ports)
+            .map(|(id, ports)| AgentRow {
+                ports,
+                seq: 0,
+                sent_ns: 0,
+                latest: None,
+                received_ns: 0,
+                late: 0,
+                process: AgentProcess {
+                    remote: remote_agents.contains(id),
+                    ..Default::default()
+                },
+            })
+            .collect();
+        Agents {
+            rows,
+            deaths: Vec::new(),
+            run_id: run_id.to_string(),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.rows.len()
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = &AgentRow> {
+        self.rows.iter()
+    }
+
+    pub fn iter_mut(&mut self) -> impl Iterator<Item = &mut AgentRow> {
+        self.rows.iter_mut()
+    }
+
     /// Drains the setpoint service: ready announcements and setpoints.
     pub fn collect(&mut self, ports: &Ports, v: &ValidScenario) -> Result<()> {
         while let Some(s) = ports
@@ -38,24 +100,21 @@ impl Agents {
             let Some(i) = v.index_of(p.header.sender) else {
                 continue;
             };
-            self.last_heard[i] = Some(Instant::now());
+            let row = &mut self.rows[i];
+            row.process.last_heard = Some(Instant::now());
             if p.ready != 0 {
-                self.ready[i] = true;
-                self.pid[i] = Some(p.pid).filter(|&p| p > 1);
-                self.controls[i] = InForce {
+                row.process.ready = true;
+                row.process.pid = Some(p.pid).filter(|&p| p > 1);
+                row.process.controls = InForce {
                     requested: p.controls_requested,
                     granted: p.controls_granted,
                 };
             } else {
-                self.latest[i] = Some(p);
-                self.received_ns[i] = bess_bus::monotonic_ns();
+                row.latest = Some(p);
+                row.received_ns = bess_bus::monotonic_ns();
             }
         }
         Ok(())
-    }
-
-    pub fn has(&self, i: usize, k: u64) -> bool {
-        self.latest[i].is_some_and(|s| s.header.tick == k)
     }
 
     /// Waits until every agent in `which` announced itself. At the start of the run
@@ -82,7 +141,10 @@ impl Agents {
                 let crashed = bess_bus::is_supervisor(m.header.sender)
                     && bess_bus::SupervisionKind::try_from(m.kind)
                         == Ok(bess_bus::SupervisionKind::Crashed);
-                if crashed && v.index_of(m.battery).is_some_and(|i| !self.ready[i]) {
+                if crashed
+                    && v.index_of(m.battery)
+                        .is_some_and(|i| !self[i].process.ready)
+                {
                     return Err(fail(
                         exit::AGENT_LOST,
                         format!(
@@ -95,7 +157,7 @@ impl Agents {
             }
             let missing: Vec<u32> = which
                 .iter()
-                .filter(|&&i| !self.ready[i])
+                .filter(|&&i| !self[i].process.ready)
                 .map(|&i| v.ids[i])
                 .collect();
             if missing.is_empty() {
@@ -117,21 +179,58 @@ impl Agents {
         }
     }
 
-    /// The agent's process is gone (it crashed): forget it without signalling its
-    /// pid, which the kernel may already have given to another process.
-    pub fn forget(&mut self, i: usize) {
-        self.pid[i] = None;
-        self.ready[i] = false;
-        self.latest[i] = None;
-        self.last_heard[i] = None;
-    }
-
     /// SIGKILLs battery `i`'s agent and waits until it is gone; `true`: it runs
     /// on another host, so its host's launcher must be asked to.
     #[must_use]
     pub fn kill(&mut self, i: usize) -> bool {
-        if self.remote[i] {
-            self.forget(i);
+        let row = &mut self.rows[i];
+        let remote = row.process.kill(&self.run_id);
+        row.latest = None;
+        remote
+    }
+}
+
+impl Index<usize> for Agents {
+    type Output = AgentRow;
+    fn index(&self, i: usize) -> &AgentRow {
+        &self.rows[i]
+    }
+}
+
+impl IndexMut<usize> for Agents {
+    fn index_mut(&mut self, i: usize) -> &mut AgentRow {
+        &mut self.rows[i]
+    }
+}
+
+impl AgentRow {
+    /// Its setpoint for tick `k` has arrived.
+    pub fn has(&self, k: u64) -> bool {
+        self.latest.is_some_and(|s| s.header.tick == k)
+    }
+
+    /// The agent's process is gone (it crashed): forget it without signalling its
+    /// pid, which the kernel may already have given to another process.
+    pub fn forget(&mut self) {
+        self.process.forget();
+        self.latest = None;
+    }
+}
+
+impl AgentProcess {
+    fn forget(&mut self) {
+        self.pid = None;
+        self.ready = false;
+        self.last_heard = None;
+    }
+
+    /// SIGKILLs the process if it is this run's (`run_id`) and waits until it is
+    /// gone, then forgets it; `true`: it runs on another host, so its host's
+    /// launcher must be asked to.
+    #[must_use]
+    fn kill(&mut self, run_id: &str) -> bool {
+        if self.remote {
+            self.forget();
             return true;
         }
         // pid 0 or 1 would signal a process group or init: never; nor a process
@@ -140,10 +239,10 @@ impl Agents {
         let ours = |pid: u32| {
             std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| {
                 let mut args = c.split(|&b| b == 0);
-                args.any(|a| a == b"--run-id") && args.next() == Some(self.run_id.as_bytes())
+                args.any(|a| a == b"--run-id") && args.next() == Some(run_id.as_bytes())
             })
         };
-        if let Some(pid) = self.pid[i].take().filter(|&p| p > 1 && ours(p)) {
+        if let Some(pid) = self.pid.take().filter(|&p| p > 1 && ours(p)) {
             // The pid the agent announced for this run.
             sys::signal(pid, sys::SIGKILL);
             // Wait until it is gone, so it sends nothing for this tick.
@@ -157,7 +256,7 @@ impl Agents {
                 std::thread::sleep(Duration::from_millis(1));
             }
         }
-        self.forget(i);
+        self.forget();
         false
     }
 }
@@ -166,17 +265,13 @@ impl Agents {
 mod tests {
     use super::*;
 
-    fn agents(pid: u32, remote: bool) -> Agents {
-        Agents {
-            latest: vec![None],
-            received_ns: vec![0],
-            pid: vec![Some(pid)],
-            controls: vec![Default::default()],
-            ready: vec![true],
-            last_heard: vec![None],
-            late: vec![0],
-            remote: vec![remote],
-            run_id: "kill-test".into(),
+    const RUN_ID: &str = "kill-test";
+
+    fn agent(pid: u32, remote: bool) -> AgentProcess {
+        AgentProcess {
+            pid: Some(pid),
+            ready: true,
+            remote,
             ..Default::default()
         }
     }
@@ -216,19 +311,19 @@ mod tests {
             }
         }
         let mut stranger = Reaped(spawn(&[]));
-        let mut ours = Reaped(spawn(&["--run-id", "kill-test"]));
-        let mut a = agents(stranger.0.id(), false);
-        assert!(!a.kill(0));
-        assert_eq!(a.pid[0], None, "forgotten");
+        let mut ours = Reaped(spawn(&["--run-id", RUN_ID]));
+        let mut a = agent(stranger.0.id(), false);
+        assert!(!a.kill(RUN_ID));
+        assert_eq!(a.pid, None, "forgotten");
         assert!(
             stranger.0.try_wait().expect("wait").is_none(),
             "a process of no run was signalled"
         );
-        let mut remote = agents(stranger.0.id(), true);
-        assert!(remote.kill(0), "a remote agent: its host is asked");
+        let mut remote = agent(stranger.0.id(), true);
+        assert!(remote.kill(RUN_ID), "a remote agent: its host is asked");
         assert!(stranger.0.try_wait().expect("wait").is_none());
-        let mut a = agents(ours.0.id(), false);
-        assert!(!a.kill(0));
+        let mut a = agent(ours.0.id(), false);
+        assert!(!a.kill(RUN_ID));
         let status = ours.0.wait().expect("wait");
         assert_eq!(
             std::os::unix::process::ExitStatusExt::signal(&status),

@@ -1,6 +1,6 @@
 //! The plant's iceoryx2 ports: one measurement publisher and wake-up notifier per
-//! agent, the setpoint subscriber, the per-tick timing publisher, supervision in
-//! and out, and the recorder's progress.
+//! agent ([`AgentPorts`], kept in that agent's row), the setpoint subscriber, the
+//! per-tick timing publisher, supervision in and out, and the recorder's progress.
 
 use anyhow::Result;
 use bess_bus::{
@@ -14,11 +14,9 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use std::time::Duration;
 
-/// The plant's iceoryx2 ports.
+/// The plant's iceoryx2 ports shared by every agent.
 pub(super) struct Ports {
     pub node: Node<Ipc>,
-    pub measurements: Vec<Publisher<Ipc, MeasurementMsg, ()>>,
-    pub wakes: Vec<Notifier<Ipc>>,
     pub setpoints: Subscriber<Ipc, SetpointMsg, ()>,
     pub listener: Listener<Ipc>,
     pub ticks: Publisher<Ipc, PlantTickMsg, ()>,
@@ -30,20 +28,28 @@ pub(super) struct Ports {
     pub recorder_progress: Subscriber<Ipc, RecorderProgressMsg, ()>,
 }
 
+/// One agent's ports: where its measurements go, and how it is woken for them.
+pub(super) struct AgentPorts {
+    pub measurements: Publisher<Ipc, MeasurementMsg, ()>,
+    pub wake: Notifier<Ipc>,
+}
+
 impl Ports {
-    pub fn open(ns: &Namespace, v: &ValidScenario) -> Result<Ports> {
+    /// Opens the shared ports and every agent's, one per battery in the
+    /// scenario's order.
+    pub fn open(ns: &Namespace, v: &ValidScenario) -> Result<(Ports, Vec<AgentPorts>)> {
         let node = ns.node("bess_plant")?;
-        Ok(Ports {
-            measurements: v
-                .ids
-                .iter()
-                .map(|&id| ns.measurement_publisher(&node, id))
-                .collect::<Result<_>>()?,
-            wakes: v
-                .ids
-                .iter()
-                .map(|&id| ns.wake_notifier(&node, Some(id)))
-                .collect::<Result<_>>()?,
+        let measurements: Vec<_> = v
+            .ids
+            .iter()
+            .map(|&id| ns.measurement_publisher(&node, id))
+            .collect::<Result<_>>()?;
+        let wakes: Vec<_> = v
+            .ids
+            .iter()
+            .map(|&id| ns.wake_notifier(&node, Some(id)))
+            .collect::<Result<_>>()?;
+        let ports = Ports {
             setpoints: ns.setpoint_subscriber(&node)?,
             listener: ns.wake_listener(&node, None)?,
             ticks: ns.plant_tick_publisher(&node)?,
@@ -51,7 +57,13 @@ impl Ports {
             supervision_out: ns.supervision_publisher(&node)?,
             recorder_progress: ns.recorder_progress_subscriber(&node)?,
             node,
-        })
+        };
+        let agents = measurements
+            .into_iter()
+            .zip(wakes)
+            .map(|(measurements, wake)| AgentPorts { measurements, wake })
+            .collect();
+        Ok((ports, agents))
     }
 
     pub fn terminated(&self) -> bool {

@@ -15,20 +15,25 @@ use bess_config::ValidScenario;
 use bess_plant::{Plant, TopologyChange};
 
 pub(super) struct Supervised {
-    /// Departed after a crash and not yet back.
-    out: Vec<bool>,
-    /// The launcher said a new process is starting for the battery.
-    coming: Vec<bool>,
-    crashed_pid: Vec<Option<u32>>,
+    /// One per battery.
+    rows: Vec<Departure>,
     seq: u64,
+}
+
+/// One battery's standing with the launcher.
+#[derive(Clone, Copy, Default)]
+struct Departure {
+    /// Departed after a crash and not yet back.
+    out: bool,
+    /// The launcher said a new process is starting for the battery.
+    coming: bool,
+    crashed_pid: Option<u32>,
 }
 
 impl Supervised {
     pub fn new(n: usize) -> Supervised {
         Supervised {
-            out: vec![false; n],
-            coming: vec![false; n],
-            crashed_pid: vec![None; n],
+            rows: vec![Departure::default(); n],
             seq: 0,
         }
     }
@@ -54,8 +59,8 @@ impl Supervised {
 
     /// Departed batteries whose new process the launcher has started.
     pub fn coming(&self) -> Vec<usize> {
-        (0..self.out.len())
-            .filter(|&i| self.out[i] && self.coming[i])
+        (0..self.rows.len())
+            .filter(|&i| self.rows[i].out && self.rows[i].coming)
             .collect()
     }
 
@@ -83,19 +88,21 @@ impl Supervised {
             }
             // The process that is gone: the one named, or, when a bridge tells that
             // the agent's host was lost (no pid), whichever announced itself last.
+            let agent = &mut agents[i];
             let gone = match m.header.sender {
-                ipc::BRIDGE_ID => agents.pid[i],
+                ipc::BRIDGE_ID => agent.process.pid,
                 _ => Some(m.pid),
             };
+            let row = &mut self.rows[i];
             match SupervisionKind::try_from(m.kind) {
-                Ok(SupervisionKind::Crashed) if !self.out[i] => {
+                Ok(SupervisionKind::Crashed) if !row.out => {
                     // The crashed process, not a newcomer that already announced itself.
-                    if agents.pid[i].is_none_or(|p| Some(p) == gone) {
-                        agents.forget(i);
+                    if agent.process.pid.is_none_or(|p| Some(p) == gone) {
+                        agent.forget();
                     }
                     plant.supervised_departure(i, changes);
-                    self.out[i] = true;
-                    self.crashed_pid[i] = gone;
+                    row.out = true;
+                    row.crashed_pid = gone;
                     eprintln!(
                         "bess-plant: agent {} crashed ({}); battery departs at tick {k}",
                         m.battery,
@@ -106,11 +113,11 @@ impl Supervised {
                 // A newcomer that died before it announced itself: no longer coming
                 // (until the launcher says it started another).
                 Ok(SupervisionKind::Crashed) => {
-                    self.coming[i] = false;
-                    self.crashed_pid[i] = gone;
+                    row.coming = false;
+                    row.crashed_pid = gone;
                 }
-                Ok(SupervisionKind::Respawned) => self.coming[i] = true,
-                Ok(SupervisionKind::GivenUp) => self.coming[i] = false,
+                Ok(SupervisionKind::Respawned) => row.coming = true,
+                Ok(SupervisionKind::GivenUp) => row.coming = false,
                 _ => {}
             }
         }
@@ -127,23 +134,24 @@ impl Supervised {
         (k, t): (u64, f64),
         changes: &mut Vec<TopologyChange>,
     ) -> Result<()> {
-        for i in 0..self.out.len() {
-            if !self.out[i] {
+        for i in 0..self.rows.len() {
+            if !self.rows[i].out {
                 continue;
             }
             // The timeline killed the battery while it was out: it stays out (the
             // plant's kill check stops the newcomer).
-            let fresh = agents.ready[i]
-                && agents.pid[i].is_some()
-                && agents.pid[i] != self.crashed_pid[i]
+            let agent = &agents[i].process;
+            let fresh = agent.ready
+                && agent.pid.is_some()
+                && agent.pid != self.rows[i].crashed_pid
                 && !plant.timeline_state(i).0;
             if fresh {
                 plant.supervised_rejoin(i, changes);
-                self.out[i] = false;
-                self.coming[i] = false;
+                self.rows[i].out = false;
+                self.rows[i].coming = false;
                 let m = SupervisionMsg {
                     battery: v.ids[i],
-                    pid: agents.pid[i].unwrap_or(0),
+                    pid: agent.pid.unwrap_or(0),
                     ..Default::default()
                 };
                 self.publish(ports, SupervisionKind::Rejoined, m, (k, t))?;
