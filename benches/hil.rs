@@ -407,27 +407,28 @@ fn raw_mcap(n: u64, dir: &Path) -> f64 {
         .chunk_size(Some(1 << 20))
         .create(file)
         .expect("writer");
-    let mut channel = |name: &str, schema: String, topic: &str| {
+    let mut channel = |name: &str, schema: String, channel: bess_bus::Channel| {
+        let topic = channel.topic();
         let s = w
             .add_schema(name, "ros2msg", schema.as_bytes())
             .expect("schema");
-        w.add_channel(s, topic, "cdr", &Default::default())
+        w.add_channel(s, &topic, "cdr", &Default::default())
             .expect("channel")
     };
     let cm = channel(
         MeasurementMsg::TYPE_NAME,
         MeasurementMsg::schema(),
-        "bess/measurement/1",
+        bess_bus::Channel::Measurement(1),
     );
     let cs = channel(
         SetpointMsg::TYPE_NAME,
         SetpointMsg::schema(),
-        "bess/setpoint",
+        bess_bus::Channel::Setpoint,
     );
     let ct = channel(
         TelemetryMsg::TYPE_NAME,
         TelemetryMsg::schema(),
-        "bess/telemetry",
+        bess_bus::Channel::Telemetry,
     );
     let t0 = Instant::now();
     for k in 0..n {

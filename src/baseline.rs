@@ -11,7 +11,7 @@
 use anyhow::{anyhow, Result};
 use bess_bus::process::clock;
 use bess_bus::timing::{percentiles, Percentiles, PercentilesUs};
-use bess_bus::{self as ipc, Ipc, Namespace};
+use bess_bus::{self as ipc, Channel, Ipc, Namespace, Wake};
 use iceoryx2::prelude::*;
 use serde::Serialize;
 use std::time::{Duration, Instant};

@@ -172,7 +172,7 @@ fn an_independent_foxglove_client_sees_the_logged_samples() {
     }
     // (sender, seq, tick): a restarted agent counts its sequence from 0 again.
     let setpoints: HashMap<(u32, u64, u64), SetpointMsg> =
-        bess_bus::schema::messages::<SetpointMsg>(&log, Channel::Setpoint)
+        bess_recorder::messages::<SetpointMsg>(&log, Channel::Setpoint)
             .expect("setpoints")
             .into_iter()
             .map(|s| ((s.header.sender, s.header.seq, s.header.tick), s))
@@ -267,7 +267,7 @@ fn an_independent_foxglove_client_sees_the_logged_samples() {
     assert_eq!(stats["rate_hz"], 50.0);
     // The plant's misses are counted over every tick, not over the forwarded ones.
     let ticks: Vec<bess_bus::PlantTickMsg> =
-        bess_bus::schema::messages(&log, Channel::PlantTick).expect("plant ticks");
+        bess_recorder::messages(&log, Channel::PlantTick).expect("plant ticks");
     let missed = ticks.iter().filter(|t| t.overrun_periods > 0).count() as u64;
     assert_eq!(stats["plant"]["ticks_total"], ticks.len() as u64);
     assert_eq!(stats["plant"]["missed_total"], missed);

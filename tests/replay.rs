@@ -5,7 +5,7 @@
 
 mod common;
 
-use bess_bus::{Namespace, SetpointMsg};
+use bess_bus::{Channel, MeasurementMsg, Namespace, SetpointMsg};
 use bess_recorder::{decode_with_schema, Value};
 use common::{bess_hil, text, Scratch};
 use std::path::{Path, PathBuf};
@@ -199,10 +199,14 @@ fn a_segmented_realtime_run_replays_verifies_exports_and_plays() {
     // play: republished at 10× onto iceoryx2; a subscriber in this process gets
     // every measurement of battery 1, in about a tenth of the recorded time.
     let v = bess_hil::replay::scenario_of(&log).expect("scenario");
-    let ns = Namespace::of_run("playt", v).expect("namespace");
+    let ns = Namespace::of_run("playt", &v).expect("namespace");
     let node = ns.node("test_listener").expect("node");
-    let sub = ns.subscriber(&node, Channel::Measurement(1)).expect("subscriber");
-    let setpoints = ns.subscriber(&node, Channel::Setpoint).expect("subscriber");
+    let sub = ns
+        .subscriber::<MeasurementMsg, _>(&node, Channel::Measurement(1))
+        .expect("subscriber");
+    let setpoints = ns
+        .subscriber::<SetpointMsg, _>(&node, Channel::Setpoint)
+        .expect("subscriber");
     let mut player = std::process::Command::new(env!("CARGO_BIN_EXE_bess-hil"))
         .args([
             "replay",

@@ -368,14 +368,12 @@ fn realtime_default_at_1khz_completes_with_its_report() {
     // its report shows and the timing tests judge against a bare loop.)
     let wall_s = t["wall_s"].as_f64().unwrap_or(0.0);
     let (ticks_log, _) = bess_hil::replay::load(&[dir.join("run.mcap")]).expect("the log");
-    let deadlines: Vec<u64> = bess_bus::schema::messages::<bess_bus::PlantTickMsg>(
-        &ticks_log,
-        bess_bus::Channel::PlantTick,
-    )
-    .expect("plant ticks")
-    .iter()
-    .map(|k| k.deadline_ns)
-    .collect();
+    let deadlines: Vec<u64> =
+        bess_recorder::messages::<bess_bus::PlantTickMsg>(&ticks_log, bess_bus::Channel::PlantTick)
+            .expect("plant ticks")
+            .iter()
+            .map(|k| k.deadline_ns)
+            .collect();
     let schedule_s = match (deadlines.first(), deadlines.last()) {
         (Some(a), Some(b)) => b.saturating_sub(*a) as f64 / 1e9,
         _ => 0.0,
@@ -699,7 +697,7 @@ fn a_restarted_agent_keeps_the_launchers_real_time_flags() {
     );
     let (log, _) = bess_hil::replay::load(&[dir.join("run.mcap")]).expect("the log");
     let announced: Vec<bess_bus::SetpointMsg> =
-        bess_bus::schema::messages::<bess_bus::SetpointMsg>(&log, bess_bus::Channel::Setpoint)
+        bess_recorder::messages::<bess_bus::SetpointMsg>(&log, bess_bus::Channel::Setpoint)
             .expect("setpoints")
             .into_iter()
             .filter(|s| s.ready != 0 && s.header.sender == 2)

@@ -110,7 +110,7 @@ fn realtime_12_agents_and_recorder_at_1khz_against_a_bare_loop() {
 /// The plant's per-tick deadlines and lateness, from its recorded ticks.
 fn plant_ticks(dir: &Path) -> Vec<(u64, f64, u64, u64, u64)> {
     let (log, _) = bess_hil::replay::load(&[dir.join("run.mcap")]).expect("log");
-    bess_bus::schema::messages::<bess_bus::PlantTickMsg>(&log, bess_bus::Channel::PlantTick)
+    bess_recorder::messages::<bess_bus::PlantTickMsg>(&log, bess_bus::Channel::PlantTick)
         .expect("ticks")
         .iter()
         .map(|t| {

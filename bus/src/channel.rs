@@ -98,7 +98,10 @@ impl Channel {
             let f = FAMILIES.iter().position(|(_, name)| *name == family)?;
             return id(n).map(|id| Channel::member(f, id));
         }
-        FIXED.iter().find(|(_, _, n)| *n == rest).map(|(c, _, _)| *c)
+        FIXED
+            .iter()
+            .find(|(_, _, n)| *n == rest)
+            .map(|(c, _, _)| *c)
     }
 
     fn member(family: usize, id: u32) -> Channel {
@@ -126,7 +129,10 @@ impl Channel {
         if let Some(f) = FAMILIES.iter().position(|(code, _)| *code == tag) {
             return Some(Channel::member(f, id));
         }
-        FIXED.iter().find(|(_, code, _)| *code == tag).map(|(c, _, _)| *c)
+        FIXED
+            .iter()
+            .find(|(_, code, _)| *code == tag)
+            .map(|(c, _, _)| *c)
     }
 
     /// Its row in the table ([`rows`]), for a run of any size that has it.

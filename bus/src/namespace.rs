@@ -158,7 +158,10 @@ impl Namespace {
                         max_nodes: ns.max_nodes(),
                         buffer: stall_buffer(ns.tick_rate_hz, row.per_tick),
                     });
-                    if let Some(wake) = row.wakes.filter(|w| *w == Wake::Plant || *w == Wake::Agent(self.1)) {
+                    if let Some(wake) = row
+                        .wakes
+                        .filter(|w| *w == Wake::Plant || *w == Wake::Agent(self.1))
+                    {
                         self.2.push(Qos {
                             service: wake.topic(),
                             kind: "event",

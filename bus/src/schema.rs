@@ -4,8 +4,8 @@
 //! the log's schemas carry come from each message's declaration
 //! ([`crate::message!`]); [`fields_of`] finds them by schema name.
 
-use anyhow::{anyhow, Result};
 pub use crate::channel::fields_of;
+use anyhow::{anyhow, Result};
 
 /// CDR (little endian, encapsulation header included) of a message, as logged.
 pub fn encode<T: serde::Serialize>(msg: &T) -> Result<Vec<u8>> {

@@ -13,6 +13,7 @@
 //! counted as late (while none is, the totals equal the report's).
 
 use bess_agent::{EdgeFunnels, Estimator};
+use bess_agent_wire::AgentEventWire;
 use bess_bus::{AgentEventMsg, InForce, MeasurementMsg, PlantTickMsg, SetpointMsg, AGE_SATURATED};
 use bess_config::ValidScenario;
 use serde::Serialize;

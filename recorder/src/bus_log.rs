@@ -19,9 +19,9 @@ pub fn messages<T: serde::de::DeserializeOwned>(
 #[cfg(test)]
 mod tests {
     use crate::{decode_with_schema, encode, Value};
-    use bess_bus::*;
-    use bess_bus::schema::decode;
     use bess_bus::fields::Ros2Message;
+    use bess_bus::schema::decode;
+    use bess_bus::*;
     use serde_json::Value as Json;
 
     /// Compares a decoded value with the struct's serde view, field by field.
@@ -248,6 +248,6 @@ mod tests {
         let e: EdgeMsg = decode(&data, "bess/edge/3").expect("decodes");
         assert_eq!((e.to, e.kind, e.exchange, e.sent_tick), (4, 3, 13, 14));
         assert_eq!((e.value, e.funnel_start), (0.5, 3.0));
-                assert_eq!(e.cause, 0, "not stated");
+        assert_eq!(e.cause, 0, "not stated");
     }
 }

@@ -21,10 +21,10 @@ mod schema;
 mod segments;
 mod writer;
 
+pub use bus_log::messages;
 pub use reader::{ChannelInfo, Log, LoggedMessage, RECOVERED, RUN_INFO};
 pub use scan::{CorruptChunk, ReadOptions};
 pub use schema::{decode_with_schema, encode, Field, FieldType, Ros2Message, Value};
-pub use bus_log::messages;
 pub use segments::{
     segment_path, SegmentArgs, SegmentPolicy, SegmentedWriter, LOG_BYTES_PER_AGENT_TICK,
 };

@@ -88,9 +88,7 @@ pub fn replay(what: ReplayCommand) -> Result<()> {
             // Our ports are gone; the namespace's last files go with its last user.
             let still_used = bess_hil::replay::scenario_of(&l)
                 .ok()
-                .and_then(|v| {
-                    bess_bus::Namespace::of_run(&run_id, v).ok()
-                })
+                .and_then(|v| bess_bus::Namespace::of_run(&run_id, &v).ok())
                 .is_some_and(|ns| ns.has_live_nodes());
             if !still_used {
                 bess_bus::remove_namespace_files(&run_id);

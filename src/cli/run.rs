@@ -37,7 +37,7 @@ pub struct Args {
     #[arg(long)]
     pub no_record: bool,
     #[command(flatten)]
-    pub segments: bess_recorder_process::SegmentArgs,
+    pub segments: bess_recorder::SegmentArgs,
     #[command(flatten)]
     pub supervision: bess_hil::launch::SupervisionArgs,
     /// Override the scenario's plant tick rate (realtime).

@@ -357,8 +357,8 @@ pub fn write_contract(
         "ticks": v.scenario.time.ticks(),
         "plant_deadline_s": PLANT_DEADLINE_S,
         "subscriber_expired_connection_buffer": 4,
-        "services": ns.agent_qos(v, id),
-        "layouts": bess_bus::contract::layouts(),
+        "services": ns.agent_qos(id),
+        "layouts": bess_agent_wire::contract::layouts(),
     });
     let path = dir.join(format!("agent-{id}-contract.json"));
     bess_bus::run_dir::write_json(&path, &contract)

@@ -44,7 +44,7 @@ pub struct RunOptions<'a> {
     /// Record every sample to `out/run.mcap` (bess-recorder).
     pub record: bool,
     /// Split the log into segments.
-    pub segments: bess_recorder_process::SegmentArgs,
+    pub segments: bess_recorder::SegmentArgs,
     /// Restart policy for unplanned agent exits (the scenario's, or the flags').
     pub supervision: bess_config::SupervisionConfig,
     pub on_recorder_failure: RecorderFailure,
@@ -210,7 +210,7 @@ fn start_recorder(
     run_id: &str,
     mode: Mode,
     out: &str,
-    segments: &bess_recorder_process::SegmentArgs,
+    segments: &bess_recorder::SegmentArgs,
 ) -> Result<Child> {
     let mcap = Path::new(out).join(run_dir::LOG);
     let mut c = Command::new(sibling("bess-recorder")?);
@@ -428,9 +428,9 @@ impl Processes {
     }
 }
 
-/// The log size a run of `v` should need (see [`bess_recorder_process::LOG_BYTES_PER_AGENT_TICK`]).
+/// The log size a run of `v` should need (see [`bess_recorder::LOG_BYTES_PER_AGENT_TICK`]).
 pub fn estimated_log_bytes(v: &ValidScenario) -> u64 {
-    v.scenario.time.ticks() * v.len() as u64 * bess_recorder_process::LOG_BYTES_PER_AGENT_TICK
+    v.scenario.time.ticks() * v.len() as u64 * bess_recorder::LOG_BYTES_PER_AGENT_TICK
 }
 
 /// Plays `v` as separate processes. `Err` only when the run could not start;
@@ -457,7 +457,7 @@ pub fn run(v: &ValidScenario, o: RunOptions) -> Result<Outcome> {
                 need as f64 / 1e6,
                 v.scenario.time.ticks(),
                 v.len(),
-                bess_recorder_process::LOG_BYTES_PER_AGENT_TICK
+                bess_recorder::LOG_BYTES_PER_AGENT_TICK
             );
             if o.require_space {
                 return Err(fail(

@@ -8,7 +8,7 @@ use super::{agents::AgentLaunch, supervisor, Proc};
 use anyhow::{anyhow, Context, Result};
 use bess_bus::exit;
 use bess_bus::process::sys;
-use bess_bus::{SupervisionKind, SupervisionMsg, PLANT_ID};
+use bess_bus::{Channel, SupervisionKind, SupervisionMsg, PLANT_ID};
 use bess_config::ValidScenario;
 use std::process::Command;
 use std::time::{Duration, Instant};

@@ -17,6 +17,7 @@ pub mod verify;
 use crate::report::{ChannelGap, Coverage, Crash, Metrics, Report, SupervisionReport};
 use crate::sim::advance_and_observe;
 use anyhow::{anyhow, Context, Result};
+use bess_agent_wire::{AgentEventWire, EdgeWire};
 use bess_bus::run_dir::{ChannelCount, RecordingReport};
 use bess_bus::{
     AgentEventMsg, Channel, EdgeMsg, InForce, PlantTickMsg, SetpointMsg, SupervisionKind,
@@ -86,7 +87,8 @@ pub fn scenario_of(log: &Log) -> Result<ValidScenario> {
     )?)
 }
 
-pub use bess_bus::schema::{decode, messages, sender_of};
+pub use bess_bus::schema::{decode, sender_of};
+pub use bess_recorder::messages;
 
 /// Per-channel message counts and losses (gaps in each sender's sequence numbers),
 /// recounted from the log itself.

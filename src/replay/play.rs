@@ -7,18 +7,13 @@
 
 use crate::replay::{decode, scenario_of};
 use anyhow::Result;
-use bess_bus::{
-    self as ipc, edge_readers, AgentEventMsg, Channel, EdgeMsg, Ipc, MeasurementMsg, Namespace,
-    PlantTickMsg, RecorderStatusMsg, SetpointMsg, TelemetryMsg,
-};
+use bess_bus::{self as ipc, Channel, Ipc, Message, Namespace, Role, Row, Visit};
 use bess_recorder::Log;
+use iceoryx2::node::Node;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
-
-/// A measurement publisher and the wake-up of the agent it feeds.
-type MeasurementPort = (Publisher<Ipc, MeasurementMsg, ()>, Notifier<Ipc>);
 
 pub struct PlayOptions<'a> {
     pub run_id: &'a str,
@@ -40,31 +35,73 @@ pub struct PlayStats {
     pub recorded_s: f64,
 }
 
+/// One played channel: its publisher and the wake-up its reader waits on.
+struct Played<T: Message> {
+    publisher: Publisher<Ipc, T, ()>,
+    wake: Option<Notifier<Ipc>>,
+}
+
+/// A played channel whatever its payload.
+trait Play {
+    /// Publishes one logged message unless its sender is excluded; whether it did.
+    fn play(&self, data: &[u8], topic: &str, excluded: &dyn Fn(u32) -> bool) -> Result<bool>;
+}
+
+impl<T: Message> Play for Played<T> {
+    fn play(&self, data: &[u8], topic: &str, excluded: &dyn Fn(u32) -> bool) -> Result<bool> {
+        let msg: T = decode(data, topic)?;
+        if excluded(msg.header().sender) {
+            return Ok(false);
+        }
+        ipc::send(&self.publisher, msg)?;
+        if let Some(wake) = &self.wake {
+            let _ = wake.notify();
+        }
+        Ok(true)
+    }
+}
+
+/// A publisher for every recorded row of the channel table, but supervision (the
+/// launcher's and the plant's conversation of that run) and an excluded agent's
+/// own channels (a live agent of that id publishes them).
+struct OpenPlayed<'a> {
+    ns: &'a Namespace,
+    node: &'a Node<Ipc>,
+    exclude: &'a [u32],
+    out: HashMap<Channel, Box<dyn Play>>,
+}
+
+impl Visit for OpenPlayed<'_> {
+    type Error = anyhow::Error;
+    fn row<T: Message>(&mut self, row: Row) -> Result<()> {
+        let excluded = matches!(row.from, Role::Agent(id) if self.exclude.contains(&id));
+        if !row.recorded || row.from == Role::Supervisors || excluded {
+            return Ok(());
+        }
+        let wake = row
+            .wakes
+            .map(|w| self.ns.wake_notifier(self.node, w))
+            .transpose()?;
+        let publisher = self.ns.row_publisher::<T, _>(self.node, &row)?;
+        self.out
+            .insert(row.channel, Box::new(Played { publisher, wake }));
+        Ok(())
+    }
+}
+
 /// Publishes the log; returns what it did.
 pub fn play(log: &Log, o: &PlayOptions) -> Result<PlayStats> {
     let v = scenario_of(log)?;
-    let ns = Namespace::of_run(o.run_id, v)?;
+    let ns = Namespace::of_run(o.run_id, &v)?;
     let node = ns.node("bess_play")?;
-    let mut measurements: HashMap<u32, MeasurementPort> = HashMap::new();
-    let mut edges: HashMap<u32, Publisher<Ipc, EdgeMsg, ()>> = HashMap::new();
-    for &id in &v.ids {
-        measurements.insert(
-            id,
-            (
-                ns.publisher(&node, Channel::Measurement(id))?,
-                ns.wake_notifier(&node, Wake::Agent(id))?,
-            ),
-        );
-        if !o.exclude.contains(&id) {
-            edges.insert(id, ns.publisher(&node, Channel::Edge(id))?);
-        }
-    }
-    let setpoints = ns.publisher(&node, Channel::Setpoint)?;
-    let plant_wake = ns.wake_notifier(&node, Wake::Plant)?;
-    let events = ns.publisher(&node, Channel::AgentEvent)?;
-    let telemetry = ns.publisher(&node, Channel::Telemetry)?;
-    let ticks = ns.publisher(&node, Channel::PlantTick)?;
-    let status = ns.publisher(&node, Channel::RecorderStatus)?;
+    let mut open = OpenPlayed {
+        ns: &ns,
+        node: &node,
+        exclude: o.exclude,
+        out: HashMap::new(),
+    };
+    ns.rows(&mut open)?;
+    let played = open.out;
     std::thread::sleep(o.lead_in);
 
     let first = log.messages.first().map_or(0, |m| m.log_time);
@@ -86,57 +123,9 @@ pub fn play(log: &Log, o: &PlayOptions) -> Result<PlayStats> {
                 std::thread::sleep(wait);
             }
         }
-        let topic = m.topic.as_str();
-        let sent = match Channel::parse(topic) {
-            Some(Channel::Measurement(id)) => match measurements.get(&id) {
-                Some((p, wake)) => {
-                    ipc::send(p, decode::<MeasurementMsg>(&m.data, topic)?)?;
-                    let _ = wake.notify();
-                    true
-                }
-                None => false,
-            },
-            Some(Channel::Edge(id)) => match edges.get(&id) {
-                Some(p) => {
-                    ipc::send(p, decode::<EdgeMsg>(&m.data, topic)?)?;
-                    true
-                }
-                None => false,
-            },
-            Some(Channel::Setpoint) => {
-                let s: SetpointMsg = decode(&m.data, topic)?;
-                if excluded(s.header.sender) {
-                    false
-                } else {
-                    ipc::send(&setpoints, s)?;
-                    let _ = plant_wake.notify();
-                    true
-                }
-            }
-            Some(Channel::AgentEvent) => {
-                let e: AgentEventMsg = decode(&m.data, topic)?;
-                !excluded(e.header.sender) && ipc::send(&events, e).is_ok()
-            }
-            Some(Channel::Telemetry) => {
-                let t: TelemetryMsg = decode(&m.data, topic)?;
-                !excluded(t.header.sender) && ipc::send(&telemetry, t).is_ok()
-            }
-            Some(Channel::PlantTick) => {
-                ipc::send(&ticks, decode::<PlantTickMsg>(&m.data, topic)?)?;
-                true
-            }
-            Some(Channel::RecorderStatus) => {
-                ipc::send(&status, decode::<RecorderStatusMsg>(&m.data, topic)?)?;
-                true
-            }
-            // Supervision is the launcher's and the plant's conversation of that run.
-            Some(
-                Channel::Supervision
-                | Channel::RecorderProgress
-                | Channel::LiveStats
-                | Channel::LiveFunnels,
-            )
-            | None => false,
+        let sent = match Channel::parse(&m.topic).and_then(|c| played.get(&c)) {
+            Some(p) => p.play(&m.data, &m.topic, &excluded)?,
+            None => false,
         };
         if sent {
             stats.published += 1;

@@ -13,6 +13,7 @@ use crate::replay::{decode, scenario_of};
 use anyhow::{anyhow, Context, Result};
 use bess_agent::StepDriver;
 use bess_agent::{AgentConfig, EdgeMessage};
+use bess_agent_wire::{AgentEventWire, EdgeWire, MeasurementWire};
 use bess_bus::{
     AgentEventMsg, AppliedRef, Channel, EdgeMsg, MeasurementMsg, SetpointMsg, TelemetryMsg,
 };

@@ -126,7 +126,7 @@ pub fn ensure_bridge_built() {
 
 /// Battery `id`'s setpoints in a log (answers, not ready announcements), in order.
 pub fn setpoints_of(log: &bess_recorder::Log, id: u32) -> Vec<bess_bus::SetpointMsg> {
-    bess_bus::schema::messages::<bess_bus::SetpointMsg>(log, bess_bus::Channel::Setpoint)
+    bess_recorder::messages::<bess_bus::SetpointMsg>(log, bess_bus::Channel::Setpoint)
         .expect("setpoints decode")
         .into_iter()
         .filter(|s| s.header.sender == id && s.ready == 0)
@@ -163,7 +163,7 @@ pub fn setpoint_log_of(sim: &mut bess_hil::Sim) -> Vec<(u64, u32, f64)> {
 /// order: what [`sim_setpoints`] gives for a bit-identical run.
 pub fn logged_setpoints(log: &bess_recorder::Log) -> Vec<(u64, u32, f64)> {
     let mut all: Vec<(u64, u32, f64)> =
-        bess_bus::schema::messages::<bess_bus::SetpointMsg>(log, bess_bus::Channel::Setpoint)
+        bess_recorder::messages::<bess_bus::SetpointMsg>(log, bess_bus::Channel::Setpoint)
             .expect("setpoints decode")
             .into_iter()
             .filter(|s| s.ready == 0)
@@ -200,7 +200,7 @@ pub fn measurements_of(
     log: &bess_recorder::Log,
     id: u32,
 ) -> std::collections::HashMap<u64, bess_bus::MeasurementMsg> {
-    bess_bus::schema::messages::<bess_bus::MeasurementMsg>(log, bess_bus::Channel::Measurement(id))
+    bess_recorder::messages::<bess_bus::MeasurementMsg>(log, bess_bus::Channel::Measurement(id))
         .expect("measurements decode")
         .into_iter()
         .map(|m| (m.header.tick, m))

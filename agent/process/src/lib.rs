@@ -12,8 +12,8 @@ use bess_agent::{AgentConfig, EdgeMessage, StepDriver};
 use bess_agent_wire::{AgentEventWire, EdgeWire, MeasurementWire};
 use bess_bus::process::controls::Controls;
 use bess_bus::{
-    self as ipc, exit, AgentEventMsg, AppliedRef, Channel, EdgeMsg, Header, MeasurementMsg,
-    Mode, Namespace, SetpointMsg, TelemetryMsg, Wake, APPLIED_PER_SAMPLE,
+    self as ipc, exit, AgentEventMsg, AppliedRef, Channel, EdgeMsg, Header, MeasurementMsg, Mode,
+    Namespace, SetpointMsg, TelemetryMsg, Wake, APPLIED_PER_SAMPLE,
 };
 use bess_config::ValidScenario;
 use std::time::{Duration, Instant};

@@ -48,7 +48,9 @@ mod tests {
 
     /// `file` must hold `want`; with BESS_UPDATE_CONTRACT=1 it is rewritten instead.
     fn check(file: &str, want: &str) {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(file);
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../..")
+            .join(file);
         if std::env::var_os("BESS_UPDATE_CONTRACT").is_some() {
             std::fs::write(&path, want).expect("write");
             return;

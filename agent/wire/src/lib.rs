@@ -14,7 +14,9 @@
 pub mod contract;
 
 use bess_agent::{AgentEvent, Cause, EdgeMessage, Estimator, GuardAction, Measurement, Payload};
-use bess_bus::{AgentEventKind, AgentEventMsg, CodeError, EdgeKind, EdgeMsg, Header, MeasurementMsg};
+use bess_bus::{
+    AgentEventKind, AgentEventMsg, CodeError, EdgeKind, EdgeMsg, Header, MeasurementMsg,
+};
 
 /// The wire code of a [`Cause`] (its `cause` byte). 0 is "not stated", which is
 /// what a sender that leaves the byte zeroed means, and what a log written before
@@ -306,7 +308,7 @@ impl MeasurementWire for MeasurementMsg {
 
 #[cfg(test)]
 mod edge_tests {
-use super::*;
+    use super::*;
 
     #[test]
     fn edge_messages_round_trip() {
@@ -379,7 +381,7 @@ use super::*;
 
 #[cfg(test)]
 mod event_tests {
-use super::*;
+    use super::*;
     use bess_agent::Estimator;
 
     #[test]

@@ -22,18 +22,18 @@ pub mod dashboard;
 use anyhow::{anyhow, Context, Result};
 use bess_bus::process::clock;
 use bess_bus::{
-    self as ipc, edge_readers, exit, AgentEventMsg, Channel, EdgeMsg, HasHeader, Ipc,
-    MeasurementMsg, Namespace, PlantTickMsg, RecorderStatusMsg, SequenceGaps, SetpointMsg,
-    SupervisionMsg, TelemetryMsg,
+    self as ipc, exit, AgentEventMsg, Channel, EdgeMsg, Ipc, Live, MeasurementMsg, Message,
+    Namespace, PlantTickMsg, Row, SequenceGaps, SetpointMsg, Visit,
 };
 use bess_config::ValidScenario;
 use bess_live::{
     EdgeRates, Forwarding, FunnelWatch, LiveStats, PlantWatch, FUNNEL_SAMPLE_SCHEMA,
     LIVE_STATS_SCHEMA,
 };
-use bess_recorder::{ChannelInfo, Ros2Message};
+use bess_recorder::ChannelInfo;
 use foxglove::{Context as FoxgloveContext, PartialMetadata, RawChannel, Schema, WebSocketServer};
 use iceoryx2::port::subscriber::Subscriber;
+use std::any::Any;
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -58,34 +58,19 @@ pub struct LiveOptions<'a> {
     pub stats_out: Option<PathBuf>,
 }
 
-/// A sample type the observer forwards, and the series it is downsampled in.
-trait Forwardable:
-    Ros2Message + HasHeader + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy + 'static
-{
-    /// Its sender, unless the channel says otherwise.
-    fn series(&self) -> u64 {
-        u64::from(self.header().sender)
-    }
-}
-impl Forwardable for MeasurementMsg {}
-impl Forwardable for SetpointMsg {}
-impl Forwardable for AgentEventMsg {}
-impl Forwardable for TelemetryMsg {}
-impl Forwardable for PlantTickMsg {}
-impl Forwardable for SupervisionMsg {}
-impl Forwardable for RecorderStatusMsg {}
-/// Edge messages: per directed edge and estimator, so that a busy estimator
-/// never hides the other's messages.
-impl Forwardable for EdgeMsg {
-    fn series(&self) -> u64 {
-        (u64::from(self.header.sender) << 40)
-            | (u64::from(self.to) << 8)
-            | u64::from(self.estimator)
+/// The series a sample is downsampled in: its sender, except edge messages: per
+/// directed edge and estimator, so that a busy estimator never hides the other's
+/// messages.
+fn series(sample: &dyn Any, sender: u32) -> u64 {
+    match sample.downcast_ref::<EdgeMsg>() {
+        Some(e) => (u64::from(sender) << 40) | (u64::from(e.to) << 8) | u64::from(e.estimator),
+        None => u64::from(sender),
     }
 }
 
 /// One service of the run and the WebSocket channel it feeds.
-struct Forwarded<T: Forwardable> {
+struct Forwarded<T: Message> {
+    channel_of_run: Channel,
     topic: String,
     sub: Subscriber<Ipc, T, ()>,
     channel: Arc<RawChannel>,
@@ -93,29 +78,17 @@ struct Forwarded<T: Forwardable> {
     forwarding: Forwarding,
 }
 
-impl<T: Forwardable> Forwarded<T> {
-    /// `downsampled`: whether the channel keeps to the rate (rare, must-see
-    /// channels forward every sample).
-    fn open(
-        ctx: &Arc<FoxgloveContext>,
-        channel: Channel,
-        sub: Subscriber<Ipc, T, ()>,
-        rate_hz: f64,
-        downsampled: bool,
-    ) -> Result<Self> {
-        let topic = channel.topic();
-        Ok(Forwarded {
-            channel: foxglove_channel(ctx, &ChannelInfo::of::<T>(&topic, BTreeMap::new()))?,
-            topic,
-            sub,
-            gaps: SequenceGaps::default(),
-            forwarding: Forwarding::new(downsampled.then_some(rate_hz)),
-        })
-    }
-
+/// A forwarded service whatever its payload: what the observer's loop needs.
+trait Pump {
     /// Takes everything waiting, forwards what the rate admits (encoded only if a
-    /// client is connected); `inspect` sees every sample. Returns how many it took.
-    fn pump(&mut self, mut inspect: impl FnMut(&T)) -> Result<usize> {
+    /// client is connected); the watches see every sample. Returns how many it took.
+    fn pump(&mut self, w: &mut Watches) -> Result<usize>;
+    fn topic(&self) -> &str;
+    fn tally(&self) -> bess_live::Tally;
+}
+
+impl<T: Message> Pump for Forwarded<T> {
+    fn pump(&mut self, w: &mut Watches) -> Result<usize> {
         let mut n = 0;
         while let Some(s) = self
             .sub
@@ -124,10 +97,12 @@ impl<T: Forwardable> Forwarded<T> {
         {
             let msg = *s.payload();
             drop(s);
-            inspect(&msg);
+            w.see(self.channel_of_run, &msg);
             let h = msg.header();
             let lost = self.gaps.note(h.sender, h.seq);
-            if self.forwarding.admit(msg.series(), h.send_stamp_ns, lost)
+            if self
+                .forwarding
+                .admit(series(&msg, h.sender), h.send_stamp_ns, lost)
                 && self.channel.has_sinks()
             {
                 let bytes = bess_recorder::encode(&msg)?;
@@ -142,138 +117,80 @@ impl<T: Forwardable> Forwarded<T> {
         }
         Ok(n)
     }
+    fn topic(&self) -> &str {
+        &self.topic
+    }
+    fn tally(&self) -> bess_live::Tally {
+        self.forwarding.tally
+    }
 }
 
-/// Every service of a run the observer forwards.
-struct Observed {
-    /// The battery of each measurement service.
-    batteries: Vec<u32>,
-    measurements: Vec<Forwarded<MeasurementMsg>>,
-    setpoints: Forwarded<SetpointMsg>,
-    edges: Vec<Forwarded<EdgeMsg>>,
-    events: Forwarded<AgentEventMsg>,
-    telemetry: Forwarded<TelemetryMsg>,
-    ticks: Forwarded<PlantTickMsg>,
-    supervision: Forwarded<SupervisionMsg>,
-    status: Forwarded<RecorderStatusMsg>,
+/// Every service of a run the observer forwards: each row of the channel table
+/// the live view shows, with the very topic and schema the log uses. Rare,
+/// must-see channels (agent events, supervision, the recorder's status) are never
+/// downsampled ([`Live::Every`]).
+struct Observed(Vec<Box<dyn Pump>>);
+
+struct OpenObserved<'a> {
+    ctx: &'a Arc<FoxgloveContext>,
+    ns: &'a Namespace,
+    node: &'a iceoryx2::node::Node<Ipc>,
+    rate: f64,
+    out: Vec<Box<dyn Pump>>,
+}
+
+impl Visit for OpenObserved<'_> {
+    type Error = anyhow::Error;
+    fn row<T: Message>(&mut self, row: Row) -> Result<()> {
+        if row.live == Live::Never {
+            return Ok(());
+        }
+        let topic = row.channel.topic();
+        let downsampled = row.live == Live::Downsampled;
+        self.out.push(Box::new(Forwarded::<T> {
+            channel_of_run: row.channel,
+            channel: foxglove_channel(self.ctx, &ChannelInfo::of::<T>(&topic, BTreeMap::new()))?,
+            topic,
+            sub: self.ns.row_subscriber(self.node, &row)?,
+            gaps: SequenceGaps::default(),
+            forwarding: Forwarding::new(downsampled.then_some(self.rate)),
+        }));
+        Ok(())
+    }
 }
 
 impl Observed {
-    /// Agent events, supervision and the recorder's status are rare and must be
-    /// seen: they are never downsampled.
     fn open(
         ctx: &Arc<FoxgloveContext>,
         ns: &Namespace,
         node: &iceoryx2::node::Node<Ipc>,
-        v: &ValidScenario,
         rate: f64,
     ) -> Result<Observed> {
-        Ok(Observed {
-            batteries: v.ids.clone(),
-            measurements: v
-                .ids
-                .iter()
-                .map(|&id| {
-                    let sub = ns.subscriber(node, Channel::Measurement(id))?;
-                    Forwarded::open(ctx, Channel::Measurement(id), sub, rate, true)
-                })
-                .collect::<Result<Vec<_>>>()?,
-            setpoints: Forwarded::open(
-                ctx,
-                Channel::Setpoint,
-                ns.subscriber(node, Channel::Setpoint)?,
-                rate,
-                true,
-            )?,
-            edges: v
-                .ids
-                .iter()
-                .map(|&id| {
-                    let sub = ns.subscriber(node, Channel::Edge(id))?;
-                    Forwarded::open(ctx, Channel::Edge(id), sub, rate, true)
-                })
-                .collect::<Result<Vec<_>>>()?,
-            events: Forwarded::open(
-                ctx,
-                Channel::AgentEvent,
-                ns.subscriber(node, Channel::AgentEvent)?,
-                rate,
-                false,
-            )?,
-            telemetry: Forwarded::open(
-                ctx,
-                Channel::Telemetry,
-                ns.subscriber(node, Channel::Telemetry)?,
-                rate,
-                true,
-            )?,
-            ticks: Forwarded::open(
-                ctx,
-                Channel::PlantTick,
-                ns.subscriber(node, Channel::PlantTick)?,
-                rate,
-                true,
-            )?,
-            supervision: Forwarded::open(
-                ctx,
-                Channel::Supervision,
-                ns.subscriber(node, Channel::Supervision)?,
-                rate,
-                false,
-            )?,
-            status: Forwarded::open(
-                ctx,
-                Channel::RecorderStatus,
-                ns.subscriber(node, Channel::RecorderStatus)?,
-                rate,
-                false,
-            )?,
-        })
+        let mut open = OpenObserved {
+            ctx,
+            ns,
+            node,
+            rate,
+            out: Vec::new(),
+        };
+        ns.rows(&mut open)?;
+        Ok(Observed(open.out))
     }
 
     /// One pass over every service, every sample shown to the watches.
     fn pump(&mut self, w: &mut Watches) -> Result<usize> {
         let mut n = 0;
-        for (m, &battery) in self.measurements.iter_mut().zip(&self.batteries) {
-            n += m.pump(|s| {
-                w.stop |= s.stop == 1;
-                w.funnels.note_measurement(battery, s);
-            })?;
+        for f in self.0.iter_mut() {
+            n += f.pump(w)?;
         }
-        n += self.setpoints.pump(|s| w.funnels.note_setpoint(s))?;
-        for e in self.edges.iter_mut() {
-            n += e.pump(|s| w.rates.note(s.header.sender, s.to))?;
-        }
-        n += self.events.pump(|e| w.funnels.note_event(e))?;
-        n += self.telemetry.pump(|_| {})?;
-        n += self.ticks.pump(|t| {
-            w.plant.note(t.lateness_ns, t.overrun_periods);
-            w.funnels.note_plant_tick(t);
-        })?;
-        n += self.supervision.pump(|_| {})?;
-        n += self.status.pump(|_| {})?;
         Ok(n)
     }
 
     fn tallies(&self) -> BTreeMap<String, bess_live::Tally> {
-        let mut t = BTreeMap::new();
-        for m in &self.measurements {
-            t.insert(m.topic.clone(), m.forwarding.tally);
-        }
-        for e in &self.edges {
-            t.insert(e.topic.clone(), e.forwarding.tally);
-        }
-        for (topic, f) in [
-            (&self.setpoints.topic, &self.setpoints.forwarding),
-            (&self.events.topic, &self.events.forwarding),
-            (&self.telemetry.topic, &self.telemetry.forwarding),
-            (&self.ticks.topic, &self.ticks.forwarding),
-            (&self.supervision.topic, &self.supervision.forwarding),
-            (&self.status.topic, &self.status.forwarding),
-        ] {
-            t.insert(topic.clone(), f.tally);
-        }
-        t
+        self.0
+            .iter()
+            .map(|f| (f.topic().to_string(), f.tally()))
+            .collect()
     }
 }
 
@@ -284,6 +201,27 @@ struct Watches {
     funnels: FunnelWatch,
     /// A measurement said the run is over.
     stop: bool,
+}
+
+impl Watches {
+    /// Shows one sample of `channel` to the watches that follow its type.
+    fn see(&mut self, channel: Channel, sample: &dyn Any) {
+        if let Some(m) = sample.downcast_ref::<MeasurementMsg>() {
+            if let Channel::Measurement(battery) = channel {
+                self.stop |= m.stop == 1;
+                self.funnels.note_measurement(battery, m);
+            }
+        } else if let Some(s) = sample.downcast_ref::<SetpointMsg>() {
+            self.funnels.note_setpoint(s);
+        } else if let Some(e) = sample.downcast_ref::<EdgeMsg>() {
+            self.rates.note(e.header.sender, e.to);
+        } else if let Some(e) = sample.downcast_ref::<AgentEventMsg>() {
+            self.funnels.note_event(e);
+        } else if let Some(t) = sample.downcast_ref::<PlantTickMsg>() {
+            self.plant.note(t.lateness_ns, t.overrun_periods);
+            self.funnels.note_plant_tick(t);
+        }
+    }
 }
 
 /// A tick's funnel ratio is judged once the plant is this far past it (a quarter
@@ -370,7 +308,7 @@ pub fn run(o: LiveOptions) -> Result<u8> {
         .context("starting the WebSocket runtime")?;
     let ctx = FoxgloveContext::new();
     let rate = o.rate_hz;
-    let mut observed = Observed::open(&ctx, &ns, &node, v, rate)?;
+    let mut observed = Observed::open(&ctx, &ns, &node, rate)?;
     let stats_channel = json_channel(
         &ctx,
         Channel::LiveStats,
@@ -492,9 +430,8 @@ mod tests {
     fn edge_series_are_per_directed_edge_and_estimator() {
         let edge = |sender, to, estimator| {
             let mut m = EdgeMsg::default();
-            m.header.sender = sender;
             (m.to, m.estimator) = (to, estimator);
-            m.series()
+            series(&m, sender)
         };
         let max = bess_config::MAX_BATTERIES as u32;
         let mut seen = std::collections::HashSet::new();
@@ -508,8 +445,10 @@ mod tests {
                 }
             }
         }
-        let mut s = SetpointMsg::default();
-        s.header.sender = 7;
-        assert_eq!(s.series(), 7, "other channels: per sender");
+        assert_eq!(
+            series(&SetpointMsg::default(), 7),
+            7,
+            "other channels: per sender"
+        );
     }
 }

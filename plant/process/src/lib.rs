@@ -59,7 +59,7 @@ pub struct PlantOptions<'a> {
 pub fn run(o: PlantOptions) -> Result<(bess_bus::timing::TimingReport, u8)> {
     let v = o.scenario;
     let n = v.len();
-    let ns = Namespace::new(o.run_id, n, v.scenario.time.tick_rate_hz)?;
+    let ns = Namespace::of_run(o.run_id, v)?;
     let (ports, agent_ports) = Ports::open(&ns, v)?;
     // The launcher starts the agents once this line says the plant listens, so
     // that an agent failing at once is told to the plant, which then ends the

@@ -4,7 +4,8 @@
 
 use anyhow::Result;
 use bess_bus::{
-    Ipc, MeasurementMsg, Namespace, PlantTickMsg, RecorderProgressMsg, SetpointMsg, SupervisionMsg,
+    Channel, Ipc, MeasurementMsg, Namespace, PlantTickMsg, RecorderProgressMsg, SetpointMsg,
+    SupervisionMsg, Wake,
 };
 use bess_config::ValidScenario;
 use iceoryx2::node::Node;
@@ -42,20 +43,20 @@ impl Ports {
         let measurements: Vec<_> = v
             .ids
             .iter()
-            .map(|&id| ns.measurement_publisher(&node, id))
+            .map(|&id| ns.publisher(&node, Channel::Measurement(id)))
             .collect::<Result<_>>()?;
         let wakes: Vec<_> = v
             .ids
             .iter()
-            .map(|&id| ns.wake_notifier(&node, Some(id)))
+            .map(|&id| ns.wake_notifier(&node, Wake::Agent(id)))
             .collect::<Result<_>>()?;
         let ports = Ports {
-            setpoints: ns.setpoint_subscriber(&node)?,
-            listener: ns.wake_listener(&node, None)?,
-            ticks: ns.plant_tick_publisher(&node)?,
-            supervision_in: ns.supervision_subscriber(&node)?,
-            supervision_out: ns.supervision_publisher(&node)?,
-            recorder_progress: ns.recorder_progress_subscriber(&node)?,
+            setpoints: ns.subscriber(&node, Channel::Setpoint)?,
+            listener: ns.wake_listener(&node, Wake::Plant)?,
+            ticks: ns.publisher(&node, Channel::PlantTick)?,
+            supervision_in: ns.subscriber(&node, Channel::Supervision)?,
+            supervision_out: ns.publisher(&node, Channel::Supervision)?,
+            recorder_progress: ns.subscriber(&node, Channel::RecorderProgress)?,
             node,
         };
         let agents = measurements
