@@ -16,6 +16,8 @@ use bess_bus::{
     Namespace, SetpointMsg, TelemetryMsg, Wake, APPLIED_PER_SAMPLE,
 };
 use bess_config::ValidScenario;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
 use std::time::{Duration, Instant};
 
 pub struct AgentOptions<'a> {
@@ -28,86 +30,179 @@ pub struct AgentOptions<'a> {
     pub controls: Controls,
 }
 
-/// Runs the agent until the plant says stop; returns the process exit code.
-pub fn run(o: AgentOptions) -> Result<u8> {
-    let v = o.scenario;
-    let config =
-        AgentConfig::from_scenario(v, o.id).with_context(|| format!("battery {}", o.id))?;
-    let neighbours = config.neighbours.clone();
-    let mut driver = StepDriver::new(config);
-    let ns = Namespace::of_run(o.run_id, v)?;
-    let node = ns.node(&format!("bess_agent_{}", o.id))?;
-    let measurements = ns.subscriber::<MeasurementMsg, _>(&node, Channel::Measurement(o.id))?;
-    let wake = ns.wake_listener(&node, Wake::Agent(o.id))?;
-    let setpoints = ns.publisher(&node, Channel::Setpoint)?;
-    let events = ns.publisher(&node, Channel::AgentEvent)?;
-    let plant = ns.wake_notifier(&node, Wake::Plant)?;
-    let edges_out = ns.publisher(&node, Channel::Edge(o.id))?;
-    let telemetry = ns.publisher(&node, Channel::Telemetry)?;
-    let in_force = o.controls.apply(&format!("bess-agent {}", o.id));
-    let mut applied: Vec<AppliedRef> = Vec::new();
-    let edges_in = neighbours
-        .iter()
-        .map(|&p| ns.subscriber::<EdgeMsg, _>(&node, Channel::Edge(p)))
-        .collect::<Result<Vec<_>>>()?;
+/// The agent's iceoryx2 ports.
+struct Ports {
+    node: iceoryx2::node::Node<ipc::Ipc>,
+    measurements: Subscriber<ipc::Ipc, MeasurementMsg, ()>,
+    wake: iceoryx2::port::listener::Listener<ipc::Ipc>,
+    setpoints: Publisher<ipc::Ipc, SetpointMsg, ()>,
+    events: Publisher<ipc::Ipc, AgentEventMsg, ()>,
+    plant: iceoryx2::port::notifier::Notifier<ipc::Ipc>,
+    edges_out: Publisher<ipc::Ipc, EdgeMsg, ()>,
+    telemetry: Publisher<ipc::Ipc, TelemetryMsg, ()>,
+    /// The neighbours' edge services.
+    edges_in: Vec<Subscriber<ipc::Ipc, EdgeMsg, ()>>,
+}
 
-    // One sequence per service, so a reader can count gaps (lost samples).
-    const SETPOINT: usize = 0;
-    const EDGE: usize = 1;
-    const EVENT: usize = 2;
-    const TELEMETRY: usize = 3;
-    let mut seqs = [0u64; 4];
-    let mut header = |service: usize, tick: u64, time: f64| {
-        seqs[service] += 1;
+impl Ports {
+    fn open(o: &AgentOptions, neighbours: &[u32]) -> Result<Ports> {
+        let ns = Namespace::of_run(o.run_id, o.scenario)?;
+        let node = ns.node(&format!("bess_agent_{}", o.id))?;
+        Ok(Ports {
+            measurements: ns.subscriber(&node, Channel::Measurement(o.id))?,
+            wake: ns.wake_listener(&node, Wake::Agent(o.id))?,
+            setpoints: ns.publisher(&node, Channel::Setpoint)?,
+            events: ns.publisher(&node, Channel::AgentEvent)?,
+            plant: ns.wake_notifier(&node, Wake::Plant)?,
+            edges_out: ns.publisher(&node, Channel::Edge(o.id))?,
+            telemetry: ns.publisher(&node, Channel::Telemetry)?,
+            edges_in: neighbours
+                .iter()
+                .map(|&p| ns.subscriber(&node, Channel::Edge(p)))
+                .collect::<Result<Vec<_>>>()?,
+            node,
+        })
+    }
+
+    fn wake_plant(&self) -> Result<()> {
+        self.plant
+            .notify()
+            .map(|_| ())
+            .map_err(|e| anyhow::anyhow!("notify plant: {e:?}"))
+    }
+}
+
+/// The services an agent publishes on, each with its own sequence so that a
+/// reader can count gaps (lost samples).
+#[derive(Clone, Copy)]
+enum Service {
+    Setpoint,
+    Edge,
+    Event,
+    Telemetry,
+}
+
+/// The headers of one agent's samples.
+struct Headers {
+    sender: u32,
+    seqs: [u64; 4],
+}
+
+impl Headers {
+    fn next(&mut self, service: Service, tick: u64, time: f64) -> Header {
+        let seq = &mut self.seqs[service as usize];
+        *seq += 1;
         Header {
-            sender: o.id,
-            seq: seqs[service],
+            sender: self.sender,
+            seq: *seq,
             tick,
             sim_time: time,
             send_stamp_ns: ipc::monotonic_ns(),
             ..Default::default()
         }
+    }
+}
+
+/// The edge messages an agent has received and not yet applied.
+#[derive(Default)]
+struct Inbox {
+    /// What this tick's step applies.
+    due: Vec<EdgeMessage>,
+    /// The same, as telemetry reports them.
+    applied: Vec<AppliedRef>,
+    /// Messages put on the wire at this agent's current tick or later (by a faster
+    /// neighbour), keyed by that wire tick.
+    early: Vec<(u64, EdgeMessage)>,
+}
+
+impl Inbox {
+    /// Everything put on the wire before `tick`, for the step of `tick` (the
+    /// ordering rule; the wire tick is the header's, which a lossy link may delay).
+    fn collect(
+        &mut self,
+        me: u32,
+        tick: u64,
+        edges_in: &[Subscriber<ipc::Ipc, EdgeMsg, ()>],
+    ) -> Result<()> {
+        self.due.clear();
+        self.applied.clear();
+        let (due, applied) = (&mut self.due, &mut self.applied);
+        self.early.retain(|(wire, x)| {
+            let now = *wire < tick;
+            if now {
+                due.push(*x);
+                applied.push(applied_ref(*wire, x));
+            }
+            !now
+        });
+        for sub in edges_in {
+            while let Some(s) = sub
+                .receive()
+                .map_err(|e| anyhow::anyhow!("receive: {e:?}"))?
+            {
+                let msg = s.payload().to_message().with_context(|| {
+                    format!("an edge sample from agent {}", s.payload().header.sender)
+                })?;
+                if msg.to != me {
+                    continue;
+                }
+                let wire = s.payload().header.tick;
+                if wire < tick {
+                    self.due.push(msg);
+                    self.applied.push(applied_ref(wire, &msg));
+                } else {
+                    self.early.push((wire, msg));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One agent process: its ports, its step driver and what it has received.
+struct AgentLoop {
+    id: u32,
+    ports: Ports,
+    driver: StepDriver,
+    headers: Headers,
+    inbox: Inbox,
+    controls: bess_bus::process::controls::InForce,
+    /// Whether a step ran (until then the agent announces it is ready).
+    stepped: bool,
+}
+
+/// Runs the agent until the plant says stop; returns the process exit code.
+pub fn run(o: AgentOptions) -> Result<u8> {
+    let config = AgentConfig::from_scenario(o.scenario, o.id)
+        .with_context(|| format!("battery {}", o.id))?;
+    let ports = Ports::open(&o, &config.neighbours)?;
+    let controls = o.controls.apply(&format!("bess-agent {}", o.id));
+    let mut agent = AgentLoop {
+        id: o.id,
+        ports,
+        driver: StepDriver::new(config),
+        headers: Headers {
+            sender: o.id,
+            seqs: [0; 4],
+        },
+        inbox: Inbox::default(),
+        controls,
+        stepped: false,
     };
     // Announce readiness until the first measurement arrives (the plant may not be
     // subscribed yet when the first announcement goes out).
     let mut announced: Option<Instant> = None;
-
-    let mut inbox: Vec<EdgeMessage> = Vec::new();
-    // Messages put on the wire at this agent's current tick or later (by a faster
-    // neighbour), keyed by that wire tick.
-    let mut early: Vec<(u64, EdgeMessage)> = Vec::new();
-    let mut stepped = false;
     let mut pending: Vec<MeasurementMsg> = Vec::new();
     let mut last_heard = Instant::now();
     loop {
-        if node.wait(Duration::ZERO).is_err() {
+        if agent.ports.node.wait(Duration::ZERO).is_err() {
             return Ok(exit::TERMINATED);
         }
-        if !stepped && announced.is_none_or(|t| t.elapsed() > Duration::from_millis(50)) {
-            ipc::send(
-                &setpoints,
-                SetpointMsg {
-                    header: header(SETPOINT, 0, 0.0),
-                    ready: 1,
-                    pid: std::process::id(),
-                    controls_requested: in_force.requested,
-                    controls_granted: in_force.granted,
-                    ..Default::default()
-                },
-            )?;
-            plant
-                .notify()
-                .map_err(|e| anyhow::anyhow!("notify plant: {e:?}"))?;
+        if !agent.stepped && announced.is_none_or(|t| t.elapsed() > Duration::from_millis(50)) {
+            agent.announce_ready()?;
             announced = Some(Instant::now());
         }
-        let _ = wake.timed_wait(|_| {}, Duration::from_millis(20));
-        pending.clear();
-        while let Some(sample) = measurements
-            .receive()
-            .map_err(|e| anyhow::anyhow!("receive: {e:?}"))?
-        {
-            pending.push(*sample.payload());
-        }
+        agent.take_measurements(&mut pending)?;
         if pending.is_empty() {
             if last_heard.elapsed() > o.plant_deadline {
                 eprintln!(
@@ -128,92 +223,102 @@ pub fn run(o: AgentOptions) -> Result<u8> {
             if m.stop != 0 {
                 return Ok(exit::OK);
             }
-            let tick = m.header.tick;
-            // Messages put on the wire before this tick are applied now (the ordering
-            // rule; the wire tick is the header's, which a lossy link may delay).
-            inbox.clear();
-            applied.clear();
-            early.retain(|(wire, x)| {
-                let due = *wire < tick;
-                if due {
-                    inbox.push(*x);
-                    applied.push(applied_ref(*wire, x));
-                }
-                !due
-            });
-            for sub in &edges_in {
-                while let Some(s) = sub
-                    .receive()
-                    .map_err(|e| anyhow::anyhow!("receive: {e:?}"))?
-                {
-                    let msg = s.payload().to_message().with_context(|| {
-                        format!("an edge sample from agent {}", s.payload().header.sender)
-                    })?;
-                    if msg.to != o.id {
-                        continue;
-                    }
-                    let wire = s.payload().header.tick;
-                    if wire < tick {
-                        inbox.push(msg);
-                        applied.push(applied_ref(wire, &msg));
-                    } else {
-                        early.push((wire, msg));
-                    }
-                }
-            }
-            let started = ipc::monotonic_ns();
-            driver.step(tick, m.header.sim_time, m.measurement(), m.links_up, &inbox);
-            let compute_ns = ipc::monotonic_ns() - started;
-            stepped = true;
-            let out = &driver.out;
-            for msg in &driver.wire {
-                ipc::send(
-                    &edges_out,
-                    EdgeMsg::from_message(msg, header(EDGE, tick, m.header.sim_time)),
-                )?;
-            }
-            for e in &out.events {
-                ipc::send(
-                    &events,
-                    AgentEventMsg::from_event(e, header(EVENT, tick, m.header.sim_time)),
-                )?;
-            }
-            let s = out.setpoint;
-            ipc::send(
-                &setpoints,
-                SetpointMsg {
-                    header: header(SETPOINT, tick, m.header.sim_time),
-                    power: s.power,
-                    power_estimate: s.power_estimate,
-                    soc_estimate: s.soc_estimate,
-                    h_tilde_rate: [out.telemetry[0].h_tilde_rate, out.telemetry[1].h_tilde_rate],
-                    messages_applied: inbox.len() as u32,
-                    ..Default::default()
-                },
-            )?;
-            plant
-                .notify()
-                .map_err(|e| anyhow::anyhow!("notify plant: {e:?}"))?;
-            // Telemetry after the setpoint, off the plant's critical path.
-            let parts = applied.len().div_ceil(APPLIED_PER_SAMPLE).max(1);
-            for part in 0..parts {
-                let lo = (part * APPLIED_PER_SAMPLE).min(applied.len());
-                let chunk = &applied[lo..(lo + APPLIED_PER_SAMPLE).min(applied.len())];
-                let mut t = TelemetryMsg {
-                    header: header(TELEMETRY, tick, m.header.sim_time),
-                    local_funnel_ratio: [
-                        out.telemetry[0].local_funnel_ratio,
-                        out.telemetry[1].local_funnel_ratio,
-                    ],
-                    compute_ns: if part == 0 { compute_ns } else { 0 },
-                    part: part as u32,
-                    applied_count: chunk.len() as u32,
-                    ..Default::default()
-                };
-                t.applied[..chunk.len()].copy_from_slice(chunk);
-                ipc::send(&telemetry, t)?;
-            }
+            agent.step(m)?;
         }
+    }
+}
+
+impl AgentLoop {
+    /// The ready announcement: pid and real-time controls, before tick 0.
+    fn announce_ready(&mut self) -> Result<()> {
+        let msg = SetpointMsg {
+            header: self.headers.next(Service::Setpoint, 0, 0.0),
+            ready: 1,
+            pid: std::process::id(),
+            controls_requested: self.controls.requested,
+            controls_granted: self.controls.granted,
+            ..Default::default()
+        };
+        ipc::send(&self.ports.setpoints, msg)?;
+        self.ports.wake_plant()
+    }
+
+    /// Waits for the plant's wake-up, then takes every measurement waiting.
+    fn take_measurements(&mut self, pending: &mut Vec<MeasurementMsg>) -> Result<()> {
+        let _ = self
+            .ports
+            .wake
+            .timed_wait(|_| {}, Duration::from_millis(20));
+        pending.clear();
+        while let Some(sample) = self
+            .ports
+            .measurements
+            .receive()
+            .map_err(|e| anyhow::anyhow!("receive: {e:?}"))?
+        {
+            pending.push(*sample.payload());
+        }
+        Ok(())
+    }
+
+    /// One tick: the edge messages due, the step, and what it sends — edge
+    /// messages, events, the setpoint (then the plant's wake-up), and telemetry.
+    fn step(&mut self, m: &MeasurementMsg) -> Result<()> {
+        let (tick, time) = (m.header.tick, m.header.sim_time);
+        self.inbox.collect(self.id, tick, &self.ports.edges_in)?;
+        let started = ipc::monotonic_ns();
+        self.driver
+            .step(tick, time, m.measurement(), m.links_up, &self.inbox.due);
+        let compute_ns = ipc::monotonic_ns() - started;
+        self.stepped = true;
+        for msg in &self.driver.wire {
+            let h = self.headers.next(Service::Edge, tick, time);
+            ipc::send(&self.ports.edges_out, EdgeMsg::from_message(msg, h))?;
+        }
+        for e in &self.driver.out.events {
+            let h = self.headers.next(Service::Event, tick, time);
+            ipc::send(&self.ports.events, AgentEventMsg::from_event(e, h))?;
+        }
+        let out = &self.driver.out;
+        let s = out.setpoint;
+        let setpoint = SetpointMsg {
+            header: self.headers.next(Service::Setpoint, tick, time),
+            power: s.power,
+            power_estimate: s.power_estimate,
+            soc_estimate: s.soc_estimate,
+            h_tilde_rate: [out.telemetry[0].h_tilde_rate, out.telemetry[1].h_tilde_rate],
+            messages_applied: self.inbox.due.len() as u32,
+            ..Default::default()
+        };
+        ipc::send(&self.ports.setpoints, setpoint)?;
+        self.ports.wake_plant()?;
+        // Telemetry after the setpoint, off the plant's critical path.
+        self.publish_telemetry(tick, time, compute_ns)
+    }
+
+    /// The step's telemetry, in as many parts as its applied messages need.
+    fn publish_telemetry(&mut self, tick: u64, time: f64, compute_ns: u64) -> Result<()> {
+        let applied = &self.inbox.applied;
+        let ratio = [
+            self.driver.out.telemetry[0].local_funnel_ratio,
+            self.driver.out.telemetry[1].local_funnel_ratio,
+        ];
+        let parts = applied.len().div_ceil(APPLIED_PER_SAMPLE).max(1);
+        for part in 0..parts {
+            let lo = (part * APPLIED_PER_SAMPLE).min(applied.len());
+            let chunk = &applied[lo..(lo + APPLIED_PER_SAMPLE).min(applied.len())];
+            let mut t = TelemetryMsg {
+                header: self.headers.next(Service::Telemetry, tick, time),
+                local_funnel_ratio: ratio,
+                compute_ns: if part == 0 { compute_ns } else { 0 },
+                part: part as u32,
+                applied_count: chunk.len() as u32,
+                ..Default::default()
+            };
+            t.applied[..chunk.len()].copy_from_slice(chunk);
+            ipc::send(&self.ports.telemetry, t)?;
+        }
+        Ok(())
     }
 }
 

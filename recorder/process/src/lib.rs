@@ -171,11 +171,10 @@ fn plant_ticks(recorded: &[Box<dyn Drain>]) -> Option<&dyn Drain> {
         .map(|c| c.as_ref())
 }
 
-/// Records until SIGINT/SIGTERM; returns the exit code.
-pub fn run(o: RecorderOptions) -> Result<u8> {
+/// The log file with the run's metadata and the scenario and its load files
+/// attached, so that a replay needs nothing but the log.
+fn open_log(o: &RecorderOptions) -> Result<SegmentedWriter> {
     let v = o.scenario;
-    let ns = Namespace::of_run(o.run_id, v)?;
-    let node = ns.node("bess_recorder")?;
     let s = &v.scenario;
     let run_info = BTreeMap::from([
         ("scenario".to_string(), s.name.clone()),
@@ -213,6 +212,87 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
             ipc::monotonic_ns(),
         )?;
     }
+
+    Ok(w)
+}
+
+/// Ends the log: the per-channel counters and the plant's timing as metadata,
+/// the summary and indexes, and `recording.json` in the run directory.
+fn finish(
+    o: &RecorderOptions,
+    mut w: SegmentedWriter,
+    recorded: &[Box<dyn Drain>],
+    lag: &Lag,
+    lost: u64,
+    (cpu_start, wall_start): (f64, u64),
+) -> Result<()> {
+    let v = o.scenario;
+    let mut stats = BTreeMap::new();
+    let mut channels = Vec::new();
+    let mut note = |topic: &str, s: &ChannelStats| {
+        stats.insert(format!("{topic}.messages"), s.messages.to_string());
+        stats.insert(format!("{topic}.lost"), s.lost.to_string());
+        channels.push(ChannelCount {
+            topic: topic.into(),
+            messages: s.messages,
+            lost: s.lost,
+        });
+    };
+    for c in recorded {
+        note(c.topic(), c.stats());
+    }
+    let cpu_s = clock::cpu_seconds(std::process::id()).unwrap_or(0.0) - cpu_start;
+    let wall_s = (ipc::monotonic_ns() - wall_start) as f64 / 1e9;
+    let cpu_utilisation = cpu_s / wall_s.max(1e-9);
+    stats.insert("cpu_s".into(), format!("{cpu_s:.3}"));
+    stats.insert("wall_s".into(), format!("{wall_s:.3}"));
+    stats.insert("lag_max_ns".into(), lag.run_max_ns.to_string());
+    stats.insert("backlog_max".into(), lag.run_backlog_max.to_string());
+    w.metadata(log_keys::RECORDER_STATS, stats)?;
+    if let Some(timing) = o
+        .report_dir
+        .as_ref()
+        .and_then(|d| std::fs::read_to_string(d.join(run_dir::PLANT_TIMING)).ok())
+    {
+        w.metadata(
+            log_keys::PLANT_TIMING,
+            BTreeMap::from([(log_keys::PLANT_TIMING_JSON.to_string(), timing)]),
+        )?;
+    }
+    let files = w.finish()?;
+    let bytes = files
+        .iter()
+        .filter_map(|f| std::fs::metadata(f).ok())
+        .map(|m| m.len())
+        .sum();
+    let recording = RecordingReport {
+        bytes,
+        bytes_per_agent_tick: RecordingReport::per_agent_tick(
+            bytes,
+            plant_ticks(recorded).map_or(0, |c| c.stats().messages),
+            v.len(),
+        ),
+        files: files.iter().map(|f| f.display().to_string()).collect(),
+        messages: channels.iter().map(|c| c.messages).sum(),
+        lost,
+        lag_max_us: lag.run_max_ns as f64 / 1e3,
+        backlog_max: lag.run_backlog_max,
+        channels,
+        cpu_utilisation,
+        unfinished: false,
+    };
+    if let Some(dir) = &o.report_dir {
+        run_dir::write_json(&dir.join(run_dir::RECORDING), &recording)?;
+    }
+    Ok(())
+}
+
+/// Records until SIGINT/SIGTERM; returns the exit code.
+pub fn run(o: RecorderOptions) -> Result<u8> {
+    let v = o.scenario;
+    let ns = Namespace::of_run(o.run_id, v)?;
+    let node = ns.node("bess_recorder")?;
+    let mut w = open_log(&o)?;
 
     let mut open = OpenRecorded {
         ns: &ns,
@@ -291,63 +371,7 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
         }
     }
 
-    let mut stats = BTreeMap::new();
-    let mut channels = Vec::new();
-    let mut note = |topic: &str, s: &ChannelStats| {
-        stats.insert(format!("{topic}.messages"), s.messages.to_string());
-        stats.insert(format!("{topic}.lost"), s.lost.to_string());
-        channels.push(ChannelCount {
-            topic: topic.into(),
-            messages: s.messages,
-            lost: s.lost,
-        });
-    };
-    for c in &recorded {
-        note(c.topic(), c.stats());
-    }
-    let cpu_s = clock::cpu_seconds(std::process::id()).unwrap_or(0.0) - cpu_start;
-    let wall_s = (ipc::monotonic_ns() - wall_start) as f64 / 1e9;
-    let cpu_utilisation = cpu_s / wall_s.max(1e-9);
-    stats.insert("cpu_s".into(), format!("{cpu_s:.3}"));
-    stats.insert("wall_s".into(), format!("{wall_s:.3}"));
-    stats.insert("lag_max_ns".into(), lag.run_max_ns.to_string());
-    stats.insert("backlog_max".into(), lag.run_backlog_max.to_string());
-    w.metadata(log_keys::RECORDER_STATS, stats)?;
-    if let Some(timing) = o
-        .report_dir
-        .as_ref()
-        .and_then(|d| std::fs::read_to_string(d.join(run_dir::PLANT_TIMING)).ok())
-    {
-        w.metadata(
-            log_keys::PLANT_TIMING,
-            BTreeMap::from([(log_keys::PLANT_TIMING_JSON.to_string(), timing)]),
-        )?;
-    }
-    let files = w.finish()?;
-    let bytes = files
-        .iter()
-        .filter_map(|f| std::fs::metadata(f).ok())
-        .map(|m| m.len())
-        .sum();
-    let recording = RecordingReport {
-        bytes,
-        bytes_per_agent_tick: RecordingReport::per_agent_tick(
-            bytes,
-            plant_ticks(&recorded).map_or(0, |c| c.stats().messages),
-            v.len(),
-        ),
-        files: files.iter().map(|f| f.display().to_string()).collect(),
-        messages: channels.iter().map(|c| c.messages).sum(),
-        lost,
-        lag_max_us: lag.run_max_ns as f64 / 1e3,
-        backlog_max: lag.run_backlog_max,
-        channels,
-        cpu_utilisation,
-        unfinished: false,
-    };
-    if let Some(dir) = &o.report_dir {
-        run_dir::write_json(&dir.join(run_dir::RECORDING), &recording)?;
-    }
+    finish(&o, w, &recorded, &lag, lost, (cpu_start, wall_start))?;
     Ok(exit::OK)
 }
 
