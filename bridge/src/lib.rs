@@ -2,24 +2,28 @@
 //!
 //! Inside a host every process shares iceoryx2; across hosts one bridge per host
 //! carries samples (over zenoh: the `bess-bridge` binary in `process/`). Which
-//! samples is decided here, from the scenario and its [`Placement`]: a sample goes
-//! from host X to host Y when it is published on X and something on Y reads it.
-//! Publishers: the plant publishes measurements; each agent its setpoints, its
-//! edge messages, its events and its telemetry. Readers: each agent its own
-//! measurement and its neighbours' edge messages; the plant the setpoints; the
-//! recorder (on the plant's host) everything. A bridge forwards only samples whose
-//! header sender is one of its own host's (so what it publishes for a remote
-//! sender never goes back), and wakes the reader after the sample is in
-//! ([`Route::wake`]). Supervision crosses too: the plant's requests (kill or
-//! start a battery's agent) go to every agent host, whose launcher
+//! samples is decided here, from the channel table ([`bess_bus::rows`]) and the
+//! scenario's [`Placement`]: a sample goes from host X to host Y when its
+//! publisher role runs on X and one of its reader roles on Y. Publishers: the plant
+//! publishes measurements; each agent its setpoints, its edge messages, its events
+//! and its telemetry. Readers: each agent its own measurement and its neighbours'
+//! edge messages; the plant the setpoints; the recorder (on the plant's host)
+//! everything it logs. A bridge forwards only samples whose header sender is one
+//! of its own host's (so what it publishes for a remote sender never goes back),
+//! and wakes the reader after the sample is in ([`Route::wake`], the row's
+//! wake-up). Supervision crosses too: the plant's requests (kill or start a
+//! battery's agent) go to every agent host, whose launcher
 //! ([`bess_bus::host_launcher_id`]) answers with its crash, respawn and give-up
 //! notices. The plant's ticks and the recorder's channels stay on the plant's
-//! host.
+//! host. A row added to the table crosses hosts by its roles, with no code here.
 
 #![forbid(unsafe_code)]
 
-use bess_bus::{host_launcher_id, Channel, Wake, PLANT_ID};
+use bess_bus::{
+    host_launcher_id, Channel, Message, Role, Row, Topology, Visit, Wake, PLANT_ID, RECORDER_ID,
+};
 use bess_config::{Placement, ValidScenario};
+use std::sync::OnceLock;
 
 /// What host `from`'s bridge sends to host `to` on one channel.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -32,77 +36,129 @@ pub struct Route {
 }
 
 /// Everything host `from` sends host `to` (indices into `p.hosts`), in channel
-/// order; empty for a host to itself.
+/// order (the table's, each family's channels by battery id); empty for a host to
+/// itself. Derived from the channel table ([`bess_bus::rows`]): a row's sample
+/// goes from `from` to `to` when its publisher role runs on `from` and a reader
+/// role on `to` (where each role runs: `Hosts`).
 pub fn routes(v: &ValidScenario, p: &Placement, from: usize, to: usize) -> Vec<Route> {
     if from == to || from >= p.hosts.len() || to >= p.hosts.len() {
         return Vec::new();
     }
-    let on = |host: usize| -> Vec<u32> {
-        let mut ids: Vec<u32> = v
-            .ids
-            .iter()
-            .copied()
-            .filter(|&id| p.host_of(id) == Some(host))
+    let mut routing = Routing {
+        hosts: Hosts::new(v, p),
+        from,
+        to,
+        family: None,
+        group: 0,
+        out: Vec::new(),
+    };
+    let topology = routing.hosts.topology.clone();
+    let _ = bess_bus::rows(&topology, &mut routing);
+    // The table's order, a family's channels (one per battery) by battery id.
+    routing.out.sort_by_key(|(group, id, _)| (*group, *id));
+    routing.out.into_iter().map(|(_, _, r)| r).collect()
+}
+
+/// Where the table's roles run in a placement.
+struct Hosts<'a> {
+    p: &'a Placement,
+    /// Each host's batteries, sorted.
+    agents: Vec<Vec<u32>>,
+    topology: Topology,
+}
+
+impl<'a> Hosts<'a> {
+    fn new(v: &ValidScenario, p: &'a Placement) -> Hosts<'a> {
+        let agents = (0..p.hosts.len())
+            .map(|x| {
+                let mut ids: Vec<u32> = v
+                    .ids
+                    .iter()
+                    .copied()
+                    .filter(|&id| p.host_of(id) == Some(x))
+                    .collect();
+                ids.sort_unstable();
+                ids
+            })
             .collect();
-        ids.sort_unstable();
-        ids
-    };
-    let (senders, readers) = (on(from), on(to));
-    let mut out = Vec::new();
-    if from == p.plant {
-        for &id in &readers {
-            out.push(Route {
-                channel: Channel::Measurement(id),
-                senders: vec![PLANT_ID],
-                wake: Some(Wake::Agent(id)),
-            });
+        Hosts {
+            p,
+            agents,
+            topology: Topology::of(v),
         }
     }
-    if to == p.plant && !senders.is_empty() {
-        out.push(Route {
-            channel: Channel::Setpoint,
-            senders: senders.clone(),
-            wake: Some(Wake::Plant),
-        });
+
+    /// The header senders (sorted) of what `role` publishes on host `x`: the plant
+    /// and the recorder on the plant's host, each agent on its host; the
+    /// supervisors are the plant on its host and each other host's launcher.
+    fn publishers(&self, role: Role, x: usize) -> Vec<u32> {
+        let plant_host = x == self.p.plant;
+        match role {
+            Role::Plant if plant_host => vec![PLANT_ID],
+            Role::Recorder if plant_host => vec![RECORDER_ID],
+            Role::Agent(id) if self.p.host_of(id) == Some(x) => vec![id],
+            Role::Agents => self.agents[x].clone(),
+            Role::Supervisors if plant_host => vec![PLANT_ID],
+            Role::Supervisors => vec![host_launcher_id(x)],
+            _ => Vec::new(),
+        }
     }
-    for &id in &senders {
-        let neighbour_there = v.index_of(id).is_some_and(|i| {
-            v.graph
-                .neighbours(i)
+
+    /// Whether `role` reads on host `to` what is published on host `from`: each
+    /// agent on its host, the neighbours of an agent on theirs, the plant, the
+    /// recorder and the observers on the plant's host; supervision flows only
+    /// between the plant's host and each other host (every host has a launcher).
+    fn reads(&self, role: Role, from: usize, to: usize) -> bool {
+        let plant_host = to == self.p.plant;
+        match role {
+            Role::Agent(id) => self.p.host_of(id) == Some(to),
+            Role::Neighbours(id) => self
+                .topology
+                .neighbours_of(id)
                 .iter()
-                .any(|&j| readers.contains(&v.ids[j]))
-        });
-        if neighbour_there || to == p.plant {
-            out.push(Route {
-                channel: Channel::Edge(id),
-                senders: vec![id],
-                wake: None,
-            });
+                .any(|&n| self.p.host_of(n) == Some(to)),
+            Role::Agents => !self.agents[to].is_empty(),
+            Role::Plant | Role::Recorder | Role::Observers => plant_host,
+            Role::Supervisors => plant_host || from == self.p.plant,
         }
     }
-    if to == p.plant && !senders.is_empty() {
-        for channel in [Channel::AgentEvent, Channel::Telemetry] {
-            out.push(Route {
-                channel,
-                senders: senders.clone(),
-                wake: None,
-            });
+}
+
+/// The table visitor of [`routes`]: the route of each row from one host to another.
+struct Routing<'a> {
+    hosts: Hosts<'a>,
+    from: usize,
+    to: usize,
+    /// The wire tag of the last row's channel, and which group of the table (a
+    /// fixed channel, or a family of one per battery) it is.
+    family: Option<u8>,
+    group: usize,
+    out: Vec<(usize, u32, Route)>,
+}
+
+impl Visit for Routing<'_> {
+    type Error = std::convert::Infallible;
+
+    fn row<T: Message>(&mut self, row: Row) -> Result<(), Self::Error> {
+        let (tag, id) = row.channel.code();
+        if self.family.is_some_and(|f| f != tag) {
+            self.group += 1;
         }
+        self.family = Some(tag);
+        let senders = self.hosts.publishers(row.from, self.from);
+        // The recorder, on the plant's host, logs every recorded channel.
+        let read = self.hosts.reads(row.to, self.from, self.to)
+            || (row.recorded && self.to == self.hosts.p.plant);
+        if !senders.is_empty() && read {
+            let route = Route {
+                channel: row.channel,
+                senders,
+                wake: row.wakes,
+            };
+            self.out.push((self.group, id, route));
+        }
+        Ok(())
     }
-    // The plant's requests to each host's launcher, and its notices back.
-    let supervisor = if from == p.plant {
-        PLANT_ID
-    } else {
-        host_launcher_id(from)
-    };
-    if from == p.plant || to == p.plant {
-        out.push(Route {
-            channel: Channel::Supervision,
-            senders: vec![supervisor],
-            wake: None,
-        });
-    }
-    out
 }
 
 /// The zenoh key host `from` puts on for host `to` (host names), in run `run_id`:
@@ -134,39 +190,47 @@ pub fn sender_of_key(key: &str) -> Option<&str> {
     parts.next()
 }
 
-/// The channels a bridge carries and their tag on the wire.
-const TAGS: [(u8, &str); 6] = [
-    (1, "measurement"),
-    (2, "setpoint"),
-    (3, "edge"),
-    (4, "agent_event"),
-    (5, "telemetry"),
-    (6, "supervision"),
-];
+/// Whether a row's roles can put its publisher and a reader on different hosts:
+/// not when both run on the plant's host (the plant, the recorder, the observers).
+fn crosses_hosts(row: &Row) -> bool {
+    let home = |r: Role| matches!(r, Role::Plant | Role::Recorder | Role::Observers);
+    !(home(row.from) && home(row.to))
+}
 
-fn tag_of(c: Channel) -> Option<u8> {
-    let name = match c {
-        Channel::Measurement(_) => "measurement",
-        Channel::Setpoint => "setpoint",
-        Channel::Edge(_) => "edge",
-        Channel::AgentEvent => "agent_event",
-        Channel::Telemetry => "telemetry",
-        Channel::Supervision => "supervision",
-        _ => return None,
-    };
-    TAGS.iter().find(|(_, n)| *n == name).map(|(t, _)| *t)
+/// Whether a bridge carries the channels of wire tag `tag` ([`Channel::code`]):
+/// those of the table's rows that cross hosts.
+fn carried(tag: u8) -> bool {
+    struct Tags(Vec<u8>);
+    impl Visit for Tags {
+        type Error = std::convert::Infallible;
+        fn row<T: Message>(&mut self, row: Row) -> Result<(), Self::Error> {
+            if crosses_hosts(&row) {
+                self.0.push(row.channel.code().0);
+            }
+            Ok(())
+        }
+    }
+    static TAGS: OnceLock<Vec<u8>> = OnceLock::new();
+    TAGS.get_or_init(|| {
+        // Which rows cross does not depend on the run's size: one battery has them all.
+        let mut tags = Tags(Vec::new());
+        let _ = bess_bus::rows(&Topology::new(vec![1], vec![Vec::new()]), &mut tags);
+        tags.0
+    })
+    .contains(&tag)
 }
 
 /// A sample on the wire between bridges: the channel's tag (u8), its id (u32 LE;
-/// 0 for a fixed channel), the sample's CDR encoding (the log's own, so the
-/// header with its sequence number crosses unchanged).
+/// 0 for a fixed channel), both from [`Channel::code`], the sample's CDR encoding
+/// (the log's own, so the header with its sequence number crosses unchanged).
+/// `None` for a channel that never leaves its host.
 pub fn envelope(c: Channel, cdr: &[u8]) -> Option<Vec<u8>> {
-    let id = match c {
-        Channel::Measurement(id) | Channel::Edge(id) => id,
-        _ => 0,
-    };
+    let (tag, id) = c.code();
+    if !carried(tag) {
+        return None;
+    }
     let mut out = Vec::with_capacity(5 + cdr.len());
-    out.push(tag_of(c)?);
+    out.push(tag);
     out.extend_from_slice(&id.to_le_bytes());
     out.extend_from_slice(cdr);
     Some(out)
@@ -197,15 +261,9 @@ pub fn open_envelope(bytes: &[u8]) -> Result<(Channel, &[u8]), EnvelopeError> {
         .split_first_chunk::<4>()
         .ok_or(EnvelopeError::Short(bytes.len()))?;
     let id = u32::from_le_bytes(*id);
-    let c = match TAGS.iter().find(|(t, _)| *t == tag).map(|(_, n)| *n) {
-        Some("measurement") => Channel::Measurement(id),
-        Some("setpoint") => Channel::Setpoint,
-        Some("edge") => Channel::Edge(id),
-        Some("agent_event") => Channel::AgentEvent,
-        Some("telemetry") => Channel::Telemetry,
-        Some("supervision") => Channel::Supervision,
-        _ => return Err(EnvelopeError::UnknownTag(tag)),
-    };
+    let c = Channel::from_code(tag, id)
+        .filter(|_| carried(tag))
+        .ok_or(EnvelopeError::UnknownTag(tag))?;
     Ok((c, cdr))
 }
 

@@ -18,7 +18,7 @@
 //!   bess-bus-pingpong ping RUN_ID BATTERIES ID ROUNDS
 
 use anyhow::{anyhow, bail, Context, Result};
-use bess_bus::{Header, MeasurementMsg, Namespace, SetpointMsg, PLANT_ID};
+use bess_bus::{Channel, Header, MeasurementMsg, Namespace, SetpointMsg, Wake, PLANT_ID};
 use std::time::{Duration, Instant};
 
 /// The namespace of the run these halves pose in: its id, its number of
@@ -30,9 +30,9 @@ fn namespace(run_id: &str, batteries: &str) -> Result<Namespace> {
 
 fn echo(ns: &Namespace, id: u32) -> Result<()> {
     let node = ns.node(&format!("bess_pingpong_echo_{}", std::process::id()))?;
-    let measurements = ns.subscriber(&node, Channel::Measurement(id))?;
+    let measurements = ns.subscriber::<MeasurementMsg, _>(&node, Channel::Measurement(id))?;
     let wake = ns.wake_listener(&node, Wake::Agent(id))?;
-    let setpoints = ns.publisher(&node, Channel::Setpoint)?;
+    let setpoints = ns.publisher::<SetpointMsg, _>(&node, Channel::Setpoint)?;
     let plant = ns.wake_notifier(&node, Wake::Plant)?;
     println!("echo ready as battery {id}");
     let mut last = Instant::now();
@@ -75,9 +75,9 @@ fn echo(ns: &Namespace, id: u32) -> Result<()> {
 
 fn ping(ns: &Namespace, id: u32, rounds: usize) -> Result<()> {
     let node = ns.node(&format!("bess_pingpong_ping_{}", std::process::id()))?;
-    let measurements = ns.publisher(&node, Channel::Measurement(id))?;
+    let measurements = ns.publisher::<MeasurementMsg, _>(&node, Channel::Measurement(id))?;
     let agent = ns.wake_notifier(&node, Wake::Agent(id))?;
-    let setpoints = ns.subscriber(&node, Channel::Setpoint)?;
+    let setpoints = ns.subscriber::<SetpointMsg, _>(&node, Channel::Setpoint)?;
     let wake = ns.wake_listener(&node, Wake::Plant)?;
     let mut seq = 0;
     // One round: measurement of `tick` out, wait until its setpoint is back.
