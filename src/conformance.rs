@@ -18,10 +18,11 @@
 //! What the lockstep log shows is judged only on a whole log: one that cannot be
 //! read, or that its recorder did not finish, leaves those items NOT CHECKED.
 
+use crate::launch::processes::Started;
 use crate::launch::{self, agents, RunOptions};
 use anyhow::Result;
 use bess_bus::process::sys;
-use bess_bus::{Channel, Mode, Namespace, SetpointMsg};
+use bess_bus::{Channel, Mode, Namespace, RunArgs, SetpointMsg};
 use bess_config::{AgentProgram, ValidScenario};
 use std::path::Path;
 use std::process::Stdio;
@@ -68,7 +69,6 @@ fn item(name: &'static str, ok: bool, detail: String) -> Item {
 
 /// Runs every check; the items in order.
 pub fn check(o: &Options) -> Result<Vec<Item>> {
-    let mut items = Vec::new();
     // The processes read the shortened scenario from a file.
     let (v, file) = crate::scenarios::with_time(
         o.scenario.clone(),
@@ -84,202 +84,10 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
             v.ids
         )
     })?;
-    // The program under test, as the launcher names its process.
-    let name = format!("(battery {})", o.battery);
-    let run = |mode: Mode, tag: &str| {
-        // Conformance's own folders: each check replaces the one before it.
-        let claim = launch::claim::Claim::take(launch::claim::Request {
-            what: "bess-hil conformance",
-            scenario_name: &v.scenario.name,
-            scenario: &v.scenario.name,
-            run_id: Some(format!("conf{tag}{}", std::process::id())),
-            out: Some(o.out.join(tag)),
-            force: true,
-        })?;
-        launch::run(
-            &v,
-            RunOptions {
-                scenario_path: &file,
-                scenario_folder: None,
-                mode,
-                policy: bess_bus::OverrunPolicy::Skip,
-                claim,
-                controls: Default::default(),
-                record: true,
-                segments: Default::default(),
-                supervision: Default::default(),
-                on_recorder_failure: Default::default(),
-                require_space: false,
-                agent_programs: vec![(o.battery, o.program.clone())],
-                live: Default::default(),
-                hosts: None,
-            },
-        )
-    };
+    let run = |mode: Mode, tag: &str| real_run(o, &v, &file, mode, tag);
 
     // 1. Lockstep.
-    let outcome = run(Mode::Lockstep, "lockstep")?;
-    let loaded = crate::replay::load(&[crate::replay::run_log(&o.out.join("lockstep"))]);
-    // What the log shows is judged only on a whole log: a log that cannot be
-    // read, or that its recorder did not finish, is the rig's failure, not the
-    // program's.
-    let rig_failure = match &loaded {
-        Err(e) => Some(format!("the lockstep run's log could not be read ({e:#})")),
-        Ok((l, _)) if !l.complete => {
-            Some("the lockstep run's log is partial (its recorder did not finish it)".to_string())
-        }
-        Ok(_) => None,
-    };
-    let log = loaded.ok();
-    let from_log = items.len();
-    let setpoints: Vec<(SetpointMsg, u32)> = log
-        .as_ref()
-        .map(|(l, _)| {
-            let topic = Channel::Setpoint.topic();
-            l.messages
-                .iter()
-                .filter(|m| m.topic == topic)
-                .filter_map(|m| Some((bess_bus::schema::decode(&m.data, &topic).ok()?, m.sequence)))
-                .filter(|(s, _): &(SetpointMsg, u32)| s.header.sender == o.battery)
-                .collect()
-        })
-        .unwrap_or_default();
-    let ready = setpoints.iter().filter(|(s, _)| s.ready != 0).count();
-    items.push(item(
-        "announced itself",
-        ready > 0,
-        if ready > 0 {
-            format!("{ready} ready announcement(s) on {}", Channel::Setpoint)
-        } else {
-            format!(
-                "no SetpointMsg with ready = 1 from battery {} (contract §3: announce every 50 ms until the first measurement)",
-                o.battery
-            )
-        },
-    ));
-    let answers: Vec<&SetpointMsg> = setpoints
-        .iter()
-        .map(|(s, _)| s)
-        .filter(|s| s.ready == 0)
-        .collect();
-    let ticks: Vec<u64> = answers.iter().map(|s| s.header.tick).collect();
-    let in_order = ticks.iter().copied().eq(0..v.scenario.time.ticks());
-    let in_order_item = item(
-        "answered every measurement, once, in tick order",
-        in_order,
-        if in_order {
-            format!(
-                "{} setpoints for ticks 0–{}",
-                ticks.len(),
-                ticks.len().saturating_sub(1)
-            )
-        } else {
-            let first_bad = ticks
-                .iter()
-                .enumerate()
-                .find(|(k, t)| **t != *k as u64)
-                .map_or(
-                    format!(
-                        "only {} of {} ticks answered",
-                        ticks.len(),
-                        v.scenario.time.ticks()
-                    ),
-                    |(k, t)| format!("setpoint {k} carries tick {t}, expected {k}"),
-                );
-            format!("{first_bad} (contract §4: one SetpointMsg per measurement, header tick = the measurement's)")
-        },
-    );
-    let seqs: Vec<u64> = setpoints.iter().map(|(s, _)| s.header.seq).collect();
-    let gapless = seqs.iter().copied().eq(1..=seqs.len() as u64);
-    let exit = outcome
-        .exits
-        .iter()
-        .find(|(n, _)| n.ends_with(&name))
-        .and_then(|(_, s)| *s);
-    let clean = exit.is_some_and(|s| s.code() == Some(0));
-    let gapless_item = item(
-        "numbered its samples 1, 2, 3, …",
-        gapless,
-        if gapless {
-            format!("{} setpoint samples without a gap", seqs.len())
-        } else {
-            "header.seq of bess/setpoint is not 1, 2, 3, … (contract §4: a gap counts as a lost sample)".into()
-        },
-    );
-    let exit_item = item(
-        EXITED_ON_STOP,
-        clean,
-        match exit {
-            Some(s) if clean => format!("{s}"),
-            Some(s) => {
-                format!("it ended with {s} (contract §6: a measurement with stop = 1 means exit 0)")
-            }
-            // A crash the launcher saw, and gave up on, is in the report.
-            None => match crash_of(&outcome, o.battery) {
-                Some(c) => format!(
-                    "it crashed ({} at tick {}; contract §6: exit 0 only when the plant says stop)",
-                    c.how, c.tick
-                ),
-                None => "its end is unknown".into(),
-            },
-        },
-    );
-    if ready > 0 {
-        items.extend([in_order_item, gapless_item, exit_item]);
-    } else {
-        // Nothing after the announcement can be judged when the run never started.
-        for i in [in_order_item, gapless_item, exit_item] {
-            items.push(Item {
-                passed: None,
-                detail: "the run did not start without its announcement".into(),
-                ..i
-            });
-        }
-    }
-    items.push(ordering_item(
-        log.as_ref().map(|(l, _)| l),
-        o.battery,
-        &ticks,
-    ));
-    if o.expect_identical {
-        let mut sim = crate::Sim::new(&v);
-        sim.setpoint_log = Some(Vec::new());
-        while !sim.done() {
-            sim.step();
-        }
-        let want: Vec<u64> = sim
-            .setpoint_log
-            .take()
-            .unwrap_or_default()
-            .into_iter()
-            .filter(|(_, j, _)| *j == i)
-            .map(|(_, _, p)| p.to_bits())
-            .collect();
-        let got: Vec<u64> = answers.iter().map(|s| s.power.to_bits()).collect();
-        let first = want.iter().zip(&got).position(|(a, b)| a != b);
-        let same = first.is_none() && want.len() == got.len();
-        items.push(item(
-            "setpoints bit-identical to bess-agent",
-            same,
-            match first {
-                None if same => format!("{} setpoints equal bit for bit", got.len()),
-                None => format!("{} setpoints, bess-agent gives {}", got.len(), want.len()),
-                Some(k) => format!(
-                    "tick {k}: P = {:?}, bess-agent gives {:?}",
-                    f64::from_bits(got[k]),
-                    f64::from_bits(want[k])
-                ),
-            },
-        ));
-    }
-    if let Some(why) = rig_failure {
-        for i in items.iter_mut().skip(from_log) {
-            if i.name != EXITED_ON_STOP {
-                i.passed = None;
-                i.detail = format!("{why}: not judged");
-            }
-        }
-    }
+    let mut items = lockstep_items(o, &v, i, &run(Mode::Lockstep, "lockstep")?);
 
     // 2. Realtime. A host stall of the tested process alone looks just like a slow
     // program in one run: a failed run is repeated, up to three runs, and it
@@ -301,6 +109,239 @@ pub fn check(o: &Options) -> Result<Vec<Item>> {
     items.push(alone(o, &v, &file, Stop::PlantSilent)?);
     items.push(alone(o, &v, &file, Stop::Sigterm)?);
     Ok(items)
+}
+
+/// One real run of `v` (from `file`) in `mode` with the program as its battery,
+/// in conformance's own folder `tag` (each check replaces the one before it).
+fn real_run(
+    o: &Options,
+    v: &ValidScenario,
+    file: &Path,
+    mode: Mode,
+    tag: &str,
+) -> Result<launch::Outcome> {
+    let claim = launch::claim::Claim::take(launch::claim::Request {
+        what: "bess-hil conformance",
+        scenario_name: &v.scenario.name,
+        scenario: &v.scenario.name,
+        run_id: Some(format!("conf{tag}{}", std::process::id())),
+        out: Some(o.out.join(tag)),
+        force: true,
+    })?;
+    launch::run(
+        v,
+        RunOptions {
+            scenario_path: file,
+            scenario_folder: None,
+            mode,
+            policy: bess_bus::OverrunPolicy::Skip,
+            claim,
+            controls: Default::default(),
+            record: true,
+            segments: Default::default(),
+            supervision: Default::default(),
+            on_recorder_failure: Default::default(),
+            require_space: false,
+            agent_programs: vec![(o.battery, o.program.clone())],
+            live: Default::default(),
+            hosts: None,
+        },
+    )
+}
+
+/// The items of the lockstep run (battery index `i`), judged on its log and on
+/// how the program ended. What the log shows is judged only on a whole log: a
+/// log that cannot be read, or that its recorder did not finish, is the rig's
+/// failure, not the program's.
+fn lockstep_items(
+    o: &Options,
+    v: &ValidScenario,
+    i: usize,
+    outcome: &launch::Outcome,
+) -> Vec<Item> {
+    let mut items = Vec::new();
+    let loaded = crate::replay::load(&[crate::replay::run_log(&o.out.join("lockstep"))]);
+    let rig_failure = match &loaded {
+        Err(e) => Some(format!("the lockstep run's log could not be read ({e:#})")),
+        Ok((l, _)) if !l.complete => {
+            Some("the lockstep run's log is partial (its recorder did not finish it)".to_string())
+        }
+        Ok(_) => None,
+    };
+    let log = loaded.ok();
+    let setpoints = log
+        .as_ref()
+        .map(|(l, _)| setpoints_of(l, o.battery))
+        .unwrap_or_default();
+    let ready = setpoints.iter().filter(|(s, _)| s.ready != 0).count();
+    items.push(announced_item(ready, o.battery));
+    let answers: Vec<&SetpointMsg> = setpoints
+        .iter()
+        .map(|(s, _)| s)
+        .filter(|s| s.ready == 0)
+        .collect();
+    let ticks: Vec<u64> = answers.iter().map(|s| s.header.tick).collect();
+    let seqs: Vec<u64> = setpoints.iter().map(|(s, _)| s.header.seq).collect();
+    let judged = [
+        in_order_item(&ticks, v.scenario.time.ticks()),
+        gapless_item(&seqs),
+        exit_item(outcome, o.battery),
+    ];
+    if ready > 0 {
+        items.extend(judged);
+    } else {
+        // Nothing after the announcement can be judged when the run never started.
+        for i in judged {
+            items.push(Item {
+                passed: None,
+                detail: "the run did not start without its announcement".into(),
+                ..i
+            });
+        }
+    }
+    items.push(ordering_item(
+        log.as_ref().map(|(l, _)| l),
+        o.battery,
+        &ticks,
+    ));
+    if o.expect_identical {
+        items.push(identical_item(v, i, &answers));
+    }
+    if let Some(why) = rig_failure {
+        for i in items.iter_mut() {
+            if i.name != EXITED_ON_STOP {
+                i.passed = None;
+                i.detail = format!("{why}: not judged");
+            }
+        }
+    }
+    items
+}
+
+/// Battery `battery`'s setpoint samples in the log, with their log sequence numbers.
+fn setpoints_of(log: &bess_recorder::Log, battery: u32) -> Vec<(SetpointMsg, u32)> {
+    let topic = Channel::Setpoint.topic();
+    log.messages
+        .iter()
+        .filter(|m| m.topic == topic)
+        .filter_map(|m| Some((bess_bus::schema::decode(&m.data, &topic).ok()?, m.sequence)))
+        .filter(|(s, _): &(SetpointMsg, u32)| s.header.sender == battery)
+        .collect()
+}
+
+fn announced_item(ready: usize, battery: u32) -> Item {
+    item(
+        "announced itself",
+        ready > 0,
+        if ready > 0 {
+            format!("{ready} ready announcement(s) on {}", Channel::Setpoint)
+        } else {
+            format!(
+                "no SetpointMsg with ready = 1 from battery {battery} (contract §3: announce every 50 ms until the first measurement)"
+            )
+        },
+    )
+}
+
+/// The answers' ticks are 0, 1, … up to the run's `planned` ticks.
+fn in_order_item(ticks: &[u64], planned: u64) -> Item {
+    let in_order = ticks.iter().copied().eq(0..planned);
+    item(
+        "answered every measurement, once, in tick order",
+        in_order,
+        if in_order {
+            format!(
+                "{} setpoints for ticks 0–{}",
+                ticks.len(),
+                ticks.len().saturating_sub(1)
+            )
+        } else {
+            let first_bad = ticks
+                .iter()
+                .enumerate()
+                .find(|(k, t)| **t != *k as u64)
+                .map_or(
+                    format!("only {} of {planned} ticks answered", ticks.len()),
+                    |(k, t)| format!("setpoint {k} carries tick {t}, expected {k}"),
+                );
+            format!("{first_bad} (contract §4: one SetpointMsg per measurement, header tick = the measurement's)")
+        },
+    )
+}
+
+fn gapless_item(seqs: &[u64]) -> Item {
+    let gapless = seqs.iter().copied().eq(1..=seqs.len() as u64);
+    item(
+        "numbered its samples 1, 2, 3, …",
+        gapless,
+        if gapless {
+            format!("{} setpoint samples without a gap", seqs.len())
+        } else {
+            "header.seq of bess/setpoint is not 1, 2, 3, … (contract §4: a gap counts as a lost sample)".into()
+        },
+    )
+}
+
+/// How the program's process (as the launcher names it) ended in the run.
+fn exit_item(outcome: &launch::Outcome, battery: u32) -> Item {
+    let name = format!("(battery {battery})");
+    let exit = outcome
+        .exits
+        .iter()
+        .find(|(n, _)| n.ends_with(&name))
+        .and_then(|(_, s)| *s);
+    let clean = exit.is_some_and(|s| s.code() == Some(0));
+    item(
+        EXITED_ON_STOP,
+        clean,
+        match exit {
+            Some(s) if clean => format!("{s}"),
+            Some(s) => {
+                format!("it ended with {s} (contract §6: a measurement with stop = 1 means exit 0)")
+            }
+            // A crash the launcher saw, and gave up on, is in the report.
+            None => match crash_of(outcome, battery) {
+                Some(c) => format!(
+                    "it crashed ({} at tick {}; contract §6: exit 0 only when the plant says stop)",
+                    c.how, c.tick
+                ),
+                None => "its end is unknown".into(),
+            },
+        },
+    )
+}
+
+/// Battery index `i`'s `answers` against `bess-agent`'s setpoints in `sim`.
+fn identical_item(v: &ValidScenario, i: usize, answers: &[&SetpointMsg]) -> Item {
+    let mut sim = crate::Sim::new(v);
+    sim.setpoint_log = Some(Vec::new());
+    while !sim.done() {
+        sim.step();
+    }
+    let want: Vec<u64> = sim
+        .setpoint_log
+        .take()
+        .unwrap_or_default()
+        .into_iter()
+        .filter(|(_, j, _)| *j == i)
+        .map(|(_, _, p)| p.to_bits())
+        .collect();
+    let got: Vec<u64> = answers.iter().map(|s| s.power.to_bits()).collect();
+    let first = want.iter().zip(&got).position(|(a, b)| a != b);
+    let same = first.is_none() && want.len() == got.len();
+    item(
+        "setpoints bit-identical to bess-agent",
+        same,
+        match first {
+            None if same => format!("{} setpoints equal bit for bit", got.len()),
+            None => format!("{} setpoints, bess-agent gives {}", got.len(), want.len()),
+            Some(k) => format!(
+                "tick {k}: P = {:?}, bess-agent gives {:?}",
+                f64::from_bits(got[k]),
+                f64::from_bits(want[k])
+            ),
+        },
+    )
 }
 
 /// The item judged on the program's exit status, not on the log.
@@ -470,9 +511,13 @@ enum Stop {
 
 /// Starts the program with a contract of a run that has no plant.
 fn alone(o: &Options, v: &ValidScenario, file: &Path, how: Stop) -> Result<Item> {
-    let run_id = format!("confalone{}", std::process::id());
-    let ns = Namespace::new(&run_id, v.len(), v.scenario.time.tick_rate_hz)?;
-    let contract = agents::write_contract(v, &ns, o.battery, Mode::Realtime, o.out)?;
+    let run = RunArgs {
+        scenario: file.to_path_buf(),
+        run_id: format!("confalone{}", std::process::id()),
+        mode: Mode::Realtime,
+    };
+    let ns = Namespace::new(&run.run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+    let contract = agents::write_contract(v, &ns, o.battery, run.mode, o.out)?;
     let launch = agents::AgentLaunch {
         battery: o.battery,
         program: o.program.program.clone().into(),
@@ -480,26 +525,11 @@ fn alone(o: &Options, v: &ValidScenario, file: &Path, how: Stop) -> Result<Item>
         external: true,
         origin: agents::Origin::Flag,
     };
-    let id = o.battery.to_string();
-    let scenario = file.to_string_lossy().into_owned();
-    let mut child = agents::command(
-        &launch,
-        &[],
-        &[
-            "--scenario",
-            &scenario,
-            "--id",
-            &id,
-            "--run-id",
-            &run_id,
-            "--mode",
-            "realtime",
-        ],
-        Some(&contract),
-    )
-    .stdout(Stdio::null())
-    .stderr(Stdio::null())
-    .spawn()?;
+    let mut command = agents::for_battery(&launch, &[], &run, o.battery, Some(&contract));
+    command.stdout(Stdio::null()).stderr(Stdio::null());
+    // The program, and the namespace's files, go however this ends.
+    let mut owned = Started::new(&run.run_id);
+    let agent = owned.start_agent(0, &launch, command)?;
     let started = Instant::now();
     let (name, want, within) = match how {
         Stop::PlantSilent => (
@@ -511,20 +541,19 @@ fn alone(o: &Options, v: &ValidScenario, file: &Path, how: Stop) -> Result<Item>
     };
     if let Stop::Sigterm = how {
         std::thread::sleep(Duration::from_secs(1));
-        sys::signal(child.id(), sys::SIGTERM);
+        agent.signal(sys::SIGTERM);
     }
     let status = loop {
-        if let Some(s) = child.try_wait()? {
+        if let Some(s) = agent.poll()? {
             break Some(s);
         }
         if started.elapsed() > within {
-            let _ = child.kill();
-            let _ = child.wait();
+            agent.kill();
             break None;
         }
         std::thread::sleep(Duration::from_millis(20));
     };
-    bess_bus::remove_namespace_files(&run_id);
+    drop(owned);
     let took = started.elapsed();
     Ok(match status {
         Some(s) if s.code() == Some(want) => item(name, true, format!("{s} after {took:.1?}")),

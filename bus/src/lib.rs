@@ -77,7 +77,7 @@ pub use namespace::{
 pub use plant_to_agent::MeasurementMsg;
 pub use plant_to_observers::{InForce, PlantTickMsg, AGE_SATURATED, NO_SETPOINT};
 pub use process::sys::{die_with_parent, monotonic_ns};
-pub use process::{code_of, exit, fail, Exit, Mode, OverrunPolicy};
+pub use process::{code_of, exit, fail, Exit, Mode, OverrunPolicy, RunArgs};
 pub use recorder_to_observers::{RecorderProgressMsg, RecorderStatusMsg};
 pub use supervision::{SupervisionKind, SupervisionMsg, HOST_LOST};
 

@@ -55,7 +55,13 @@ pub fn run(a: Args) -> Result<()> {
     bess_bus::process::sys::catch_stop_signals();
     let scratch = std::env::temp_dir().join(format!("bess-live-{}", std::process::id()));
     let status = bess_hil::scenarios::as_file(&source, &scratch).and_then(|path| {
-        let mut c = bess_hil::launch::live::command(&path, &a.run_id, a.addr, a.rate_hz)?;
+        let run = bess_bus::RunArgs {
+            scenario: path,
+            run_id: a.run_id.clone(),
+            // bess-live serves a run of either mode alike: it takes a mode, unread.
+            mode: bess_bus::Mode::Realtime,
+        };
+        let mut c = bess_hil::launch::live::command(&run, a.addr, a.rate_hz)?;
         if let Some(out) = &a.stats_out {
             c.arg("--stats-out").arg(out);
         }

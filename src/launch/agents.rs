@@ -7,8 +7,9 @@
 
 pub use crate::report::AgentRun;
 use anyhow::{anyhow, Context, Result};
-use bess_bus::{Mode, Namespace};
+use bess_bus::{Mode, Namespace, RunArgs};
 use bess_config::{AgentProgram, ValidScenario};
+use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -276,39 +277,36 @@ pub fn check_programs(launches: &[AgentLaunch]) -> Result<Vec<String>> {
     Ok(warnings)
 }
 
-/// The command line of battery `id`'s agent in run `run_id`: the contract's
+/// The command line of battery `id`'s agent in run `run`: the contract's
 /// arguments (scenario, id, run id, mode) through [`command`]. The one place they
-/// are spelled: the launcher's first starts, its respawns and `bess-hil host`.
+/// are spelled: the launcher's first starts, its respawns, `bess-hil host` and
+/// `bess-hil conformance`.
 pub fn for_battery(
     launch: &AgentLaunch,
     controls: &[String],
-    (scenario, id, run_id, mode): (&str, u32, &str, Mode),
+    run: &RunArgs,
+    id: u32,
     contract_file: Option<&Path>,
 ) -> Command {
-    let id = id.to_string();
     // A scenario's program runs in the scenario's folder: the path must not
     // depend on where it runs.
-    let scenario = std::path::absolute(scenario)
-        .map_or(scenario.to_string(), |p| p.to_string_lossy().into_owned());
-    let contract_args = [
-        "--scenario",
-        &scenario,
-        "--id",
-        &id,
-        "--run-id",
-        run_id,
-        "--mode",
-        mode.as_str(),
-    ];
+    let run = RunArgs {
+        scenario: std::path::absolute(&run.scenario).unwrap_or_else(|_| run.scenario.clone()),
+        ..run.clone()
+    };
+    // In the contract's order (agent/CONTRACT.md): --scenario FILE --id N
+    // --run-id RUN --mode MODE.
+    let mut contract_args = run.to_args();
+    contract_args.splice(2..2, ["--id".into(), id.to_string().into()]);
     command(launch, controls, &contract_args, contract_file)
 }
 
 /// The command for one launch: `bess-agent` with the real-time flags, or the
 /// external program with its own arguments and the contract file.
-pub fn command(
+fn command(
     launch: &AgentLaunch,
     controls: &[String],
-    contract_args: &[&str],
+    contract_args: &[OsString],
     contract_file: Option<&Path>,
 ) -> Command {
     let mut c = Command::new(launch.program_path());
@@ -383,5 +381,28 @@ mod tests {
         assert!(parse_override("python3").is_err());
         assert!(parse_override("x=python3").is_err());
         assert!(parse_override("2=").is_err());
+    }
+
+    #[test]
+    fn an_agent_gets_the_contract_arguments_in_the_contracts_order() {
+        let launch = AgentLaunch {
+            battery: 2,
+            program: "python3".into(),
+            args: vec!["agent.py".into()],
+            external: true,
+            origin: Origin::Flag,
+        };
+        let run = RunArgs {
+            scenario: "/s/scenario.toml".into(),
+            run_id: "r7".into(),
+            mode: Mode::Lockstep,
+        };
+        let c = for_battery(&launch, &["--cpu".into(), "1".into()], &run, 2, None);
+        let argv: Vec<_> = c
+            .get_args()
+            .map(|a| a.to_string_lossy().into_owned())
+            .collect();
+        let want = "agent.py --scenario /s/scenario.toml --id 2 --run-id r7 --mode lockstep";
+        assert_eq!(argv.join(" "), want);
     }
 }

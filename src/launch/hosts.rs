@@ -8,8 +8,16 @@
 //! bridges; its crash and respawn notices go back), until the run's stop reaches
 //! them.
 
-use super::*;
-use bess_config::{AgentProgram, Placement};
+use super::processes::{describe, sibling, spawn_announced, Proc, Started, STOP_WITHIN};
+use super::watch::AgentSupervisor;
+use super::{agents, claim};
+use anyhow::{anyhow, Context, Result};
+use bess_bus::process::sys;
+use bess_bus::{exit, fail, Mode, RunArgs};
+use bess_config::{AgentProgram, Placement, ValidScenario};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
 
 /// A hosts file and the placement it gives the scenario.
 #[derive(Debug, Clone)]
@@ -63,14 +71,16 @@ impl Hosts {
     }
 }
 
-/// Starts host `host`'s bridge and waits until it is ready (its ports open).
-pub(super) fn start_bridge(h: &Hosts, host: usize, scenario: &str, run_id: &str) -> Result<Proc> {
+/// Starts host `host`'s bridge for run `run` and waits until it is ready (its
+/// ports open).
+pub(super) fn start_bridge(h: &Hosts, host: usize, run: &RunArgs) -> Result<Proc> {
     let mut c = Command::new(sibling("bess-bridge").context(
         "runs across hosts need bess-bridge: cargo build --release -p bess-bridge-process",
     )?);
-    c.args(["--scenario", scenario, "--hosts"])
+    c.args(run.to_args())
+        .arg("--hosts")
         .arg(&h.path)
-        .args(["--host", h.name(host), "--run-id", run_id]);
+        .args(["--host", h.name(host)]);
     let (child, _, _) = spawn_announced(c, "bess-bridge", "ready", true)?;
     Ok(Proc::new(format!("bess-bridge {}", h.name(host)), child))
 }
@@ -100,16 +110,66 @@ pub struct Here<'a> {
 }
 
 /// `bess-hil host NAME`: this host's bridge and agents for run `run_id`, until
-/// they are done. Returns the exit code.
+/// they are done. Returns the exit code. Whatever has started when a start
+/// fails is stopped, and this host's namespace removed, by the guard that owns
+/// it ([`Started`]).
 pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) -> Result<u8> {
-    let Here {
-        name,
+    let me = this_host(h, here.name)?;
+    let run_id = bess_bus::sanitize_run_id(here.run_id);
+    let scenario = scenario_path
+        .to_str()
+        .ok_or_else(|| anyhow!("scenario path is not UTF-8"))?;
+    // This host's part of the run is this process's: what dead runs left here
+    // goes first, and a second `bess-hil host` with the id is refused.
+    let who = format!("bess-hil host {}", here.name);
+    if let Some(note) = claim::reclaimed_note(&bess_bus::reclaim::reclaim(false, &who)) {
+        eprintln!("note: {note}");
+    }
+    let _owner = claim::own_run_id(&run_id, &who, scenario, None)?;
+    sys::catch_stop_signals();
+    let run = RunArgs {
+        scenario: scenario_path.to_path_buf(),
         run_id,
-        mode,
-        supervision,
-        agent_programs,
-        scratch,
-    } = here;
+        mode: here.mode,
+    };
+    let plan = HostPlan::new(v, scenario_path, h, me, run, &here)?;
+
+    let mut started = Started::new(&plan.run.run_id);
+    started.open_ports(&plan.ns)?;
+    started.bridge = Some(start_bridge(h, me, &plan.run)?);
+    // The wall time the agents' CPU is put against.
+    let since = Instant::now();
+    let failure = plan.start_agents(&mut started).err();
+    let mut supervisor = AgentSupervisor::new(
+        v,
+        here.supervision,
+        started.take_ports()?,
+        plan.remote.clone(),
+        bess_bus::host_launcher_id(me),
+        plan.launches.clone(),
+    );
+    let watched = match failure {
+        Some(e) => Err(e),
+        None => {
+            plan.announce(here.name, &started);
+            let spawn = |i: usize| plan.agent_command(i);
+            supervise_host(here.name, &mut started, &mut supervisor, &spawn)
+        }
+    };
+    let (failures, retired_cpu) = stop_host(&mut started, supervisor);
+    let end = watched?;
+    Ok(host_report(
+        here.name,
+        &started,
+        &failures,
+        &retired_cpu,
+        since,
+        end,
+    ))
+}
+
+/// Host `name`'s index in the hosts file: one that runs agents, not the plant.
+fn this_host(h: &Hosts, name: &str) -> Result<usize> {
     let p = &h.placement;
     let me = p.index_of(name).ok_or_else(|| {
         let names: Vec<&str> = p.hosts.iter().map(|h| h.name.as_str()).collect();
@@ -130,103 +190,100 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
             ),
         ));
     }
-    let run_id = bess_bus::sanitize_run_id(run_id);
-    let scenario = scenario_path
-        .to_str()
-        .ok_or_else(|| anyhow!("scenario path is not UTF-8"))?;
-    // This host's part of the run is this process's: what dead runs left here
-    // goes first, and a second `bess-hil host` with the id is refused.
-    let who = format!("bess-hil host {name}");
-    if let Some(note) = super::claim::reclaimed_note(&bess_bus::reclaim::reclaim(false, &who)) {
-        eprintln!("note: {note}");
-    }
-    let _owner = super::claim::own_run_id(&run_id, &who, scenario, None)?;
-    sys::catch_stop_signals();
-    let agent_bin = sibling("bess-agent")?;
-    h.check_programs(agent_programs, me)?;
-    let folder = scenario_path.parent().unwrap_or(Path::new("."));
-    let launches = agents::plan(v, folder, &agent_bin, agent_programs)?;
-    let remote: Vec<bool> = (0..v.len()).map(|i| !h.runs_here(v, i, me)).collect();
-    let here: Vec<agents::AgentLaunch> = launches
-        .iter()
-        .zip(&remote)
-        .filter(|(_, &elsewhere)| !elsewhere)
-        .map(|(l, _)| l.clone())
-        .collect();
-    for w in agents::check_programs(&here)? {
-        eprintln!("warning: {w}");
-    }
-    // This host's launcher port: the plant's kill and start requests come in
-    // through the bridge, crash, respawn and give-up notices go back.
-    let ns = bess_bus::Namespace::new(&run_id, v.len(), v.scenario.time.tick_rate_hz)?;
-    // This host's external programs get their contract file, as on the plant's.
-    let contracts = launches
-        .iter()
-        .zip(&remote)
-        .map(|(l, &elsewhere)| {
-            (l.external && !elsewhere)
-                .then(|| agents::write_contract(v, &ns, l.battery, mode, scratch))
-                .transpose()
+    Ok(me)
+}
+
+/// What this host starts for the run, settled before anything starts.
+struct HostPlan<'a> {
+    v: &'a ValidScenario,
+    /// The scenario file, run id and mode, as every process of the run is told them.
+    run: RunArgs,
+    ns: bess_bus::Namespace,
+    /// Per battery (file order): what runs its agent, its contract file (this
+    /// host's external programs'), and whether another host runs it.
+    launches: Vec<agents::AgentLaunch>,
+    contracts: Vec<Option<PathBuf>>,
+    remote: Vec<bool>,
+}
+
+impl<'a> HostPlan<'a> {
+    fn new(
+        v: &'a ValidScenario,
+        scenario_path: &Path,
+        h: &Hosts,
+        me: usize,
+        run: RunArgs,
+        here: &Here,
+    ) -> Result<HostPlan<'a>> {
+        let agent_bin = sibling("bess-agent")?;
+        h.check_programs(here.agent_programs, me)?;
+        let folder = scenario_path.parent().unwrap_or(Path::new("."));
+        let launches = agents::plan(v, folder, &agent_bin, here.agent_programs)?;
+        let remote: Vec<bool> = (0..v.len()).map(|i| !h.runs_here(v, i, me)).collect();
+        let mine: Vec<agents::AgentLaunch> = launches
+            .iter()
+            .zip(&remote)
+            .filter(|(_, &elsewhere)| !elsewhere)
+            .map(|(l, _)| l.clone())
+            .collect();
+        for w in agents::check_programs(&mine)? {
+            eprintln!("warning: {w}");
+        }
+        // This host's launcher port: the plant's kill and start requests come in
+        // through the bridge, crash, respawn and give-up notices go back.
+        let ns = bess_bus::Namespace::new(&run.run_id, v.len(), v.scenario.time.tick_rate_hz)?;
+        // This host's external programs get their contract file, as on the plant's.
+        let contracts = launches
+            .iter()
+            .zip(&remote)
+            .map(|(l, &elsewhere)| {
+                (l.external && !elsewhere)
+                    .then(|| agents::write_contract(v, &ns, l.battery, run.mode, here.scratch))
+                    .transpose()
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(HostPlan {
+            v,
+            run,
+            ns,
+            launches,
+            contracts,
+            remote,
         })
-        .collect::<Result<Vec<_>>>()?;
-    let (node, ports) = match launcher_ports(&ns) {
-        Ok(p) => p,
-        Err(e) => {
-            bess_bus::remove_namespace_files(&run_id);
-            return Err(e);
-        }
-    };
-    let mut bridge = match start_bridge(h, me, scenario, &run_id) {
-        Ok(b) => b,
-        Err(e) => {
-            drop((ports, node));
-            bess_bus::remove_namespace_files(&run_id);
-            return Err(e);
-        }
-    };
-    // The one builder of an agent's command line: first starts and respawns alike.
-    let spawn = |i: usize| {
+    }
+
+    /// The one builder of an agent's command line: first starts and respawns alike.
+    fn agent_command(&self, i: usize) -> Command {
         agents::for_battery(
-            &launches[i],
+            &self.launches[i],
             &[],
-            (scenario, v.ids[i], &run_id, mode),
-            contracts[i].as_deref(),
+            &self.run,
+            self.v.ids[i],
+            self.contracts[i].as_deref(),
         )
-    };
-    // The wall time the agents' CPU is put against.
-    let started = Instant::now();
-    let mut slots: Vec<Option<Proc>> = Vec::new();
-    let mut failure: Option<anyhow::Error> = None;
-    for (i, &elsewhere) in remote.iter().enumerate() {
-        if elsewhere || failure.is_some() {
-            slots.push(None);
-            continue;
-        }
-        match spawn(i).spawn() {
-            Ok(child) => slots.push(Some(Proc::agent(&launches[i], child))),
-            Err(e) => {
-                failure =
-                    Some(anyhow!(e).context(format!("starting {}", launches[i].process_name())));
-                slots.push(None);
+    }
+
+    /// This host's agents, each into `started`; the first that cannot start is
+    /// the error (the ones after it are not started).
+    fn start_agents(&self, started: &mut Started) -> Result<()> {
+        started.agents = std::iter::repeat_with(|| None).take(self.v.len()).collect();
+        for (i, &elsewhere) in self.remote.iter().enumerate() {
+            if !elsewhere {
+                started.start_agent(i, &self.launches[i], self.agent_command(i))?;
             }
         }
+        Ok(())
     }
-    let mut supervisor = AgentSupervisor::new(
-        v,
-        supervision,
-        ports,
-        remote.clone(),
-        bess_bus::host_launcher_id(me),
-        launches.clone(),
-    );
-    if failure.is_none() {
+
+    /// Says what started here, and what runs each battery that is known only
+    /// here: the plant's host reports the agents it started itself.
+    fn announce(&self, name: &str, started: &Started) {
         println!(
-            "bess-hil host {name}: bridge and {} agent(s) of run {run_id} started",
-            slots.iter().flatten().count()
+            "bess-hil host {name}: bridge and {} agent(s) of run {} started",
+            started.agents.iter().flatten().count(),
+            self.run.run_id
         );
-        // What runs each battery is known only here: the plant's host reports
-        // the agents it started itself.
-        for (l, _) in launches.iter().zip(&remote).filter(|(_, &r)| !r) {
+        for (l, _) in self.launches.iter().zip(&self.remote).filter(|(_, &r)| !r) {
             let run = l.run();
             if run.external {
                 println!(
@@ -236,77 +293,102 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
             }
         }
     }
-    // Until the bridge leaves (it does once the run's stop went through it):
-    // serve the plant's requests, restart crashed agents by the scenario's
-    // [supervision] policy.
-    let mut signalled = false;
-    let mut cut_off = false;
-    while failure.is_none() {
-        let step = (|| -> Result<bool> {
-            supervisor.serve_requests(&mut slots, &spawn)?;
-            for a in slots.iter_mut().flatten() {
-                a.poll()?;
-            }
-            // An agent that gave up on the plant (no measurement within its
-            // deadline): the run is over for this host, whatever the bridge
-            // still holds open; a restart would only wait the same way.
-            let plant_lost = slots
-                .iter()
-                .flatten()
-                .any(|a| a.status.and_then(|s| s.code()) == Some(i32::from(exit::PLANT_LOST)));
-            if plant_lost {
-                return Ok(true);
-            }
-            let now = Instant::now();
-            for (i, slot) in slots.iter_mut().enumerate() {
-                supervisor.watch(i, slot, now, &spawn)?;
-            }
-            Ok(false)
-        })();
-        match step {
-            Ok(false) => {}
-            Ok(true) => {
-                cut_off = true;
-                eprintln!(
-                    "bess-hil host {name}: an agent lost the plant (exit {}); stopping this host",
-                    exit::PLANT_LOST
-                );
-                break;
-            }
-            Err(e) => {
-                failure = Some(e.context("supervising this host's agents"));
-                break;
-            }
+}
+
+/// How this host's part of the run ended.
+#[derive(Default)]
+struct HostEnd {
+    /// Stopped by a signal to `bess-hil host`.
+    signalled: bool,
+    /// Cut off from the run: an agent lost the plant, or the bridge failed.
+    cut_off: bool,
+}
+
+/// Until the bridge leaves (it does once the run's stop went through it): serve
+/// the plant's requests, restart crashed agents by the scenario's [supervision]
+/// policy.
+fn supervise_host(
+    name: &str,
+    started: &mut Started,
+    supervisor: &mut AgentSupervisor,
+    spawn: &dyn Fn(usize) -> Command,
+) -> Result<HostEnd> {
+    loop {
+        let plant_lost = supervise_agents(&mut started.agents, supervisor, spawn)
+            .context("supervising this host's agents")?;
+        if plant_lost {
+            eprintln!(
+                "bess-hil host {name}: an agent lost the plant (exit {}); stopping this host",
+                exit::PLANT_LOST
+            );
+            return Ok(HostEnd {
+                cut_off: true,
+                ..HostEnd::default()
+            });
         }
         // Cut off from the run: the agents would only wait for measurements that
         // cannot come. The plant's host counts them crashed (its host was lost).
-        let bridge_status = match bridge.poll() {
-            Ok(s) => s,
-            Err(e) => {
-                failure = Some(e.context("watching bess-bridge"));
-                break;
-            }
+        let Some(bridge) = started.bridge.as_mut() else {
+            return Ok(HostEnd::default());
         };
-        if let Some(status) = bridge_status {
+        if let Some(status) = bridge.poll().context("watching bess-bridge")? {
             if !status.success() {
-                cut_off = true;
                 eprintln!(
                     "bess-hil host {name}: bess-bridge ended ({}) while the run went on; stopping this host's agents",
                     describe(status)
                 );
             }
-            break;
+            return Ok(HostEnd {
+                cut_off: !status.success(),
+                ..HostEnd::default()
+            });
         }
         if sys::stop_requested() {
-            signalled = true;
-            break;
+            return Ok(HostEnd {
+                signalled: true,
+                ..HostEnd::default()
+            });
         }
         std::thread::sleep(Duration::from_millis(20));
     }
+}
+
+/// One round over this host's agents: the plant's requests served, exits
+/// noticed, due respawns started. `true`: an agent gave up on the plant (no
+/// measurement within its deadline): the run is over for this host, whatever
+/// the bridge still holds open; a restart would only wait the same way.
+fn supervise_agents(
+    slots: &mut [Option<Proc>],
+    supervisor: &mut AgentSupervisor,
+    spawn: &dyn Fn(usize) -> Command,
+) -> Result<bool> {
+    supervisor.serve_requests(slots, spawn)?;
     for a in slots.iter_mut().flatten() {
+        a.poll()?;
+    }
+    let plant_lost = slots
+        .iter()
+        .flatten()
+        .any(|a| a.status.and_then(|s| s.code()) == Some(i32::from(exit::PLANT_LOST)));
+    if plant_lost {
+        return Ok(true);
+    }
+    let now = Instant::now();
+    for (i, slot) in slots.iter_mut().enumerate() {
+        supervisor.watch(i, slot, now, spawn)?;
+    }
+    Ok(false)
+}
+
+/// Stops this host's agents, then its bridge, then removes its namespace's
+/// files. Returns the supervisor's failures and each battery's gone agents' CPU.
+fn stop_host(started: &mut Started, supervisor: AgentSupervisor) -> (Vec<String>, Vec<f64>) {
+    for a in started.agents.iter_mut().flatten() {
         a.terminate(STOP_WITHIN);
     }
-    stop_bridge(&mut bridge, Duration::from_secs(3));
+    if let Some(b) = started.bridge.as_mut() {
+        stop_bridge(b, Duration::from_secs(3));
+    }
     let AgentSupervisor {
         failures,
         notices,
@@ -314,17 +396,28 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
         retired_cpu,
         ..
     } = supervisor;
-    drop((notices, requests, node));
-    bess_bus::remove_namespace_files(&run_id);
-    if let Some(e) = failure {
-        return Err(e);
-    }
+    drop((notices, requests));
+    started.remove_namespace();
+    (failures, retired_cpu)
+}
+
+/// Prints what the plant's host cannot see of this host's part (its failures,
+/// its agents' and bridge's ends and CPU) and returns the exit code.
+fn host_report(
+    name: &str,
+    started: &Started,
+    failures: &[String],
+    retired_cpu: &[f64],
+    since: Instant,
+    end: HostEnd,
+) -> u8 {
+    let HostEnd { signalled, cut_off } = end;
     let mut code = if signalled {
         exit::TERMINATED
     } else {
         exit::OK
     };
-    for text in &failures {
+    for text in failures {
         println!("bess-hil host {name}: {text} before the run ended");
     }
     if !signalled && (cut_off || !failures.is_empty()) {
@@ -332,8 +425,8 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
     }
     // What the plant's host cannot measure: this host's agents' CPU (each
     // battery's agents summed over restarts), and the bridge's.
-    let wall_s = started.elapsed().as_secs_f64().max(1e-9);
-    for (i, a) in slots.iter().enumerate() {
+    let wall_s = since.elapsed().as_secs_f64().max(1e-9);
+    for (i, a) in started.agents.iter().enumerate() {
         let Some(a) = a else { continue };
         let cpu_s = retired_cpu[i] + a.cpu_s;
         println!(
@@ -346,13 +439,15 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
             code = exit::PROCESS_FAILED;
         }
     }
-    let status = bridge.status.map_or("unknown".into(), describe);
-    println!(
-        "bess-hil host {name}: {}: {status} {:.2} CPU s",
-        bridge.name, bridge.cpu_s
-    );
-    if !signalled && !bridge.status.is_some_and(|s| s.success()) {
-        code = exit::PROCESS_FAILED;
+    if let Some(bridge) = &started.bridge {
+        let status = bridge.status.map_or("unknown".into(), describe);
+        println!(
+            "bess-hil host {name}: {}: {status} {:.2} CPU s",
+            bridge.name, bridge.cpu_s
+        );
+        if !signalled && !bridge.status.is_some_and(|s| s.success()) {
+            code = exit::PROCESS_FAILED;
+        }
     }
-    Ok(code)
+    code
 }

@@ -5,9 +5,9 @@
 //! one that cannot start, e.g. on a taken address, stops the run before it
 //! starts: the user asked to watch it).
 
-use super::{sibling, spawn_announced, Proc};
+use super::processes::{describe, sibling, spawn_announced, Proc};
 use anyhow::Result;
-use bess_bus::run_dir;
+use bess_bus::{run_dir, RunArgs};
 use std::net::SocketAddr;
 use std::path::Path;
 use std::process::Command;
@@ -42,12 +42,10 @@ pub fn parse_addr(s: &str) -> Result<SocketAddr, String> {
     })
 }
 
-/// The observer's command line: the one place it is built.
-pub fn command(scenario: &Path, run_id: &str, addr: SocketAddr, rate_hz: f64) -> Result<Command> {
+/// The observer's command line for run `run`: the one place it is built.
+pub fn command(run: &RunArgs, addr: SocketAddr, rate_hz: f64) -> Result<Command> {
     let mut c = Command::new(sibling("bess-live")?);
-    c.arg("--scenario")
-        .arg(scenario)
-        .args(["--run-id", run_id])
+    c.args(run.to_args())
         .args(["--addr", &addr.to_string()])
         .args(["--rate-hz", &rate_hz.to_string()]);
     Ok(c)
@@ -69,7 +67,7 @@ impl Observer {
                 self.told = true;
                 eprintln!(
                     "bess-hil: bess-live ended ({}) during the run; the run goes on without a live view",
-                    super::describe(status)
+                    describe(status)
                 );
             }
         }
@@ -85,18 +83,13 @@ impl Observer {
     }
 }
 
-/// Starts the observer of a run that is starting (its counters go to
+/// Starts the observer of run `run`, which is starting (its counters go to
 /// `out/live.json`); `None` without `--live`.
-pub(super) fn start(
-    args: &LiveArgs,
-    scenario: &Path,
-    run_id: &str,
-    out: &Path,
-) -> Result<Option<Observer>> {
+pub(super) fn start(args: &LiveArgs, run: &RunArgs, out: &Path) -> Result<Option<Observer>> {
     let Some(addr) = args.live else {
         return Ok(None);
     };
-    let mut c = command(scenario, run_id, addr, args.live_rate_hz)?;
+    let mut c = command(run, addr, args.live_rate_hz)?;
     c.arg("--stats-out").arg(out.join(run_dir::LIVE));
     // It exits by itself when it sees the run's stop; the launcher stops it anyway.
     c.args(["--idle-exit-s", "3600"]);

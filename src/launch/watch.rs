@@ -4,7 +4,8 @@
 //! backoff or with giving the battery up; the plant's requests (a scenario
 //! `restart` or `kill`, or a silent agent) are carried out here.
 
-use super::{agents::AgentLaunch, supervisor, Proc};
+use super::processes::Proc;
+use super::{agents::AgentLaunch, supervisor};
 use anyhow::{anyhow, Context, Result};
 use bess_bus::exit;
 use bess_bus::process::sys;

@@ -2,9 +2,8 @@
 
 use bess_agent_process::AgentOptions;
 use bess_bus::process::controls::{ControlArgs, Controls};
-use bess_bus::{code_of, die_with_parent, exit, Mode};
+use bess_bus::{code_of, die_with_parent, exit, RunArgs};
 use clap::Parser;
-use std::path::PathBuf;
 use std::time::Duration;
 
 /// One battery agent of a bess-hil run, talking to the plant and its neighbours
@@ -12,19 +11,18 @@ use std::time::Duration;
 /// start `bess-plant` and one `bess-agent` per battery with the same --run-id.
 #[derive(Parser)]
 #[command(name = "bess-agent", version)]
+#[command(mut_args(RunArgs::help("scenario", "Scenario file (the same one the plant uses)")))]
+#[command(mut_args(RunArgs::help(
+    "mode",
+    "realtime: act on the newest measurement only; lockstep: on every one, in order"
+)))]
 struct Args {
-    /// Scenario file (the same one the plant uses).
-    #[arg(long)]
-    scenario: PathBuf,
+    #[command(flatten)]
+    run: RunArgs,
     /// This agent's battery id.
-    #[arg(long)]
+    // Listed right after --scenario, as before the run's flags were shared.
+    #[arg(long, display_order = 1)]
     id: u32,
-    /// Run id: the iceoryx2 namespace shared by the plant and every agent of the run.
-    #[arg(long, default_value = "manual")]
-    run_id: String,
-    /// realtime: act on the newest measurement only; lockstep: on every one, in order.
-    #[arg(long, value_enum, default_value = "realtime")]
-    mode: Mode,
     /// Stop (exit code 3) when the plant sends nothing for this many seconds. It must
     /// exceed the plant's agent deadline (5 s): in lockstep a hung neighbour holds the
     /// plant that long before it counts as dead, and the live agents must outlast it.
@@ -40,14 +38,14 @@ fn main() -> std::process::ExitCode {
         eprintln!("bess-agent {}: parent already gone", args.id);
         return std::process::ExitCode::from(exit::ERROR);
     }
-    let result = bess_config::load(&args.scenario)
+    let result = bess_config::load(&args.run.scenario)
         .map_err(anyhow::Error::from)
         .and_then(|v| {
             bess_agent_process::run(AgentOptions {
                 scenario: &v,
                 id: args.id,
-                run_id: &args.run_id,
-                mode: args.mode,
+                run_id: &args.run.run_id,
+                mode: args.run.mode,
                 plant_deadline: Duration::from_secs_f64(args.plant_deadline_s.max(0.01)),
                 controls: args.controls.over(Controls::agent(
                     &v.scenario.realtime,

@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use bess_bridge_process::{host_index, BridgeOptions};
-use bess_bus::{code_of, die_with_parent};
+use bess_bus::{code_of, die_with_parent, RunArgs};
 use clap::Parser;
 use std::path::PathBuf;
 
@@ -15,19 +15,23 @@ use std::path::PathBuf;
 /// file. Normally started by `bess-hil run --hosts` and `bess-hil host`.
 #[derive(Parser)]
 #[command(name = "bess-bridge", version)]
+#[command(mut_args(RunArgs::serving))]
+#[command(mut_args(RunArgs::help("scenario", "The run's scenario file")))]
+#[command(mut_args(RunArgs::help(
+    "run_id",
+    "Run id: the iceoryx2 namespace of the run, the same on every host"
+)))]
+// Listed (and asked for) after --hosts and --host, as always.
+#[command(mut_arg("run_id", |a| a.display_order(4)))]
 struct Args {
-    /// The run's scenario file.
-    #[arg(long)]
-    scenario: PathBuf,
+    #[command(flatten)]
+    run: RunArgs,
     /// The hosts file: which host runs what, and where each bridge listens.
     #[arg(long)]
     hosts: PathBuf,
     /// This host's name in the hosts file.
     #[arg(long)]
     host: String,
-    /// Run id: the iceoryx2 namespace of the run, the same on every host.
-    #[arg(long)]
-    run_id: String,
     /// Exit this many seconds after the last sample (a run that ended unseen).
     #[arg(long, default_value_t = 30.0)]
     idle_exit_s: f64,
@@ -36,8 +40,8 @@ struct Args {
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
     die_with_parent();
-    let result = bess_config::load(&args.scenario)
-        .with_context(|| format!("reading {}", args.scenario.display()))
+    let result = bess_config::load(&args.run.scenario)
+        .with_context(|| format!("reading {}", args.run.scenario.display()))
         .and_then(|v| {
             let text = std::fs::read_to_string(&args.hosts)
                 .with_context(|| format!("reading {}", args.hosts.display()))?;
@@ -47,7 +51,7 @@ fn main() -> std::process::ExitCode {
                 scenario: &v,
                 placement: &placement,
                 host,
-                run_id: &args.run_id,
+                run_id: &args.run.run_id,
                 idle_exit_s: args.idle_exit_s,
             })
         });

@@ -1,6 +1,7 @@
 //! What every process of a run shares besides messages: its [`exit`] codes, the
 //! [`Mode`] and [`OverrunPolicy`] (one spelling each, for flags, JSON and logs),
-//! clocks, real-time controls, and every libc call ([`sys`]).
+//! the flags that name a run to each process ([`RunArgs`]), clocks, real-time
+//! controls, and every libc call ([`sys`]).
 
 pub mod clock;
 pub mod controls;
@@ -28,6 +29,58 @@ pub enum OverrunPolicy {
     CatchUp,
     /// Move the next deadline to the next grid point after now.
     Skip,
+}
+
+/// The flags that name a run to each of its processes — its scenario file, its
+/// id (the iceoryx2 namespace) and its mode — parsed by every process
+/// (`#[command(flatten)]`) and given to each by the launcher with
+/// [`RunArgs::to_args`]: one spelling, one parser. A process that words a flag
+/// for itself says so with [`RunArgs::help`]; one that serves a run rather than
+/// plays in it with [`RunArgs::serving`].
+#[derive(Debug, Clone, PartialEq, Eq, clap::Args)]
+pub struct RunArgs {
+    /// Scenario file.
+    #[arg(long)]
+    pub scenario: std::path::PathBuf,
+    /// Run id: the iceoryx2 namespace shared by the plant and every agent of the run.
+    #[arg(long, default_value = "manual")]
+    pub run_id: String,
+    // How the plant paces ticks (each value says it in `--help`).
+    #[arg(long, value_enum, default_value = "realtime")]
+    pub mode: Mode,
+}
+
+impl RunArgs {
+    /// The same, as a child process's command-line flags:
+    /// `--scenario FILE --run-id ID --mode MODE`.
+    pub fn to_args(&self) -> Vec<std::ffi::OsString> {
+        vec![
+            "--scenario".into(),
+            self.scenario.clone().into_os_string(),
+            "--run-id".into(),
+            self.run_id.clone().into(),
+            "--mode".into(),
+            self.mode.as_str().into(),
+        ]
+    }
+
+    /// A process's own help text for flag `id` of these (`scenario`, `run_id`,
+    /// `mode`), in its place: `#[command(mut_args(RunArgs::help("scenario", "…")))]`.
+    pub fn help(id: &'static str, text: &'static str) -> impl FnMut(clap::Arg) -> clap::Arg {
+        move |a| if a.get_id() == id { a.help(text) } else { a }
+    }
+
+    /// For a process that serves a run rather than plays in it (`bess-live`,
+    /// `bess-bridge`; `#[command(mut_args(RunArgs::serving))]`): the run id must
+    /// be given (no `manual`), and the mode is taken but not shown (it serves a
+    /// run of either mode alike).
+    pub fn serving(a: clap::Arg) -> clap::Arg {
+        match a.get_id().as_str() {
+            "run_id" => a.required(true).default_value(None::<&str>),
+            "mode" => a.hide(true),
+            _ => a,
+        }
+    }
 }
 
 impl Mode {
@@ -127,6 +180,62 @@ mod tests {
         v.to_possible_value()
             .map(|p| p.get_name().to_string())
             .unwrap_or_default()
+    }
+
+    #[derive(clap::Parser)]
+    struct Process {
+        #[command(flatten)]
+        run: RunArgs,
+    }
+
+    #[test]
+    fn run_args_parse_back_what_they_emit() {
+        use clap::Parser;
+        for mode in [Mode::Realtime, Mode::Lockstep] {
+            let run = RunArgs {
+                scenario: "/a b/scenario.toml".into(),
+                run_id: "r1".into(),
+                mode,
+            };
+            let argv = std::iter::once("process".into()).chain(run.to_args());
+            let parsed = Process::try_parse_from(argv).expect("parses");
+            assert_eq!(parsed.run, run);
+        }
+        let defaults =
+            Process::try_parse_from(["process", "--scenario", "s.toml"]).expect("parses");
+        assert_eq!(defaults.run.run_id, "manual");
+        assert_eq!(defaults.run.mode, Mode::Realtime);
+    }
+
+    #[derive(clap::Parser)]
+    #[command(mut_args(RunArgs::serving))]
+    #[command(mut_args(RunArgs::help("scenario", "The run's scenario file")))]
+    struct Server {
+        #[command(flatten)]
+        run: RunArgs,
+    }
+
+    #[test]
+    fn a_serving_process_needs_the_run_id_and_takes_the_mode_unshown() {
+        use clap::{CommandFactory, Parser};
+        assert!(Server::try_parse_from(["server", "--scenario", "s.toml"]).is_err());
+        let argv = [
+            "server",
+            "--scenario",
+            "s.toml",
+            "--run-id",
+            "r",
+            "--mode",
+            "lockstep",
+        ];
+        let parsed = Server::try_parse_from(argv).expect("parses");
+        assert_eq!(parsed.run.mode, Mode::Lockstep);
+        let help = Server::command().render_long_help().to_string();
+        assert!(help.contains("The run's scenario file"), "{help}");
+        assert!(
+            !help.contains("--mode") && !help.contains("manual"),
+            "{help}"
+        );
     }
 
     #[test]

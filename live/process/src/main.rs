@@ -2,7 +2,7 @@
 //! [`bess_live_process::run`]).
 
 use anyhow::Context;
-use bess_bus::{code_of, die_with_parent};
+use bess_bus::{code_of, die_with_parent, RunArgs};
 use bess_live_process::{LiveOptions, DEFAULT_ADDR, DEFAULT_RATE_HZ};
 use clap::Parser;
 use std::net::SocketAddr;
@@ -18,13 +18,18 @@ use std::path::PathBuf;
 /// `bess-hil run --live` or `bess-hil live`.
 #[derive(Parser)]
 #[command(name = "bess-live", version)]
+#[command(mut_args(RunArgs::serving))]
+#[command(mut_args(RunArgs::help(
+    "scenario",
+    "The run's scenario file (which services exist, with which QoS)"
+)))]
+#[command(mut_args(RunArgs::help(
+    "run_id",
+    "Run id: the iceoryx2 namespace of the run (printed by `bess-hil run`)"
+)))]
 struct Args {
-    /// The run's scenario file (which services exist, with which QoS).
-    #[arg(long)]
-    scenario: PathBuf,
-    /// Run id: the iceoryx2 namespace of the run (printed by `bess-hil run`).
-    #[arg(long)]
-    run_id: String,
+    #[command(flatten)]
+    run: RunArgs,
     /// Foxglove WebSocket address. Binding anything but 127.0.0.1 exposes every
     /// sample of the run to whoever reaches that address (no authentication).
     #[arg(long, default_value = DEFAULT_ADDR)]
@@ -55,12 +60,12 @@ fn main() -> std::process::ExitCode {
         args.dashboard
             .unwrap_or(bess_live::dashboard_addr(args.addr))
     });
-    let result = bess_config::load(&args.scenario)
-        .with_context(|| format!("reading {}", args.scenario.display()))
+    let result = bess_config::load(&args.run.scenario)
+        .with_context(|| format!("reading {}", args.run.scenario.display()))
         .and_then(|v| {
             bess_live_process::run(LiveOptions {
                 scenario: &v,
-                run_id: &args.run_id,
+                run_id: &args.run.run_id,
                 addr: args.addr,
                 dashboard,
                 rate_hz: args.rate_hz,

@@ -1,7 +1,7 @@
 //! `bess-plant`: the plant emulator process (see [`bess_plant_process::run`]).
 
 use bess_bus::process::controls::{ControlArgs, Controls};
-use bess_bus::{code_of, die_with_parent, Mode, OverrunPolicy};
+use bess_bus::{code_of, die_with_parent, OverrunPolicy, RunArgs};
 use bess_plant_process::PlantOptions;
 use clap::Parser;
 use std::path::PathBuf;
@@ -15,14 +15,8 @@ use std::time::Duration;
 #[derive(Parser)]
 #[command(name = "bess-plant", version)]
 struct Args {
-    /// Scenario file.
-    #[arg(long)]
-    scenario: PathBuf,
-    /// Run id: the iceoryx2 namespace shared by the plant and every agent of the run.
-    #[arg(long, default_value = "manual")]
-    run_id: String,
-    #[arg(long, value_enum, default_value = "realtime")]
-    mode: Mode,
+    #[command(flatten)]
+    run: RunArgs,
     /// After a missed deadline: run late ticks back to back, or skip to the next grid point.
     #[arg(long, value_enum, default_value = "skip")]
     policy: OverrunPolicy,
@@ -51,13 +45,13 @@ struct Args {
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
     die_with_parent();
-    let result = bess_config::load(&args.scenario)
+    let result = bess_config::load(&args.run.scenario)
         .map_err(anyhow::Error::from)
         .and_then(|v| {
             bess_plant_process::run(PlantOptions {
                 scenario: &v,
-                run_id: &args.run_id,
-                mode: args.mode,
+                run_id: &args.run.run_id,
+                mode: args.run.mode,
                 policy: args.policy,
                 out: args.out.clone(),
                 recorded: args.recorded,

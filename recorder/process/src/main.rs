@@ -1,7 +1,7 @@
 //! `bess-recorder`: writes every sample of a run to MCAP (see [`bess_recorder_process::run`]).
 
 use anyhow::Context;
-use bess_bus::{code_of, die_with_parent, Mode};
+use bess_bus::{code_of, die_with_parent, RunArgs};
 use bess_recorder_process::{load_files, RecorderOptions, SegmentArgs};
 use clap::Parser;
 use std::path::PathBuf;
@@ -11,16 +11,12 @@ use std::path::PathBuf;
 /// the file on SIGINT/SIGTERM. Normally started by `bess-hil run`.
 #[derive(Parser)]
 #[command(name = "bess-recorder", version)]
+#[command(mut_args(RunArgs::help("scenario", "Scenario file (attached to the log)")))]
+#[command(mut_args(RunArgs::help("run_id", "Run id: the iceoryx2 namespace of the run")))]
+#[command(mut_args(RunArgs::help("mode", "The run's mode, for the run_info record")))]
 struct Args {
-    /// Scenario file (attached to the log).
-    #[arg(long)]
-    scenario: PathBuf,
-    /// Run id: the iceoryx2 namespace of the run.
-    #[arg(long, default_value = "manual")]
-    run_id: String,
-    /// The run's mode, for the run_info record.
-    #[arg(long, value_enum, default_value = "realtime")]
-    mode: Mode,
+    #[command(flatten)]
+    run: RunArgs,
     /// The MCAP file to write (with segments: the base name, run.mcap → run-0000.mcap, …).
     #[arg(long)]
     out: PathBuf,
@@ -35,16 +31,17 @@ struct Args {
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
     die_with_parent();
-    let result = std::fs::read_to_string(&args.scenario)
-        .with_context(|| format!("reading {}", args.scenario.display()))
-        .and_then(|text| Ok((bess_config::load(&args.scenario)?, text)))
+    let scenario = &args.run.scenario;
+    let result = std::fs::read_to_string(scenario)
+        .with_context(|| format!("reading {}", scenario.display()))
+        .and_then(|text| Ok((bess_config::load(scenario)?, text)))
         .and_then(|(v, text)| {
             bess_recorder_process::run(RecorderOptions {
-                load_files: load_files(&v, &args.scenario)?,
+                load_files: load_files(&v, scenario)?,
                 scenario: &v,
                 scenario_text: text,
-                run_id: &args.run_id,
-                mode: args.mode,
+                run_id: &args.run.run_id,
+                mode: args.run.mode,
                 out: args.out.clone(),
                 segments: args.segments.policy(),
                 report_dir: args.report_dir.clone(),
