@@ -281,7 +281,28 @@ fn next_good_chunk(bytes: &[u8], from: usize, known: &Schemas) -> Option<usize> 
 
 /// Reads `bytes` as an MCAP file (see the module doc).
 pub fn scan(bytes: &[u8], options: ReadOptions) -> Result<Log, RecorderError> {
-    let not_mcap = |why: &str| Err(RecorderError::NotMcap(why.into()));
+    check_magic(bytes)?;
+    let mut scan = Scan {
+        bytes,
+        options,
+        log: Log {
+            bytes: bytes.len() as u64,
+            ..Log::default()
+        },
+        known: Schemas::default(),
+        messages: Vec::new(),
+    };
+    scan.walk_records(after_header(bytes)?)?;
+    scan.list_declared_channels();
+    scan.name_messages()
+}
+
+fn not_mcap<T>(why: &str) -> Result<T, RecorderError> {
+    Err(RecorderError::NotMcap(why.into()))
+}
+
+/// The file is not empty and starts with the MCAP magic.
+fn check_magic(bytes: &[u8]) -> Result<(), RecorderError> {
     if bytes.is_empty() {
         return not_mcap("the file is empty");
     }
@@ -294,164 +315,222 @@ pub fn scan(bytes: &[u8], options: ReadOptions) -> Result<Log, RecorderError> {
             },
         );
     }
-    let mut log = Log {
-        bytes: bytes.len() as u64,
-        ..Log::default()
+    Ok(())
+}
+
+/// The body of the record at `pos`, if its length field fits in the file.
+fn record_body(bytes: &[u8], pos: usize) -> Option<&[u8]> {
+    u64_at(bytes, pos + 1)
+        .and_then(|l| usize::try_from(l).ok())
+        .and_then(|l| bytes.get(pos + RECORD_HEAD..(pos + RECORD_HEAD).checked_add(l)?))
+}
+
+/// The offset after the header record that must follow the magic (the magic's
+/// end if the file ends there: the walk then marks it truncated).
+fn after_header(bytes: &[u8]) -> Result<usize, RecorderError> {
+    let pos = mcap::MAGIC.len();
+    if pos >= bytes.len() {
+        return Ok(pos);
+    }
+    let Some(body) = record_body(bytes, pos) else {
+        return not_mcap("it ends inside its header record");
     };
-    let mut known = Schemas::default();
-    let mut messages: Vec<(u16, LoggedMessage)> = Vec::new();
-    let mut pos = mcap::MAGIC.len();
-    let mut first = true;
-    let corrupt = |log: &mut Log, c: CorruptChunk| -> Result<(), RecorderError> {
-        if options.skip_corrupt {
-            log.corrupt.push(c);
+    let opcode = bytes[pos];
+    if opcode != op::HEADER || !matches!(parse(opcode, body), Ok(Record::Header(_))) {
+        return not_mcap("its first record is not an MCAP header");
+    }
+    Ok(pos + RECORD_HEAD + body.len())
+}
+
+/// Whether the walk goes on after a record.
+enum Walk {
+    Next,
+    DataEnd,
+}
+
+/// The state of one scan: the log read so far, the schemas and channels declared
+/// so far, and the messages by channel id (topics resolved at the end).
+struct Scan<'a> {
+    bytes: &'a [u8],
+    options: ReadOptions,
+    log: Log,
+    known: Schemas,
+    messages: Vec<(u16, LoggedMessage)>,
+}
+
+impl Scan<'_> {
+    /// A damaged part: listed when skipping corrupt chunks, else the error.
+    fn corrupt(&mut self, c: CorruptChunk) -> Result<(), RecorderError> {
+        if self.options.skip_corrupt {
+            self.log.corrupt.push(c);
             Ok(())
         } else {
             Err(RecorderError::Corrupt(c))
         }
-    };
-    loop {
-        if pos >= bytes.len() {
-            log.truncated_at = Some(pos as u64);
-            break;
-        }
-        let body = u64_at(bytes, pos + 1)
-            .and_then(|l| usize::try_from(l).ok())
-            .and_then(|l| bytes.get(pos + RECORD_HEAD..(pos + RECORD_HEAD).checked_add(l)?));
-        let Some(body) = body else {
-            if first {
-                return not_mcap("it ends inside its header record");
+    }
+
+    /// Walks the records from `pos` (after the header) to the data end, or to
+    /// where the file is cut.
+    fn walk_records(&mut self, mut pos: usize) -> Result<(), RecorderError> {
+        let bytes = self.bytes;
+        loop {
+            if pos >= bytes.len() {
+                self.log.truncated_at = Some(pos as u64);
+                return Ok(());
             }
-            // Cut here, or a damaged length: only a later good chunk tells.
-            match next_good_chunk(bytes, pos + 1, &known) {
-                Some(next) => {
-                    corrupt(
-                        &mut log,
-                        CorruptChunk::record(pos, format!(
-                                "a record (opcode {:#04x}) with an impossible length; {} bytes skipped to the next good chunk",
-                                bytes[pos],
-                                next - pos
-                            )),
-                    )?;
-                    pos = next;
-                    continue;
-                }
-                None => {
-                    log.truncated_at = Some(pos as u64);
-                    break;
-                }
-            }
-        };
-        let opcode = bytes[pos];
-        if first {
-            if opcode != op::HEADER || !matches!(parse(opcode, body), Ok(Record::Header(_))) {
-                return not_mcap("its first record is not an MCAP header");
-            }
-            first = false;
-            pos += RECORD_HEAD + body.len();
-            continue;
-        }
-        if opcode == op::CHUNK {
-            let Some((header, data)) = chunk_of(body) else {
-                corrupt(
-                    &mut log,
-                    CorruptChunk::record(
-                        pos,
-                        "a chunk whose header does not fit its record".into(),
-                    ),
-                )?;
-                pos += RECORD_HEAD + body.len();
-                continue;
-            };
-            match read_chunk(&header, data, &known) {
-                Ok((chunk, mut found)) => {
-                    known.schemas = chunk.schemas;
-                    known.channels.extend(chunk.channels);
-                    messages.append(&mut found);
-                    log.chunks += 1;
-                }
-                Err(reason) => corrupt(
-                    &mut log,
-                    CorruptChunk {
-                        offset: pos as u64,
-                        start_time: header.message_start_time,
-                        end_time: header.message_end_time,
-                        reason: format!("chunk fails its integrity check: {reason}"),
-                    },
-                )?,
-            }
-            pos += RECORD_HEAD + body.len();
-            continue;
-        }
-        match parse(opcode, body) {
-            Ok(Record::Attachment { header, data, .. }) => {
-                log.attachments.insert(header.name, data.into_owned());
-            }
-            Ok(Record::Metadata(m)) => {
-                log.metadata.insert(m.name, m.metadata);
-            }
-            Ok(Record::DataEnd(end)) => {
-                let calculated = crc32fast::hash(&bytes[..pos]);
-                if end.data_section_crc != 0 && end.data_section_crc != calculated {
-                    // A bad chunk already explains it; otherwise a record outside the
-                    // chunks (metadata, schema, index) changed.
-                    if log.corrupt.is_empty() {
-                        corrupt(
-                            &mut log,
-                            CorruptChunk::record(pos, "the data-section CRC does not match: a record outside the chunks is corrupt".into()),
-                        )?;
+            let Some(body) = record_body(bytes, pos) else {
+                match self.skip_impossible_length(pos)? {
+                    Some(next) => {
+                        pos = next;
+                        continue;
+                    }
+                    None => {
+                        self.log.truncated_at = Some(pos as u64);
+                        return Ok(());
                     }
                 }
-                log.complete = bytes.len() >= pos + RECORD_HEAD + body.len() + mcap::MAGIC.len()
-                    && bytes.ends_with(mcap::MAGIC);
-                break;
+            };
+            let walk = if bytes[pos] == op::CHUNK {
+                self.chunk(pos, body)?;
+                Walk::Next
+            } else {
+                self.record(pos, body)?
+            };
+            match walk {
+                Walk::Next => pos += RECORD_HEAD + body.len(),
+                Walk::DataEnd => return Ok(()),
+            }
+        }
+    }
+
+    /// A record at `pos` whose length runs past the file: the file is cut here, or
+    /// the length is damaged; only a later good chunk tells. The offset to go on
+    /// from (`None`: the file is cut).
+    fn skip_impossible_length(&mut self, pos: usize) -> Result<Option<usize>, RecorderError> {
+        let Some(next) = next_good_chunk(self.bytes, pos + 1, &self.known) else {
+            return Ok(None);
+        };
+        self.corrupt(CorruptChunk::record(
+            pos,
+            format!(
+                "a record (opcode {:#04x}) with an impossible length; {} bytes skipped to the next good chunk",
+                self.bytes[pos],
+                next - pos
+            ),
+        ))?;
+        Ok(Some(next))
+    }
+
+    /// A chunk record: its schemas, channels and messages if it passes its
+    /// integrity check, else it is corrupt.
+    fn chunk(&mut self, pos: usize, body: &[u8]) -> Result<(), RecorderError> {
+        let Some((header, data)) = chunk_of(body) else {
+            return self.corrupt(CorruptChunk::record(
+                pos,
+                "a chunk whose header does not fit its record".into(),
+            ));
+        };
+        match read_chunk(&header, data, &self.known) {
+            Ok((chunk, mut found)) => {
+                self.known.schemas = chunk.schemas;
+                self.known.channels.extend(chunk.channels);
+                self.messages.append(&mut found);
+                self.log.chunks += 1;
+                Ok(())
+            }
+            Err(reason) => self.corrupt(CorruptChunk {
+                offset: pos as u64,
+                start_time: header.message_start_time,
+                end_time: header.message_end_time,
+                reason: format!("chunk fails its integrity check: {reason}"),
+            }),
+        }
+    }
+
+    /// A record outside the chunks (after the header).
+    fn record(&mut self, pos: usize, body: &[u8]) -> Result<Walk, RecorderError> {
+        let opcode = self.bytes[pos];
+        match parse(opcode, body) {
+            Ok(Record::Attachment { header, data, .. }) => {
+                self.log.attachments.insert(header.name, data.into_owned());
+            }
+            Ok(Record::Metadata(m)) => {
+                self.log.metadata.insert(m.name, m.metadata);
+            }
+            Ok(Record::DataEnd(end)) => {
+                self.data_end(pos, body, end.data_section_crc)?;
+                return Ok(Walk::DataEnd);
             }
             Ok(other @ (Record::Schema { .. } | Record::Channel(_) | Record::Message { .. })) => {
-                known.take(other, &mut messages);
+                self.known.take(other, &mut self.messages);
             }
             Ok(_) => {}
-            Err(e) => corrupt(
-                &mut log,
-                CorruptChunk::record(
-                    pos,
-                    format!("record (opcode {opcode:#04x}) does not parse: {e}"),
-                ),
-            )?,
+            Err(e) => self.corrupt(CorruptChunk::record(
+                pos,
+                format!("record (opcode {opcode:#04x}) does not parse: {e}"),
+            ))?,
         }
-        pos += RECORD_HEAD + body.len();
+        Ok(Walk::Next)
     }
-    // Every declared channel, also one whose messages were all lost.
-    for c in known.channels.values() {
-        log.channels
-            .entry(c.topic.clone())
-            .or_insert_with(|| c.clone());
+
+    /// The DataEnd record at `pos`: checks the data-section CRC it stores and
+    /// whether the summary and the end magic follow (the file is complete).
+    fn data_end(&mut self, pos: usize, body: &[u8], stored_crc: u32) -> Result<(), RecorderError> {
+        let bytes = self.bytes;
+        let calculated = crc32fast::hash(&bytes[..pos]);
+        if stored_crc != 0 && stored_crc != calculated {
+            // A bad chunk already explains it; otherwise a record outside the
+            // chunks (metadata, schema, index) changed.
+            if self.log.corrupt.is_empty() {
+                self.corrupt(CorruptChunk::record(
+                    pos,
+                    "the data-section CRC does not match: a record outside the chunks is corrupt"
+                        .into(),
+                ))?;
+            }
+        }
+        self.log.complete = bytes.len() >= pos + RECORD_HEAD + body.len() + mcap::MAGIC.len()
+            && bytes.ends_with(mcap::MAGIC);
+        Ok(())
     }
-    let mut undeclared: Vec<u16> = Vec::new();
-    for (id, mut m) in messages {
-        let Some(c) = known.channels.get(&id) else {
-            if !undeclared.contains(&id) {
-                undeclared.push(id);
-                corrupt(
-                    &mut log,
-                    CorruptChunk {
+
+    /// Every declared channel, also one whose messages were all lost.
+    fn list_declared_channels(&mut self) {
+        for c in self.known.channels.values() {
+            self.log
+                .channels
+                .entry(c.topic.clone())
+                .or_insert_with(|| c.clone());
+        }
+    }
+
+    /// Names each message's topic by its channel; messages on a channel never
+    /// declared are corrupt (once per channel) and dropped.
+    fn name_messages(mut self) -> Result<Log, RecorderError> {
+        let mut undeclared: Vec<u16> = Vec::new();
+        for (id, mut m) in std::mem::take(&mut self.messages) {
+            let Some(c) = self.known.channels.get(&id) else {
+                if !undeclared.contains(&id) {
+                    undeclared.push(id);
+                    self.corrupt(CorruptChunk {
                         offset: 0,
                         start_time: m.log_time,
                         end_time: m.log_time,
                         reason: format!(
                             "messages on channel {id}, which is never declared (its chunk was lost)"
                         ),
-                    },
-                )?;
+                    })?;
+                }
+                continue;
+            };
+            if !self.log.channels.contains_key(&c.topic) {
+                self.log.channels.insert(c.topic.clone(), c.clone());
             }
-            continue;
-        };
-        if !log.channels.contains_key(&c.topic) {
-            log.channels.insert(c.topic.clone(), c.clone());
+            m.topic.clone_from(&c.topic);
+            self.log.messages.push(m);
         }
-        m.topic.clone_from(&c.topic);
-        log.messages.push(m);
+        Ok(self.log)
     }
-    Ok(log)
 }
 
 #[cfg(test)]
