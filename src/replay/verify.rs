@@ -218,156 +218,231 @@ impl Compare<'_> {
 /// Re-executes every recorded agent step of the log.
 pub fn verify(log: &Log) -> Result<Verification> {
     let v = scenario_of(log)?;
-    let mut measurements: HashMap<(u32, u64), MeasurementMsg> = HashMap::new();
-    let mut edges: HashMap<EdgeKey, EdgeMsg> = HashMap::new();
-    let mut processes = Processes::default();
-    for m in &log.messages {
-        let topic = m.topic.as_str();
-        let channel = Channel::parse(topic);
-        if let Some(Channel::Measurement(id)) = channel {
-            let msg: MeasurementMsg = decode(&m.data, topic)?;
-            measurements.insert((id, msg.header.tick), msg);
-        } else if channel == Some(Channel::Setpoint) {
-            let s: SetpointMsg = decode(&m.data, topic)?;
-            let id = s.header.sender;
-            if s.ready != 0 {
-                processes.announced(id, s.pid);
-            } else {
-                processes.step(id, s.header.tick).setpoint = Some(s);
-            }
-        } else if channel == Some(Channel::Telemetry) {
-            let t: TelemetryMsg = decode(&m.data, topic)?;
-            let n = (t.applied_count as usize).min(t.applied.len());
-            let r = processes.step(t.header.sender, t.header.tick);
-            r.applied.extend_from_slice(&t.applied[..n]);
-            r.telemetry_parts += 1;
-            r.funnel_ratio = Some(t.local_funnel_ratio);
-        } else if let Some(Channel::Edge(_)) = channel {
-            let e: EdgeMsg = decode(&m.data, topic)?;
-            edges.insert(edge_key(&e), e);
-            processes.step(e.header.sender, e.header.tick).wire.push(e);
-        } else if channel == Some(Channel::AgentEvent) {
-            let e: AgentEventMsg = decode(&m.data, topic)?;
-            processes
-                .step(e.header.sender, e.header.tick)
-                .events
-                .push(e);
-        }
-    }
-
-    let mut result = Verification {
-        ticks_planned: v.scenario.time.ticks(),
-        ..Default::default()
-    };
-    let mut verified: BTreeMap<u32, (u64, Option<u64>)> = BTreeMap::new();
-    let mut inbox: Vec<EdgeMessage> = Vec::new();
+    let recording = Recording::of(log)?;
+    let mut tally = Tally::default();
     let mut divergences: Vec<Divergence> = Vec::new();
-    for (&id, list) in &processes.by_agent {
+    for (&id, list) in &recording.processes.by_agent {
         // Each agent is re-executed on its own recorded inputs, so agents are
         // independent: the earliest divergence over all of them is reported.
-        let mut first: Option<Divergence> = None;
         let config = AgentConfig::from_scenario(&v, id)
             .map_err(|e| anyhow!("battery {id} of the log: {e}"))?;
         for (_, steps) in list {
-            let mut driver = StepDriver::new(config.clone());
-            for (&tick, r) in steps {
-                let Some(recorded) = r.setpoint else {
-                    continue; // edge messages or events without a step: none alone
-                };
-                let measurement = measurements.get(&(id, tick));
-                let complete_inputs =
-                    r.telemetry_parts > 0 && r.applied.len() == recorded.messages_applied as usize;
-                let (Some(m), true) = (measurement, complete_inputs) else {
-                    // Without all inputs this process cannot be followed further.
-                    result.unverifiable += steps.range(tick..).count() as u64;
-                    break;
-                };
-                inbox.clear();
-                let mut missing = false;
-                for a in &r.applied {
-                    match edges.get(&(a.from, id, a.exchange, a.wire_tick, a.estimator, a.kind)) {
-                        Some(e) => inbox.push(e.to_message().with_context(|| {
-                            format!("an edge sample agent {id} applied at tick {tick}")
-                        })?),
-                        None => missing = true,
-                    }
-                }
-                if missing {
-                    result.unverifiable += steps.range(tick..).count() as u64;
-                    break;
-                }
-                driver.step(tick, m.header.sim_time, m.measurement(), m.links_up, &inbox);
-                let mut c = Compare {
-                    tick,
-                    agent: id,
-                    out: &mut first,
-                };
-                let out = &driver.out;
-                c.f64("setpoint power", recorded.power, out.setpoint.power);
-                c.f64(
-                    "setpoint power_estimate",
-                    recorded.power_estimate,
-                    out.setpoint.power_estimate,
-                );
-                c.f64(
-                    "setpoint soc_estimate",
-                    recorded.soc_estimate,
-                    out.setpoint.soc_estimate,
-                );
-                for (e, name) in ["power", "soc"].iter().enumerate() {
-                    c.f64(
-                        &format!("setpoint h_tilde_rate[{name}]"),
-                        recorded.h_tilde_rate[e],
-                        out.telemetry[e].h_tilde_rate,
-                    );
-                    if let Some(ratio) = r.funnel_ratio {
-                        c.f64(
-                            &format!("telemetry local_funnel_ratio[{name}]"),
-                            ratio[e],
-                            out.telemetry[e].local_funnel_ratio,
-                        );
-                    }
-                }
-                c.int(
-                    "edge messages sent",
-                    r.wire.len() as u64,
-                    driver.wire.len() as u64,
-                );
-                for (i, (rec, rep)) in r.wire.iter().zip(&driver.wire).enumerate() {
-                    let rep = EdgeMsg::from_message(rep, rec.header);
-                    c.message(&format!("edge message {i}"), rec, &rep)?;
-                }
-                c.int(
-                    "agent events",
-                    r.events.len() as u64,
-                    out.events.len() as u64,
-                );
-                for (i, (rec, rep)) in r.events.iter().zip(&out.events).enumerate() {
-                    let rep = AgentEventMsg::from_event(rep, rec.header);
-                    c.message(&format!("event {i}"), rec, &rep)?;
-                }
-                if first.is_some() {
-                    break;
-                }
-                result.identical += 1;
-                let b = verified.entry(id).or_default();
-                b.0 += 1;
-                b.1 = Some(b.1.map_or(tick, |t: u64| t.max(tick)));
-            }
-            if first.is_some() {
+            if let Some(d) = recording.replay_process(id, &config, steps, &mut tally)? {
+                divergences.push(d);
                 break;
             }
         }
-        divergences.extend(first);
     }
-    result.divergence = divergences.into_iter().min_by_key(|d| (d.tick, d.agent));
-    result.by_battery = v
-        .ids
-        .iter()
-        .map(|&id| {
-            let (n, last) = verified.get(&id).copied().unwrap_or_default();
-            (id, n, last)
+    Ok(Verification {
+        identical: tally.identical,
+        unverifiable: tally.unverifiable,
+        divergence: divergences.into_iter().min_by_key(|d| (d.tick, d.agent)),
+        by_battery: tally.by_battery(&v.ids),
+        ticks_planned: v.scenario.time.ticks(),
+    })
+}
+
+/// What the log recorded, indexed for the replay: the plant measurements by
+/// (battery, tick), the edge samples by their key, and each agent process's steps.
+struct Recording {
+    measurements: HashMap<(u32, u64), MeasurementMsg>,
+    edges: HashMap<EdgeKey, EdgeMsg>,
+    processes: Processes,
+}
+
+/// The counts a replay adds up over the agents' steps.
+#[derive(Default)]
+struct Tally {
+    identical: u64,
+    unverifiable: u64,
+    /// Per battery: its steps re-executed identical and the last tick among them.
+    verified: BTreeMap<u32, (u64, Option<u64>)>,
+}
+
+impl Tally {
+    /// One step of battery `id` at `tick` re-executed with every output identical.
+    fn count_identical(&mut self, id: u32, tick: u64) {
+        self.identical += 1;
+        let b = self.verified.entry(id).or_default();
+        b.0 += 1;
+        b.1 = Some(b.1.map_or(tick, |t: u64| t.max(tick)));
+    }
+
+    /// [`Verification::by_battery`], for the scenario's batteries in file order.
+    fn by_battery(&self, ids: &[u32]) -> Vec<(u32, u64, Option<u64>)> {
+        ids.iter()
+            .map(|&id| {
+                let (n, last) = self.verified.get(&id).copied().unwrap_or_default();
+                (id, n, last)
+            })
+            .collect()
+    }
+}
+
+impl Recording {
+    /// Reads the measurement, setpoint, telemetry, edge and agent-event channels
+    /// of the log into steps.
+    fn of(log: &Log) -> Result<Recording> {
+        let mut measurements: HashMap<(u32, u64), MeasurementMsg> = HashMap::new();
+        let mut edges: HashMap<EdgeKey, EdgeMsg> = HashMap::new();
+        let mut processes = Processes::default();
+        for m in &log.messages {
+            let topic = m.topic.as_str();
+            let channel = Channel::parse(topic);
+            if let Some(Channel::Measurement(id)) = channel {
+                let msg: MeasurementMsg = decode(&m.data, topic)?;
+                measurements.insert((id, msg.header.tick), msg);
+            } else if channel == Some(Channel::Setpoint) {
+                let s: SetpointMsg = decode(&m.data, topic)?;
+                let id = s.header.sender;
+                if s.ready != 0 {
+                    processes.announced(id, s.pid);
+                } else {
+                    processes.step(id, s.header.tick).setpoint = Some(s);
+                }
+            } else if channel == Some(Channel::Telemetry) {
+                let t: TelemetryMsg = decode(&m.data, topic)?;
+                let n = (t.applied_count as usize).min(t.applied.len());
+                let r = processes.step(t.header.sender, t.header.tick);
+                r.applied.extend_from_slice(&t.applied[..n]);
+                r.telemetry_parts += 1;
+                r.funnel_ratio = Some(t.local_funnel_ratio);
+            } else if let Some(Channel::Edge(_)) = channel {
+                let e: EdgeMsg = decode(&m.data, topic)?;
+                edges.insert(edge_key(&e), e);
+                processes.step(e.header.sender, e.header.tick).wire.push(e);
+            } else if channel == Some(Channel::AgentEvent) {
+                let e: AgentEventMsg = decode(&m.data, topic)?;
+                processes
+                    .step(e.header.sender, e.header.tick)
+                    .events
+                    .push(e);
+            }
+        }
+        Ok(Recording {
+            measurements,
+            edges,
+            processes,
         })
-        .collect();
-    Ok(result)
+    }
+
+    /// Re-executes one process of agent `id` on a fresh [`StepDriver`], step by
+    /// step in tick order, until its first divergence (returned) or the first
+    /// step without all its inputs (it and every later step: unverifiable).
+    fn replay_process(
+        &self,
+        id: u32,
+        config: &AgentConfig,
+        steps: &BTreeMap<u64, Recorded>,
+        tally: &mut Tally,
+    ) -> Result<Option<Divergence>> {
+        let mut driver = StepDriver::new(config.clone());
+        for (&tick, r) in steps {
+            let Some(recorded) = r.setpoint else {
+                continue; // edge messages or events without a step: none alone
+            };
+            let Some((m, inbox)) = self.inputs(id, tick, r, &recorded)? else {
+                // Without all inputs this process cannot be followed further.
+                tally.unverifiable += steps.range(tick..).count() as u64;
+                break;
+            };
+            driver.step(tick, m.header.sim_time, m.measurement(), m.links_up, &inbox);
+            let mut first: Option<Divergence> = None;
+            let mut c = Compare {
+                tick,
+                agent: id,
+                out: &mut first,
+            };
+            c.outputs(&recorded, r, &driver)?;
+            if first.is_some() {
+                return Ok(first);
+            }
+            tally.count_identical(id, tick);
+        }
+        Ok(None)
+    }
+
+    /// The inputs of agent `id`'s step at `tick`: its plant measurement and the
+    /// edge messages it applied, in the order it reported them (`None`: one is
+    /// missing from the log, or the telemetry reporting them is incomplete).
+    fn inputs(
+        &self,
+        id: u32,
+        tick: u64,
+        r: &Recorded,
+        recorded: &SetpointMsg,
+    ) -> Result<Option<(&MeasurementMsg, Vec<EdgeMessage>)>> {
+        let measurement = self.measurements.get(&(id, tick));
+        let complete_inputs =
+            r.telemetry_parts > 0 && r.applied.len() == recorded.messages_applied as usize;
+        let (Some(m), true) = (measurement, complete_inputs) else {
+            return Ok(None);
+        };
+        let mut inbox = Vec::with_capacity(r.applied.len());
+        let mut missing = false;
+        for a in &r.applied {
+            match self
+                .edges
+                .get(&(a.from, id, a.exchange, a.wire_tick, a.estimator, a.kind))
+            {
+                Some(e) => inbox.push(e.to_message().with_context(|| {
+                    format!("an edge sample agent {id} applied at tick {tick}")
+                })?),
+                None => missing = true,
+            }
+        }
+        Ok((!missing).then_some((m, inbox)))
+    }
+}
+
+impl Compare<'_> {
+    /// Compares a step's recorded outputs with the driver's: the setpoint, the
+    /// local funnel ratios, the edge messages put on the wire and the events.
+    fn outputs(&mut self, recorded: &SetpointMsg, r: &Recorded, driver: &StepDriver) -> Result<()> {
+        let out = &driver.out;
+        self.f64("setpoint power", recorded.power, out.setpoint.power);
+        self.f64(
+            "setpoint power_estimate",
+            recorded.power_estimate,
+            out.setpoint.power_estimate,
+        );
+        self.f64(
+            "setpoint soc_estimate",
+            recorded.soc_estimate,
+            out.setpoint.soc_estimate,
+        );
+        for (e, name) in ["power", "soc"].iter().enumerate() {
+            self.f64(
+                &format!("setpoint h_tilde_rate[{name}]"),
+                recorded.h_tilde_rate[e],
+                out.telemetry[e].h_tilde_rate,
+            );
+            if let Some(ratio) = r.funnel_ratio {
+                self.f64(
+                    &format!("telemetry local_funnel_ratio[{name}]"),
+                    ratio[e],
+                    out.telemetry[e].local_funnel_ratio,
+                );
+            }
+        }
+        self.int(
+            "edge messages sent",
+            r.wire.len() as u64,
+            driver.wire.len() as u64,
+        );
+        for (i, (rec, rep)) in r.wire.iter().zip(&driver.wire).enumerate() {
+            let rep = EdgeMsg::from_message(rep, rec.header);
+            self.message(&format!("edge message {i}"), rec, &rep)?;
+        }
+        self.int(
+            "agent events",
+            r.events.len() as u64,
+            out.events.len() as u64,
+        );
+        for (i, (rec, rep)) in r.events.iter().zip(&out.events).enumerate() {
+            let rep = AgentEventMsg::from_event(rep, rec.header);
+            self.message(&format!("event {i}"), rec, &rep)?;
+        }
+        Ok(())
+    }
 }
