@@ -281,7 +281,28 @@ fn next_good_chunk(bytes: &[u8], from: usize, known: &Schemas) -> Option<usize> 
 
 /// Reads `bytes` as an MCAP file (see the module doc).
 pub fn scan(bytes: &[u8], options: ReadOptions) -> Result<Log, RecorderError> {
-    let not_mcap = |why: &str| Err(RecorderError::NotMcap(why.into()));
+    check_magic(bytes)?;
+    let mut scan = Scan {
+        bytes,
+        options,
+        log: Log {
+            bytes: bytes.len() as u64,
+            ..Log::default()
+        },
+        known: Schemas::default(),
+        messages: Vec::new(),
+    };
+    scan.walk_records(after_header(bytes)?)?;
+    scan.list_declared_channels();
+    scan.name_messages()
+}
+
+fn not_mcap<T>(why: &str) -> Result<T, RecorderError> {
+    Err(RecorderError::NotMcap(why.into()))
+}
+
+/// The file is not empty and starts with the MCAP magic.
+fn check_magic(bytes: &[u8]) -> Result<(), RecorderError> {
     if bytes.is_empty() {
         return not_mcap("the file is empty");
     }
@@ -294,338 +315,223 @@ pub fn scan(bytes: &[u8], options: ReadOptions) -> Result<Log, RecorderError> {
             },
         );
     }
-    let mut log = Log {
-        bytes: bytes.len() as u64,
-        ..Log::default()
+    Ok(())
+}
+
+/// The body of the record at `pos`, if its length field fits in the file.
+fn record_body(bytes: &[u8], pos: usize) -> Option<&[u8]> {
+    u64_at(bytes, pos + 1)
+        .and_then(|l| usize::try_from(l).ok())
+        .and_then(|l| bytes.get(pos + RECORD_HEAD..(pos + RECORD_HEAD).checked_add(l)?))
+}
+
+/// The offset after the header record that must follow the magic (the magic's
+/// end if the file ends there: the walk then marks it truncated).
+fn after_header(bytes: &[u8]) -> Result<usize, RecorderError> {
+    let pos = mcap::MAGIC.len();
+    if pos >= bytes.len() {
+        return Ok(pos);
+    }
+    let Some(body) = record_body(bytes, pos) else {
+        return not_mcap("it ends inside its header record");
     };
-    let mut known = Schemas::default();
-    let mut messages: Vec<(u16, LoggedMessage)> = Vec::new();
-    let mut pos = mcap::MAGIC.len();
-    let mut first = true;
-    let corrupt = |log: &mut Log, c: CorruptChunk| -> Result<(), RecorderError> {
-        if options.skip_corrupt {
-            log.corrupt.push(c);
+    let opcode = bytes[pos];
+    if opcode != op::HEADER || !matches!(parse(opcode, body), Ok(Record::Header(_))) {
+        return not_mcap("its first record is not an MCAP header");
+    }
+    Ok(pos + RECORD_HEAD + body.len())
+}
+
+/// Whether the walk goes on after a record.
+enum Walk {
+    Next,
+    DataEnd,
+}
+
+/// The state of one scan: the log read so far, the schemas and channels declared
+/// so far, and the messages by channel id (topics resolved at the end).
+struct Scan<'a> {
+    bytes: &'a [u8],
+    options: ReadOptions,
+    log: Log,
+    known: Schemas,
+    messages: Vec<(u16, LoggedMessage)>,
+}
+
+impl Scan<'_> {
+    /// A damaged part: listed when skipping corrupt chunks, else the error.
+    fn corrupt(&mut self, c: CorruptChunk) -> Result<(), RecorderError> {
+        if self.options.skip_corrupt {
+            self.log.corrupt.push(c);
             Ok(())
         } else {
             Err(RecorderError::Corrupt(c))
         }
-    };
-    loop {
-        if pos >= bytes.len() {
-            log.truncated_at = Some(pos as u64);
-            break;
-        }
-        let body = u64_at(bytes, pos + 1)
-            .and_then(|l| usize::try_from(l).ok())
-            .and_then(|l| bytes.get(pos + RECORD_HEAD..(pos + RECORD_HEAD).checked_add(l)?));
-        let Some(body) = body else {
-            if first {
-                return not_mcap("it ends inside its header record");
+    }
+
+    /// Walks the records from `pos` (after the header) to the data end, or to
+    /// where the file is cut.
+    fn walk_records(&mut self, mut pos: usize) -> Result<(), RecorderError> {
+        let bytes = self.bytes;
+        loop {
+            if pos >= bytes.len() {
+                self.log.truncated_at = Some(pos as u64);
+                return Ok(());
             }
-            // Cut here, or a damaged length: only a later good chunk tells.
-            match next_good_chunk(bytes, pos + 1, &known) {
-                Some(next) => {
-                    corrupt(
-                        &mut log,
-                        CorruptChunk::record(pos, format!(
-                                "a record (opcode {:#04x}) with an impossible length; {} bytes skipped to the next good chunk",
-                                bytes[pos],
-                                next - pos
-                            )),
-                    )?;
-                    pos = next;
-                    continue;
-                }
-                None => {
-                    log.truncated_at = Some(pos as u64);
-                    break;
-                }
-            }
-        };
-        let opcode = bytes[pos];
-        if first {
-            if opcode != op::HEADER || !matches!(parse(opcode, body), Ok(Record::Header(_))) {
-                return not_mcap("its first record is not an MCAP header");
-            }
-            first = false;
-            pos += RECORD_HEAD + body.len();
-            continue;
-        }
-        if opcode == op::CHUNK {
-            let Some((header, data)) = chunk_of(body) else {
-                corrupt(
-                    &mut log,
-                    CorruptChunk::record(
-                        pos,
-                        "a chunk whose header does not fit its record".into(),
-                    ),
-                )?;
-                pos += RECORD_HEAD + body.len();
-                continue;
-            };
-            match read_chunk(&header, data, &known) {
-                Ok((chunk, mut found)) => {
-                    known.schemas = chunk.schemas;
-                    known.channels.extend(chunk.channels);
-                    messages.append(&mut found);
-                    log.chunks += 1;
-                }
-                Err(reason) => corrupt(
-                    &mut log,
-                    CorruptChunk {
-                        offset: pos as u64,
-                        start_time: header.message_start_time,
-                        end_time: header.message_end_time,
-                        reason: format!("chunk fails its integrity check: {reason}"),
-                    },
-                )?,
-            }
-            pos += RECORD_HEAD + body.len();
-            continue;
-        }
-        match parse(opcode, body) {
-            Ok(Record::Attachment { header, data, .. }) => {
-                log.attachments.insert(header.name, data.into_owned());
-            }
-            Ok(Record::Metadata(m)) => {
-                log.metadata.insert(m.name, m.metadata);
-            }
-            Ok(Record::DataEnd(end)) => {
-                let calculated = crc32fast::hash(&bytes[..pos]);
-                if end.data_section_crc != 0 && end.data_section_crc != calculated {
-                    // A bad chunk already explains it; otherwise a record outside the
-                    // chunks (metadata, schema, index) changed.
-                    if log.corrupt.is_empty() {
-                        corrupt(
-                            &mut log,
-                            CorruptChunk::record(pos, "the data-section CRC does not match: a record outside the chunks is corrupt".into()),
-                        )?;
+            let Some(body) = record_body(bytes, pos) else {
+                match self.skip_impossible_length(pos)? {
+                    Some(next) => {
+                        pos = next;
+                        continue;
+                    }
+                    None => {
+                        self.log.truncated_at = Some(pos as u64);
+                        return Ok(());
                     }
                 }
-                log.complete = bytes.len() >= pos + RECORD_HEAD + body.len() + mcap::MAGIC.len()
-                    && bytes.ends_with(mcap::MAGIC);
-                break;
+            };
+            let walk = if bytes[pos] == op::CHUNK {
+                self.chunk(pos, body)?;
+                Walk::Next
+            } else {
+                self.record(pos, body)?
+            };
+            match walk {
+                Walk::Next => pos += RECORD_HEAD + body.len(),
+                Walk::DataEnd => return Ok(()),
+            }
+        }
+    }
+
+    /// A record at `pos` whose length runs past the file: the file is cut here, or
+    /// the length is damaged; only a later good chunk tells. The offset to go on
+    /// from (`None`: the file is cut).
+    fn skip_impossible_length(&mut self, pos: usize) -> Result<Option<usize>, RecorderError> {
+        let Some(next) = next_good_chunk(self.bytes, pos + 1, &self.known) else {
+            return Ok(None);
+        };
+        self.corrupt(CorruptChunk::record(
+            pos,
+            format!(
+                "a record (opcode {:#04x}) with an impossible length; {} bytes skipped to the next good chunk",
+                self.bytes[pos],
+                next - pos
+            ),
+        ))?;
+        Ok(Some(next))
+    }
+
+    /// A chunk record: its schemas, channels and messages if it passes its
+    /// integrity check, else it is corrupt.
+    fn chunk(&mut self, pos: usize, body: &[u8]) -> Result<(), RecorderError> {
+        let Some((header, data)) = chunk_of(body) else {
+            return self.corrupt(CorruptChunk::record(
+                pos,
+                "a chunk whose header does not fit its record".into(),
+            ));
+        };
+        match read_chunk(&header, data, &self.known) {
+            Ok((chunk, mut found)) => {
+                self.known.schemas = chunk.schemas;
+                self.known.channels.extend(chunk.channels);
+                self.messages.append(&mut found);
+                self.log.chunks += 1;
+                Ok(())
+            }
+            Err(reason) => self.corrupt(CorruptChunk {
+                offset: pos as u64,
+                start_time: header.message_start_time,
+                end_time: header.message_end_time,
+                reason: format!("chunk fails its integrity check: {reason}"),
+            }),
+        }
+    }
+
+    /// A record outside the chunks (after the header).
+    fn record(&mut self, pos: usize, body: &[u8]) -> Result<Walk, RecorderError> {
+        let opcode = self.bytes[pos];
+        match parse(opcode, body) {
+            Ok(Record::Attachment { header, data, .. }) => {
+                self.log.attachments.insert(header.name, data.into_owned());
+            }
+            Ok(Record::Metadata(m)) => {
+                self.log.metadata.insert(m.name, m.metadata);
+            }
+            Ok(Record::DataEnd(end)) => {
+                self.data_end(pos, body, end.data_section_crc)?;
+                return Ok(Walk::DataEnd);
             }
             Ok(other @ (Record::Schema { .. } | Record::Channel(_) | Record::Message { .. })) => {
-                known.take(other, &mut messages);
+                self.known.take(other, &mut self.messages);
             }
             Ok(_) => {}
-            Err(e) => corrupt(
-                &mut log,
-                CorruptChunk::record(
-                    pos,
-                    format!("record (opcode {opcode:#04x}) does not parse: {e}"),
-                ),
-            )?,
+            Err(e) => self.corrupt(CorruptChunk::record(
+                pos,
+                format!("record (opcode {opcode:#04x}) does not parse: {e}"),
+            ))?,
         }
-        pos += RECORD_HEAD + body.len();
+        Ok(Walk::Next)
     }
-    // Every declared channel, also one whose messages were all lost.
-    for c in known.channels.values() {
-        log.channels
-            .entry(c.topic.clone())
-            .or_insert_with(|| c.clone());
+
+    /// The DataEnd record at `pos`: checks the data-section CRC it stores and
+    /// whether the summary and the end magic follow (the file is complete).
+    fn data_end(&mut self, pos: usize, body: &[u8], stored_crc: u32) -> Result<(), RecorderError> {
+        let bytes = self.bytes;
+        let calculated = crc32fast::hash(&bytes[..pos]);
+        if stored_crc != 0 && stored_crc != calculated {
+            // A bad chunk already explains it; otherwise a record outside the
+            // chunks (metadata, schema, index) changed.
+            if self.log.corrupt.is_empty() {
+                self.corrupt(CorruptChunk::record(
+                    pos,
+                    "the data-section CRC does not match: a record outside the chunks is corrupt"
+                        .into(),
+                ))?;
+            }
+        }
+        self.log.complete = bytes.len() >= pos + RECORD_HEAD + body.len() + mcap::MAGIC.len()
+            && bytes.ends_with(mcap::MAGIC);
+        Ok(())
     }
-    let mut undeclared: Vec<u16> = Vec::new();
-    for (id, mut m) in messages {
-        let Some(c) = known.channels.get(&id) else {
-            if !undeclared.contains(&id) {
-                undeclared.push(id);
-                corrupt(
-                    &mut log,
-                    CorruptChunk {
+
+    /// Every declared channel, also one whose messages were all lost.
+    fn list_declared_channels(&mut self) {
+        for c in self.known.channels.values() {
+            self.log
+                .channels
+                .entry(c.topic.clone())
+                .or_insert_with(|| c.clone());
+        }
+    }
+
+    /// Names each message's topic by its channel; messages on a channel never
+    /// declared are corrupt (once per channel) and dropped.
+    fn name_messages(mut self) -> Result<Log, RecorderError> {
+        let mut undeclared: Vec<u16> = Vec::new();
+        for (id, mut m) in std::mem::take(&mut self.messages) {
+            let Some(c) = self.known.channels.get(&id) else {
+                if !undeclared.contains(&id) {
+                    undeclared.push(id);
+                    self.corrupt(CorruptChunk {
                         offset: 0,
                         start_time: m.log_time,
                         end_time: m.log_time,
                         reason: format!(
                             "messages on channel {id}, which is never declared (its chunk was lost)"
                         ),
-                    },
-                )?;
+                    })?;
+                }
+                continue;
+            };
+            if !self.log.channels.contains_key(&c.topic) {
+                self.log.channels.insert(c.topic.clone(), c.clone());
             }
-            continue;
-        };
-        if !log.channels.contains_key(&c.topic) {
-            log.channels.insert(c.topic.clone(), c.clone());
+            m.topic.clone_from(&c.topic);
+            self.log.messages.push(m);
         }
-        m.topic.clone_from(&c.topic);
-        log.messages.push(m);
+        Ok(self.log)
     }
-    Ok(log)
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::testing::Sample;
-    use crate::{LogWriter, WriterOptions};
-    use proptest::prelude::*;
-    use std::collections::BTreeMap;
-
-    /// A small log of several chunks (pseudo-random payloads, so chunks are not
-    /// all alike), written once per test process.
-    fn sample_log() -> Vec<u8> {
-        static BYTES: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
-        BYTES.get_or_init(write_sample_log).clone()
-    }
-
-    fn write_sample_log() -> Vec<u8> {
-        let path = std::env::temp_dir().join(format!("bess-scan-{}.mcap", std::process::id()));
-        let options = WriterOptions {
-            chunk_size: 2048,
-            flush_every_ns: u64::MAX,
-        };
-        let mut w = LogWriter::create(&path, options).expect("create");
-        w.metadata("run_info", BTreeMap::from([("k".into(), "v".into())]))
-            .expect("meta");
-        w.attach("scenario.toml", "application/toml", b"name = \"x\"", 0)
-            .expect("attach");
-        let ch = w.channel::<Sample>("t", &BTreeMap::new()).expect("channel");
-        let mut x = 7u64;
-        for k in 0..2000u64 {
-            x = x
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            w.write(
-                ch,
-                k as u32,
-                k,
-                k,
-                &Sample {
-                    tick: k,
-                    value: f64::from_bits(x),
-                },
-            )
-            .expect("write");
-        }
-        w.finish().expect("finish");
-        let bytes = std::fs::read(&path).expect("read");
-        std::fs::remove_file(&path).ok();
-        bytes
-    }
-
-    /// Offsets of the file's chunk records.
-    fn chunk_offsets(bytes: &[u8]) -> Vec<usize> {
-        let mut pos = mcap::MAGIC.len();
-        let mut found = Vec::new();
-        while let Some(len) = u64_at(bytes, pos + 1) {
-            if bytes[pos] == op::CHUNK {
-                found.push(pos);
-            }
-            pos += RECORD_HEAD + len as usize;
-        }
-        found
-    }
-
-    /// Every message read is one the writer wrote, in order (a subsequence).
-    fn only_original(log: &Log, original: &Log) {
-        let mut it = original.messages.iter();
-        for m in &log.messages {
-            assert!(
-                it.any(|o| o.sequence == m.sequence && o.data == m.data && o.topic == m.topic),
-                "message {} was not written, or out of order",
-                m.sequence
-            );
-        }
-    }
-
-    #[test]
-    fn a_whole_file_reads_complete_with_every_message() {
-        let bytes = sample_log();
-        let log = scan(&bytes, ReadOptions::default()).expect("read");
-        assert!(log.complete && log.truncated_at.is_none() && log.corrupt.is_empty());
-        assert_eq!(log.messages.len(), 2000);
-        assert!(log.chunks > 5, "{} chunks", log.chunks);
-        assert_eq!(log.metadata["run_info"]["k"], "v");
-        assert!(log.attachments.contains_key("scenario.toml"));
-    }
-
-    #[test]
-    fn what_is_not_mcap_is_told_apart_from_a_cut_file() {
-        let bytes = sample_log();
-        let not = |b: &[u8]| match scan(b, ReadOptions::default()) {
-            Err(RecorderError::NotMcap(why)) => why,
-            other => panic!("{:?}", other.map(|l| l.messages.len())),
-        };
-        assert!(not(b"").contains("empty"));
-        assert!(not(&bytes[..4]).contains("inside the MCAP magic"));
-        assert!(not(b"PK\x03\x04 a zip file, not a log").contains("magic"));
-        assert!(not(&bytes[..12]).contains("header"));
-        // Cut after the header: a (short) log, marked incomplete.
-        let cut = &bytes[..bytes.len() / 2];
-        let log = scan(cut, ReadOptions::default()).expect("a cut file is readable");
-        assert!(!log.complete);
-        assert!(log.truncated_at.is_some());
-        assert!(!log.messages.is_empty() && log.messages.len() < 2000);
-        only_original(&log, &scan(&bytes, ReadOptions::default()).expect("read"));
-    }
-
-    #[test]
-    fn a_corrupt_chunk_is_refused_with_its_offset_or_dropped_whole() {
-        let bytes = sample_log();
-        let original = scan(&bytes, ReadOptions::default()).expect("read");
-        let chunks = chunk_offsets(&bytes);
-        let victim = chunks[2];
-        let mut bad = bytes.clone();
-        bad[victim + 200] ^= 0x55;
-        match scan(&bad, ReadOptions::default()) {
-            Err(RecorderError::Corrupt(c)) => {
-                assert_eq!(c.offset, victim as u64);
-                assert!(c.end_time >= c.start_time && c.end_time > 0, "{c}");
-            }
-            other => panic!("not refused: {:?}", other.map(|l| l.messages.len())),
-        }
-        let log = scan(&bad, ReadOptions { skip_corrupt: true }).expect("skipped");
-        assert_eq!(log.corrupt.len(), 1);
-        assert!(log.messages.len() < 2000);
-        only_original(&log, &original);
-        // A damaged record length: the scan finds the next good chunk.
-        let mut bad_len = bytes.clone();
-        bad_len[chunks[3] + 1..chunks[3] + 9].copy_from_slice(&u64::MAX.to_le_bytes());
-        let log = scan(&bad_len, ReadOptions { skip_corrupt: true }).expect("resynced");
-        assert_eq!(log.corrupt.len(), 1, "{:?}", log.corrupt);
-        assert!(log.messages.len() > original.messages.len() / 2);
-        only_original(&log, &original);
-        assert!(scan(&bad_len, ReadOptions::default()).is_err());
-    }
-
-    proptest! {
-        // CI runs 512 cases (the default here); `PROPTEST_CASES=20000 cargo test -p
-        // bess-recorder scan` runs the long fuzz.
-        #![proptest_config(ProptestConfig::with_cases(
-            std::env::var("PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(512)
-        ))]
-
-        #[test]
-        fn cut_flipped_or_random_bytes_never_panic_nor_yield_an_unwritten_message(
-            cut in 0.0f64..=1.0,
-            flips in proptest::collection::vec((0.0f64..1.0, 1u8..=255), 0..8),
-            random in proptest::collection::vec(any::<u8>(), 0..256),
-            skip in any::<bool>(),
-            use_random in any::<bool>(),
-        ) {
-            let bytes = sample_log();
-            let original = scan(&bytes, ReadOptions::default()).expect("read");
-            let mut b = if use_random {
-                let mut r = mcap::MAGIC.to_vec();
-                r.extend(&random);
-                r
-            } else {
-                bytes[..(bytes.len() as f64 * cut) as usize].to_vec()
-            };
-            for (at, x) in &flips {
-                if !b.is_empty() {
-                    let i = (*at * b.len() as f64) as usize;
-                    b[i] ^= x;
-                }
-            }
-            match scan(&b, ReadOptions { skip_corrupt: skip }) {
-                Ok(log) => {
-                    only_original(&log, &original);
-                    prop_assert!(skip || log.corrupt.is_empty());
-                }
-                Err(e) => prop_assert!(!e.to_string().is_empty()),
-            }
-        }
-    }
-}
+mod tests;
