@@ -437,6 +437,49 @@ fn realtime_across_two_hosts_holds_the_funnels_and_reports_each_host() {
     assert!(common::shm_files_of(&run_id).is_empty());
 }
 
+/// An override on the plant's host reaches no other host: host b plays the
+/// scenario file as written (1 kHz), the plant's host the file at 500 Hz. The
+/// plant's bridge asks b which scenario it plays and refuses it, naming the field
+/// and both values; the run ends with exit 2 before a tick, and nothing is left.
+#[test]
+fn a_host_playing_another_scenario_is_refused_naming_the_field() {
+    let Some(_one) = hosts_test() else {
+        return;
+    };
+    let out = Scratch::new("multihost-mismatch");
+    let run_id = format!("mhmm{}", std::process::id());
+    let hosts = Hosts::new("bmm", 2);
+    let (b, _b_lines) = start_host_b(&hosts, &run_id, "realtime", &[]);
+    let t0 = std::time::Instant::now();
+    let a = hosts
+        .command(0, env!("CARGO_BIN_EXE_bess-hil"))
+        .args(["run", "default", "--hosts"])
+        .arg(two_hosts_file())
+        .args(["--tick-rate-hz", "500", "--ticks", "2000", "--run-id", &run_id])
+        .arg("--out")
+        .arg(&*out)
+        .output()
+        .expect("bess-hil run on host a");
+    let said = format!(
+        "{}{}",
+        String::from_utf8_lossy(&a.stdout),
+        String::from_utf8_lossy(&a.stderr)
+    );
+    assert_eq!(a.status.code(), Some(2), "refused:\n{said}");
+    assert!(
+        said.contains("host b plays another scenario than this run: time.tick_rate_hz is 1000.0 there, 500.0 here"),
+        "names the field and both values:\n{said}"
+    );
+    assert!(t0.elapsed() < Duration::from_secs(30), "{:?}", t0.elapsed());
+    let report = json(&out.join("report.json"));
+    assert_eq!(report["coverage"]["ticks_covered"], 0, "no tick was played");
+    // Host b's agents never hear from the plant; stopped (SIGTERM), its launcher
+    // leaves nothing.
+    drop(b);
+    hosts.assert_nothing_left(&run_id);
+    assert!(common::shm_files_of(&run_id).is_empty());
+}
+
 /// The issue's `netem delay 2ms loss 5%` on the veth, each way: this kernel has
 /// no netem, so `link_emulator.py` holds every packet leaving either end for
 /// 2 ms and drops 5 % of them (NFQUEUE). TCP retransmits, so samples come late,

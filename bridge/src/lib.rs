@@ -183,6 +183,64 @@ pub fn host_of_token(key: &str) -> Option<&str> {
     key.rsplit('/').next()
 }
 
+/// The zenoh key host `name`'s bridge answers with the scenario it plays (its
+/// effective one, overrides included), so that the plant's host can refuse a
+/// host that plays another ([`scenario_difference`]).
+pub fn scenario_key(run_id: &str, name: &str) -> String {
+    format!("bess/{run_id}/scenario/{name}")
+}
+
+/// Where two hosts' scenarios differ: the first field (a path such as
+/// `time.tick_rate_hz` or `batteries[2].capacity`) with its value here and there;
+/// `None` when they agree. The horizon (`time.horizon`, what `--ticks` changes) may
+/// differ: the plant's host decides when the run stops and tells every agent.
+pub fn scenario_difference(
+    here: &bess_config::Scenario,
+    there: &serde_json::Value,
+) -> Option<(String, String, String)> {
+    let mut here = serde_json::to_value(here).unwrap_or_default();
+    let mut there = there.clone();
+    for v in [&mut here, &mut there] {
+        if let Some(time) = v.get_mut("time").and_then(|t| t.as_object_mut()) {
+            time.remove("horizon");
+        }
+    }
+    first_difference(&here, &there, String::new())
+}
+
+fn first_difference(
+    a: &serde_json::Value,
+    b: &serde_json::Value,
+    path: String,
+) -> Option<(String, String, String)> {
+    use serde_json::Value::{Array, Object};
+    let at = |key: &str| {
+        if path.is_empty() {
+            key.to_string()
+        } else {
+            format!("{path}.{key}")
+        }
+    };
+    match (a, b) {
+        (Object(x), Object(y)) => {
+            let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            keys.into_iter().find_map(|k| {
+                let none = serde_json::Value::Null;
+                first_difference(x.get(k).unwrap_or(&none), y.get(k).unwrap_or(&none), at(k))
+            })
+        }
+        (Array(x), Array(y)) if x.len() == y.len() => x
+            .iter()
+            .zip(y)
+            .enumerate()
+            .find_map(|(i, (p, q))| first_difference(p, q, format!("{path}[{i}]"))),
+        _ if a == b => None,
+        _ => Some((path, a.to_string(), b.to_string())),
+    }
+}
+
 /// The sending host's name in a [`link_key`].
 pub fn sender_of_key(key: &str) -> Option<&str> {
     let mut parts = key.rsplitn(3, '/');
@@ -326,6 +384,39 @@ pub fn origin(p: &Placement, sender: u32) -> Option<usize> {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn a_host_with_another_scenario_is_told_by_the_first_field_that_differs() {
+        let v = bess_config::from_str_with_files(
+            include_str!("../../config/scenarios/default.toml"),
+            "default.toml",
+            &|_| None,
+        )
+        .expect("default");
+        let same = serde_json::to_value(&v.scenario).expect("json");
+        assert_eq!(scenario_difference(&v.scenario, &same), None);
+        let mut other = v.scenario.clone();
+        other.time.horizon *= 0.5;
+        let shorter = serde_json::to_value(&other).expect("json");
+        assert_eq!(
+            scenario_difference(&v.scenario, &shorter),
+            None,
+            "the plant's host decides the horizon"
+        );
+        other.time.tick_rate_hz = 500.0;
+        other.batteries[2].soc0 *= 0.5;
+        let there = serde_json::to_value(&other).expect("json");
+        let (field, here, there_value) =
+            scenario_difference(&v.scenario, &there).expect("a difference");
+        assert_eq!(field, "batteries[2].soc0", "the first field in order");
+        assert_ne!(here, there_value);
+        other.batteries[2].soc0 = v.scenario.batteries[2].soc0;
+        let there = serde_json::to_value(&other).expect("json");
+        let (field, here, there_value) =
+            scenario_difference(&v.scenario, &there).expect("a difference");
+        assert_eq!(field, "time.tick_rate_hz");
+        assert_eq!((here.as_str(), there_value.as_str()), ("1000.0", "500.0"));
+    }
     use super::*;
 
     fn default() -> ValidScenario {

@@ -15,6 +15,7 @@
 #![forbid(unsafe_code)]
 
 pub mod bus_log;
+mod log;
 mod reader;
 mod scan;
 mod schema;

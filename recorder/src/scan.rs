@@ -13,7 +13,7 @@
 //!   [`crate::Log::corrupt`]. A record whose length field is damaged is skipped by
 //!   searching for the next chunk that decodes with a matching CRC.
 
-use crate::reader::{ChannelInfo, Log, LoggedMessage};
+use crate::log::{ChannelInfo, Log, LoggedMessage};
 use crate::RecorderError;
 use mcap::records::{op, ChunkHeader, Record};
 use std::collections::HashMap;

@@ -468,6 +468,20 @@ fn supervise(
                 }
             }
         }
+        if let Some(status) = started
+            .bridge
+            .as_mut()
+            .and_then(|b| b.poll().ok().flatten())
+            .filter(|s| !s.success())
+        {
+            break Some((
+                exit::ERROR,
+                format!(
+                    "bess-bridge ended ({}) before the run did (its error is above)",
+                    processes::describe(status)
+                ),
+            ));
+        }
         if let Some(l) = started.observer.as_mut() {
             l.watch();
         }

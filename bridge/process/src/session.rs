@@ -7,7 +7,9 @@ use crate::in_side::Inward;
 use crate::plan::Plan;
 use crate::BridgeOptions;
 use anyhow::{anyhow, Context, Result};
-use bess_bridge::{host_of_token, host_token, inbox_key, link_key};
+use bess_bridge::{
+    host_of_token, host_token, inbox_key, link_key, scenario_difference, scenario_key,
+};
 use bess_bus::{exit, Namespace, SupervisionMsg};
 use bess_config::Placement;
 use std::collections::{BTreeMap, HashSet};
@@ -175,8 +177,35 @@ fn declare_presence(
     Ok((token, watch))
 }
 
+/// Every other host's bridge answers the plant's host with the scenario it
+/// plays ([`scenario_key`]), which must be the run's.
+fn answer_scenario(
+    session: &zenoh::Session,
+    o: &BridgeOptions,
+    name: &str,
+) -> Result<Option<zenoh::query::Queryable<()>>> {
+    if o.host == o.placement.plant {
+        return Ok(None);
+    }
+    let json = serde_json::to_vec(&o.scenario.scenario).context("the scenario as JSON")?;
+    let key = scenario_key(o.run_id, name);
+    let answer_key = key.clone();
+    session
+        .declare_queryable(key)
+        .callback(move |query| {
+            let _ = query.reply(answer_key.clone(), json.clone()).wait();
+        })
+        .wait()
+        .map(Some)
+        .map_err(|e| anyhow!("zenoh queryable: {e}"))
+}
+
 /// The hosts that went away (as the plant's host saw their tokens go).
 struct Presence<'a> {
+    session: &'a zenoh::Session,
+    run_id: &'a str,
+    /// The scenario this host plays (the plant's host's: the run's, overrides included).
+    scenario: &'a bess_config::Scenario,
     placement: &'a Placement,
     /// Of the notices this bridge publishes (a lost host).
     seq: u64,
@@ -207,13 +236,49 @@ impl Presence<'_> {
                     zenoh::sample::SampleKind::Delete if !ending.stopped() => {
                         self.host_lost(n, &i)?
                     }
-                    // A host started again (`bess-hil host` after a loss): its
-                    // agents rejoin as newcomers, and a later loss is told again.
-                    zenoh::sample::SampleKind::Put => self.host_back(n),
+                    // A host (started again after a loss: its agents rejoin as
+                    // newcomers, and a later loss is told again), which must
+                    // play the run's scenario.
+                    zenoh::sample::SampleKind::Put => {
+                        self.host_back(n);
+                        drop(i);
+                        self.check_scenario(n)?;
+                    }
                     _ => {}
                 }
             }
         }
+        Ok(())
+    }
+
+    /// Host `name` must play the scenario this host plays, overrides included
+    /// (only the horizon may differ: this host ends the run); one that plays
+    /// another is refused, naming the first field that differs.
+    fn check_scenario(&self, name: &str) -> Result<()> {
+        let key = scenario_key(self.run_id, name);
+        let replies = self
+            .session
+            .get(&key)
+            .timeout(Duration::from_secs(2))
+            .wait()
+            .map_err(|e| anyhow!("asking host {name} which scenario it plays: {e}"))?;
+        while let Ok(reply) = replies.recv() {
+            let Ok(sample) = reply.result() else {
+                continue;
+            };
+            let there: serde_json::Value = serde_json::from_slice(&sample.payload().to_bytes())
+                .with_context(|| format!("the scenario host {name} plays"))?;
+            return match scenario_difference(self.scenario, &there) {
+                None => Ok(()),
+                Some((field, here, there)) => Err(bess_bus::fail(
+                    exit::ERROR,
+                    format!(
+                        "host {name} plays another scenario than this run: {field} is {there} there, {here} here; start `bess-hil host` with the scenario the run plays (overrides such as --tick-rate-hz apply to the plant's host only: write them into the file; only --ticks may differ, as the plant's host ends the run)"
+                    ),
+                )),
+            };
+        }
+        eprintln!("bess-bridge: warning: host {name} did not say which scenario it plays");
         Ok(())
     }
 
@@ -275,6 +340,7 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
     let session = open_session(p, me)?;
     let links = open_links(&session, &o, &name, &plan.peers)?;
     let (_token, host_watch) = declare_presence(&session, &o, &name)?;
+    let _scenario_answer = answer_scenario(&session, &o, &name)?;
     let shared = Shared {
         links: Arc::new(links),
         counts: Arc::new(Counts::default()),
@@ -306,11 +372,18 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
     let result = std::thread::scope(|scope| -> Result<()> {
         let watching = scope.spawn(|| {
             let mut presence = Presence {
+                session: &session,
+                run_id: o.run_id,
+                scenario: &v.scenario,
                 placement: p,
                 seq: 0,
                 gone: HashSet::new(),
             };
-            presence.watch(host_watch.as_ref(), &inward, ending)
+            let watched = presence.watch(host_watch.as_ref(), &inward, ending);
+            if watched.is_err() {
+                ending.quit.store(true, Ordering::Relaxed);
+            }
+            watched
         });
         let outgoing = crate::out_side::run(&ns, &plan, p, me, &shared);
         ending.quit.store(true, Ordering::Relaxed);
