@@ -9,9 +9,9 @@
 //!   wake-up back), without any of our work in between.
 
 use anyhow::{anyhow, Result};
-use bess_bus::process::clock;
-use bess_bus::timing::{percentiles, Percentiles, PercentilesUs};
 use bess_bus::{self as ipc, Channel, Ipc, Namespace, Wake};
+use bess_run::process::clock;
+use bess_run::timing::{percentiles, Percentiles, PercentilesUs};
 use iceoryx2::prelude::*;
 use serde::Serialize;
 use std::time::{Duration, Instant};

@@ -21,9 +21,10 @@
 use crate::launch::processes::Started;
 use crate::launch::{self, agents, RunOptions};
 use anyhow::Result;
-use bess_bus::process::sys;
-use bess_bus::{Channel, Mode, Namespace, RunArgs, SetpointMsg};
+use bess_bus::{Channel, Namespace, SetpointMsg};
 use bess_config::{AgentProgram, ValidScenario};
+use bess_run::process::sys;
+use bess_run::{Mode, RunArgs};
 use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -134,7 +135,7 @@ fn real_run(
             scenario_path: file,
             scenario_folder: None,
             mode,
-            policy: bess_bus::OverrunPolicy::Skip,
+            policy: bess_run::OverrunPolicy::Skip,
             claim,
             controls: Default::default(),
             record: true,

@@ -109,8 +109,8 @@ pub fn as_file(source: &Source, dir: &Path) -> Result<PathBuf> {
         Source::File(p) => Ok(p.clone()),
         Source::Builtin(b) => {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-            let path = dir.join(bess_bus::run_dir::SCENARIO);
-            bess_bus::run_dir::write_atomic(&path, b.text)?;
+            let path = dir.join(bess_run::run_dir::SCENARIO);
+            bess_run::run_dir::write_atomic(&path, b.text)?;
             Ok(path)
         }
     }
@@ -146,9 +146,9 @@ pub fn with_time(
     let changed = format!("{from} (with --tick-rate-hz/--ticks)");
     let v = bess_config::validate(s, &changed)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let file = out.join(bess_bus::run_dir::SCENARIO);
+    let file = out.join(bess_run::run_dir::SCENARIO);
     let text = toml::to_string(&v.scenario).context("writing the changed scenario as TOML")?;
-    bess_bus::run_dir::write_atomic(&file, text)?;
+    bess_run::run_dir::write_atomic(&file, text)?;
     Ok((v, file))
 }
 

@@ -380,9 +380,9 @@ fn an_observer_killed_mid_run_is_replaced_and_the_run_goes_on() {
     std::thread::sleep(Duration::from_millis(2000));
     let first = common::pids_of(&run_id, &["bess-live"]);
     assert_eq!(first.len(), 1, "{first:?}");
-    assert!(bess_bus::process::sys::signal(
+    assert!(bess_run::process::sys::signal(
         first[0],
-        bess_bus::process::sys::SIGKILL
+        bess_run::process::sys::SIGKILL
     ));
     let second_stats = out.join("second.json");
     let (mut second, second_lines) = spawn_lines(
@@ -444,7 +444,7 @@ fn an_observer_killed_mid_run_is_replaced_and_the_run_goes_on() {
 /// front; `cargo test` on a fresh machine as root installs it here).
 fn chromium() -> PathBuf {
     let path = PathBuf::from(std::env::var("CHROMIUM").unwrap_or("/usr/bin/chromium".into()));
-    if !path.exists() && bess_bus::process::sys::is_root() {
+    if !path.exists() && bess_run::process::sys::is_root() {
         let ok = Command::new("sh")
             .args([
                 "-c",

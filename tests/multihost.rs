@@ -14,7 +14,7 @@ use std::path::Path;
 use std::time::Duration;
 
 fn is_root() -> bool {
-    bess_bus::process::sys::is_root()
+    bess_run::process::sys::is_root()
 }
 
 /// The start of a test that builds hosts: one at a time, as root (else it says it
@@ -455,7 +455,14 @@ fn a_host_playing_another_scenario_is_refused_naming_the_field() {
         .command(0, env!("CARGO_BIN_EXE_bess-hil"))
         .args(["run", "default", "--hosts"])
         .arg(two_hosts_file())
-        .args(["--tick-rate-hz", "500", "--ticks", "2000", "--run-id", &run_id])
+        .args([
+            "--tick-rate-hz",
+            "500",
+            "--ticks",
+            "2000",
+            "--run-id",
+            &run_id,
+        ])
         .arg("--out")
         .arg(&*out)
         .output()
@@ -570,9 +577,9 @@ fn a_killed_bridge_loses_its_hosts_agents_and_says_so() {
                     .is_ok_and(|c| String::from_utf8_lossy(&c).contains("\0b\0"))
             })
             .expect("host b's bridge");
-        assert!(bess_bus::process::sys::signal(
+        assert!(bess_run::process::sys::signal(
             b_bridge,
-            bess_bus::process::sys::SIGKILL
+            bess_run::process::sys::SIGKILL
         ));
         a.join().expect("run thread")
     });
@@ -697,9 +704,9 @@ fn a_crashed_remote_agent_is_reported_and_restarted_by_its_host() {
         let a = s.spawn(|| run_on_a(&hosts, &run_id, "12000", &out));
         std::thread::sleep(Duration::from_secs(4));
         let pid = common::agent_pid(&run_id, 3).expect("agent 3 runs on b");
-        assert!(bess_bus::process::sys::signal(
+        assert!(bess_run::process::sys::signal(
             pid,
-            bess_bus::process::sys::SIGKILL
+            bess_run::process::sys::SIGKILL
         ));
         (a.join().expect("run thread"), pid)
     });
@@ -948,7 +955,7 @@ fn lost_with_host(report: &serde_json::Value) -> Vec<u64> {
 /// SIGKILLs `bess-hil host b` (its bridge and agents die with it) and reaps it.
 fn kill_host(mut b: common::procs::Reaped) {
     // SIGKILL to the `bess-hil host` process this test started.
-    bess_bus::process::sys::signal(b.0.id(), bess_bus::process::sys::SIGKILL);
+    bess_run::process::sys::signal(b.0.id(), bess_run::process::sys::SIGKILL);
     let _ = b.0.wait();
 }
 

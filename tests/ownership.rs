@@ -46,7 +46,7 @@ fn report(dir: &Path) -> serde_json::Value {
 
 fn sigkill(pid: u32) {
     // SIGKILL to a launcher this test started.
-    bess_bus::process::sys::signal(pid, bess_bus::process::sys::SIGKILL);
+    bess_run::process::sys::signal(pid, bess_run::process::sys::SIGKILL);
 }
 
 /// Waits until run `id` has no plant or agent process (they die with a killed
@@ -438,9 +438,9 @@ fn every_way_a_run_ends_has_a_verdict_line_with_its_files_and_exit_code() {
         .first()
         .expect("the recorder runs");
     // SIGSTOP, then SIGCONT, to the recorder of the run this test started.
-    bess_bus::process::sys::signal(recorder, bess_bus::process::sys::SIGSTOP);
+    bess_run::process::sys::signal(recorder, bess_run::process::sys::SIGSTOP);
     std::thread::sleep(Duration::from_secs(2));
-    bess_bus::process::sys::signal(recorder, bess_bus::process::sys::SIGCONT);
+    bess_run::process::sys::signal(recorder, bess_run::process::sys::SIGCONT);
     let o = run.finish();
     let v = verdict_of(&text(&o.stderr));
     println!("{v}");
@@ -459,7 +459,7 @@ fn every_way_a_run_ends_has_a_verdict_line_with_its_files_and_exit_code() {
     );
     std::thread::sleep(Duration::from_secs(1));
     // SIGINT to the launcher this test started.
-    bess_bus::process::sys::signal(run.pid(), bess_bus::process::sys::SIGINT);
+    bess_run::process::sys::signal(run.pid(), bess_run::process::sys::SIGINT);
     let o = run.finish();
     let v = verdict_of(&text(&o.stderr));
     println!("{v}");

@@ -309,10 +309,10 @@ fn a_sigkilled_run_never_blocks_the_next_one_with_the_same_id() {
     // SIGKILL everything: the launcher gets no chance to clean up.
     for pid in processes_of("stale") {
         // SIGKILL to processes of our own test run.
-        bess_bus::process::sys::signal(pid, bess_bus::process::sys::SIGKILL);
+        bess_run::process::sys::signal(pid, bess_run::process::sys::SIGKILL);
     }
     // as above.
-    bess_bus::process::sys::signal(launcher.id(), bess_bus::process::sys::SIGKILL);
+    bess_run::process::sys::signal(launcher.id(), bess_run::process::sys::SIGKILL);
     let _ = launcher.wait();
     let t0 = Instant::now();
     while !processes_of("stale").is_empty() && t0.elapsed() < Duration::from_secs(5) {
@@ -446,7 +446,7 @@ fn a_sigkilled_recorder_leaves_a_log_readable_up_to_its_last_flush() {
         .first()
         .expect("the recorder runs");
     // SIGKILL to the recorder of our own run.
-    bess_bus::process::sys::signal(pid, bess_bus::process::sys::SIGKILL);
+    bess_run::process::sys::signal(pid, bess_run::process::sys::SIGKILL);
     let _ = launcher.wait_with_output();
     let bytes = std::fs::read(dir.join("run.mcap")).expect("run.mcap");
     let log = bess_recorder::Log::read(&bytes).expect("readable despite the missing end");
@@ -560,7 +560,7 @@ fn sigterm_stops_every_process_and_leaves_no_shared_memory() {
     assert_eq!(processes_of("sigterm").len(), 5, "plant + 4 agents running");
     std::thread::sleep(Duration::from_secs(1));
     // signalling our own child.
-    bess_bus::process::sys::signal(launcher.id(), bess_bus::process::sys::SIGTERM);
+    bess_run::process::sys::signal(launcher.id(), bess_run::process::sys::SIGTERM);
     let status = launcher.wait().expect("wait");
     let mut err = String::new();
     if let Some(mut e) = launcher.stderr.take() {
@@ -599,7 +599,7 @@ fn plant_death_stops_every_agent_within_a_second_and_still_reports() {
         .first()
         .expect("the plant runs");
     // SIGKILL to the plant process of our own run.
-    bess_bus::process::sys::signal(plant, bess_bus::process::sys::SIGKILL);
+    bess_run::process::sys::signal(plant, bess_run::process::sys::SIGKILL);
     let killed = Instant::now();
     let out = launcher.wait_with_output().expect("wait");
     let err = text(&out.stderr);
@@ -705,7 +705,7 @@ fn a_restarted_agent_keeps_the_launchers_real_time_flags() {
     let mut pids: Vec<u32> = announced.iter().map(|s| s.pid).collect();
     pids.dedup();
     assert!(pids.len() >= 2, "agent 2 was restarted: {pids:?}");
-    let affinity = bess_bus::process::controls::AFFINITY;
+    let affinity = bess_run::process::controls::AFFINITY;
     for s in &announced {
         assert_ne!(
             s.controls_requested & affinity,

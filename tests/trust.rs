@@ -43,7 +43,7 @@ fn start(run_id: &str, dir: &Path, scenario: &str, args: &[&str], agents: usize)
 /// SIGKILLs `pid`.
 fn sigkill(pid: u32) {
     // SIGKILL to an agent process of a run this test started.
-    bess_bus::process::sys::signal(pid, bess_bus::process::sys::SIGKILL);
+    bess_run::process::sys::signal(pid, bess_run::process::sys::SIGKILL);
 }
 
 fn assert_nothing_left(run_id: &str) {
@@ -334,7 +334,7 @@ impl Drop for SmallDisk {
 #[test]
 fn a_full_disk_stops_the_run_and_keeps_a_readable_partial_log() {
     // geteuid has no preconditions.
-    if !bess_bus::process::sys::is_root() {
+    if !bess_run::process::sys::is_root() {
         eprintln!("skipped: mounting a small tmpfs needs root (CI runs as root)");
         return;
     }
@@ -699,9 +699,9 @@ fn a_stalled_recorder_slows_a_lockstep_run_but_loses_nothing() {
         .first()
         .expect("the recorder runs");
     // SIGSTOP/SIGCONT to the recorder of a run this test started.
-    bess_bus::process::sys::signal(rec, bess_bus::process::sys::SIGSTOP);
+    bess_run::process::sys::signal(rec, bess_run::process::sys::SIGSTOP);
     std::thread::sleep(Duration::from_secs(1));
-    bess_bus::process::sys::signal(rec, bess_bus::process::sys::SIGCONT);
+    bess_run::process::sys::signal(rec, bess_run::process::sys::SIGCONT);
     let out = launcher.finish();
     assert!(out.status.success(), "{}", text(&out.stderr));
     let r = report(&dir);

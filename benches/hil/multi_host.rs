@@ -90,7 +90,7 @@ struct AcrossHosts {
 /// Benchmark 7: lockstep with the agents on another host, and the bridge's
 /// round trip against raw zenoh's.
 pub fn multi_host(o: &Opts) -> Value {
-    if !bess_bus::process::sys::is_root() {
+    if !bess_run::process::sys::is_root() {
         println!("7. across hosts: skipped (network namespaces need root)");
         return json!({"skipped": "needs root"});
     }

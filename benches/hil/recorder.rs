@@ -117,7 +117,7 @@ pub fn recorder(o: &Opts) -> Value {
         let wall = t0.elapsed().as_secs_f64() - 0.3; // the flood's 0.3 s lead-in
         std::thread::sleep(Duration::from_millis(500));
         // SIGTERM to our own child.
-        bess_bus::process::sys::signal(rec.id(), bess_bus::process::sys::SIGTERM);
+        bess_run::process::sys::signal(rec.id(), bess_run::process::sys::SIGTERM);
         let _ = rec.wait();
         let r = read(&dir.join("recording.json"));
         let lost = r["lost"].as_u64().unwrap_or(u64::MAX);

@@ -22,7 +22,7 @@ crate::message! { "bess_hil::Setpoint", "bess_hil/msg/Setpoint",
         pub pid: u32,
         pub ready: u8,
         /// Ready announcement: real-time controls asked for / in force (bit sets of
-        /// `bess_bus::process::controls`).
+        /// `bess_run::process::controls`).
         pub controls_requested: u8,
         pub controls_granted: u8,
         #[serde(skip)]

@@ -49,16 +49,11 @@ pub mod channel;
 pub mod fields;
 pub mod header;
 pub mod namespace;
-pub mod owner;
 pub mod plant_to_agent;
 pub mod plant_to_observers;
-pub mod process;
-pub mod reclaim;
 pub mod recorder_to_observers;
-pub mod run_dir;
 pub mod schema;
 pub mod supervision;
-pub mod timing;
 
 pub use agent_to_agent::{EdgeKind, EdgeMsg};
 pub use agent_to_observers::{
@@ -71,13 +66,11 @@ pub use header::{
     LAUNCHER_ID, MAX_HOSTS, PLANT_ID, RECORDER_ID,
 };
 pub use namespace::{
-    own_run_id, owner_file, read_scenario_card, remove_namespace_files, sanitize_run_id,
-    scenario_card, send, stall_buffer, write_scenario_card, Ipc, IpcThreadsafe, Namespace,
+    owner_file, read_scenario_card, remove_namespace_files, sanitize_run_id, scenario_card, send,
+    stall_buffer, write_scenario_card, Ipc, IpcThreadsafe, Namespace,
 };
 pub use plant_to_agent::MeasurementMsg;
 pub use plant_to_observers::{InForce, PlantTickMsg, AGE_SATURATED, NO_SETPOINT};
-pub use process::sys::{die_with_parent, monotonic_ns};
-pub use process::{code_of, exit, fail, Exit, Mode, OverrunPolicy, RunArgs};
 pub use recorder_to_observers::{RecorderProgressMsg, RecorderStatusMsg};
 pub use supervision::{SupervisionKind, SupervisionMsg, HOST_LOST};
 

@@ -328,27 +328,11 @@ pub const ICEORYX2_ROOT: &str = "/tmp/iceoryx2";
 /// The start of every file name of a run's namespace: `bess_<run id>_`.
 pub const PREFIX: &str = "bess_";
 
-/// The file whose lock says who owns run `run_id` ([`crate::owner`]): among the
+/// The file whose lock says who owns run `run_id` (`bess_run::owner`): among the
 /// run's namespace files, with their prefix, but removed only by its owner (the
 /// lock goes with it), never by [`remove_namespace_files`].
 pub fn owner_file(run_id: &str) -> std::path::PathBuf {
     std::path::Path::new(ICEORYX2_ROOT).join(format!("{PREFIX}{}_owner", sanitize_run_id(run_id)))
-}
-
-/// Takes the owner lock of run `run_id` for this process (`what`: `bess-hil run`,
-/// `bess-hil host b`), creating `/tmp/iceoryx2` if needed.
-pub fn own_run_id(
-    run_id: &str,
-    what: &str,
-    scenario: &str,
-    out: Option<&std::path::Path>,
-) -> std::result::Result<crate::owner::OwnerLock, crate::owner::LockError> {
-    std::fs::create_dir_all(ICEORYX2_ROOT).map_err(|source| crate::owner::LockError::Io {
-        path: ICEORYX2_ROOT.into(),
-        source,
-    })?;
-    let me = crate::owner::Holder::me(what, &sanitize_run_id(run_id), scenario, out);
-    crate::owner::OwnerLock::take(&owner_file(run_id), &me)
 }
 
 /// The card that names the scenario file a running run's processes read: how

@@ -58,4 +58,3 @@ pub struct Log {
     pub bytes: u64,
     pub chunks: u64,
 }
-

@@ -8,9 +8,9 @@ use crate::{LogWriter, ReadOptions, RecorderError, WriterOptions};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-pub use bess_bus::run_dir::log_keys::RUN_INFO;
+pub use bess_run::run_dir::log_keys::RUN_INFO;
 
-pub use bess_bus::run_dir::log_keys::RECOVERED;
+pub use bess_run::run_dir::log_keys::RECOVERED;
 
 impl Log {
     /// Reads a file, failing on a corrupt chunk (see [`Log::read_with`]).

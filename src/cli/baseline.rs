@@ -3,8 +3,8 @@
 use super::*;
 
 pub fn baseline(what: BaselineCommand) -> Result<()> {
-    use bess_bus::process::controls::Controls;
     use bess_hil::baseline;
+    use bess_run::process::controls::Controls;
     match what {
         BaselineCommand::Sleep {
             rate_hz,
@@ -92,7 +92,7 @@ pub fn baseline(what: BaselineCommand) -> Result<()> {
                 p.p999_us,
                 p.max_us
             );
-            let mut v = serde_json::to_value(bess_bus::timing::PercentilesUs::from(p))?;
+            let mut v = serde_json::to_value(bess_run::timing::PercentilesUs::from(p))?;
             v["rounds_per_s"] = serde_json::json!(rounds_per_s);
             write_json(json, &v)?;
         }
@@ -122,7 +122,7 @@ pub fn baseline(what: BaselineCommand) -> Result<()> {
             cpu,
             fifo,
         } => {
-            bess_bus::die_with_parent();
+            bess_run::die_with_parent();
             Controls {
                 cpu,
                 fifo_priority: fifo,

@@ -37,8 +37,8 @@ pub fn run(a: Args) -> Result<()> {
                 .filter_map(|l| l.locate().err().map(|e| format!("{e:#}")))
                 .collect();
             if !missing.is_empty() {
-                return Err(bess_bus::fail(
-                    bess_bus::exit::ERROR,
+                return Err(bess_run::fail(
+                    bess_run::exit::ERROR,
                     format!("{}: {}", path.display(), missing.join("; ")),
                 ));
             }

@@ -13,7 +13,7 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let taken = bess_bus::reclaim::reclaim(a.dry_run, "bess-hil clean");
+    let taken = bess_run::reclaim::reclaim(a.dry_run, "bess-hil clean");
     let verb = if a.dry_run { "would remove" } else { "removed" };
     for l in &taken {
         println!(
@@ -26,7 +26,7 @@ pub fn run(a: Args) -> Result<()> {
             println!("  {}", f.display());
         }
     }
-    for (id, why) in bess_bus::reclaim::live_namespaces() {
+    for (id, why) in bess_run::reclaim::live_namespaces() {
         println!("kept run {id}: {why}");
     }
     if taken.is_empty() {

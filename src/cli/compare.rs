@@ -33,7 +33,7 @@ pub fn run(a: Args) -> Result<()> {
     bar.finish_and_clear();
     print!("{c}");
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    bess_bus::run_dir::write_json(&a.out.join("compare.json"), &c)?;
+    bess_run::run_dir::write_json(&a.out.join("compare.json"), &c)?;
     let files = bess_hil::compare::figure::draw(&c, &a.out)?;
     let names: Vec<String> = files.iter().map(|p| p.display().to_string()).collect();
     println!(

@@ -55,8 +55,8 @@ pub fn run(a: Args) -> Result<()> {
     }
     let failed = items.iter().filter(|i| i.passed == Some(false)).count();
     if failed > 0 {
-        return Err(bess_bus::fail(
-            bess_bus::exit::CHECK_FAILED,
+        return Err(bess_run::fail(
+            bess_run::exit::CHECK_FAILED,
             format!("{failed} of {} contract items failed", items.len()),
         ));
     }

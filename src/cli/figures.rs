@@ -31,8 +31,8 @@ pub fn figures(out: &Path) -> Result<()> {
             bess_hil::launch::RunOptions {
                 scenario_path: &path,
                 scenario_folder: None,
-                mode: bess_bus::Mode::Lockstep,
-                policy: bess_bus::OverrunPolicy::Skip,
+                mode: bess_run::Mode::Lockstep,
+                policy: bess_run::OverrunPolicy::Skip,
                 claim,
                 controls: Default::default(),
                 record: true,
@@ -45,14 +45,14 @@ pub fn figures(out: &Path) -> Result<()> {
                 hosts: None,
             },
         )?;
-        if outcome.code != bess_bus::exit::OK {
-            return Err(bess_bus::fail(
+        if outcome.code != bess_run::exit::OK {
+            return Err(bess_run::fail(
                 outcome.code,
                 format!("{case}: {}", outcome.message.unwrap_or_default()),
             ));
         }
         let report = outcome.report;
-        let (log, files) = bess_hil::replay::load(&[dir.join(bess_bus::run_dir::LOG)])?;
+        let (log, files) = bess_hil::replay::load(&[dir.join(bess_run::run_dir::LOG)])?;
         let (_, trace) = bess_hil::replay::replay(&log, &files, Some(4000))?;
         let trace = trace.ok_or_else(|| anyhow::anyhow!("no trace"))?;
         let title = format!("{case} ({} batteries, from its log)", report.batteries);

@@ -3,7 +3,7 @@
 //! never passes on figures that were not measured: a lockstep run has no
 //! deadlines (its lateness is written as 0), and a run may end without timing.
 
-use bess_bus::timing::TimingReport;
+use bess_run::timing::TimingReport;
 
 /// Timing thresholds a run (or a recorded log) must meet, so CI can gate on them.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -37,8 +37,8 @@ impl Gates {
 
     /// Refuses gates on a run in `mode` before it starts: only a realtime run has
     /// deadlines to be late for.
-    pub fn check_mode(&self, mode: bess_bus::Mode) -> anyhow::Result<()> {
-        if self.any() && mode != bess_bus::Mode::Realtime {
+    pub fn check_mode(&self, mode: bess_run::Mode) -> anyhow::Result<()> {
+        if self.any() && mode != bess_run::Mode::Realtime {
             anyhow::bail!(
                 "--max-miss-rate and --max-p99-lateness-us judge deadlines, and a {mode} run has none (its plant ticks as fast as its agents answer): use --mode realtime"
             );
@@ -72,7 +72,7 @@ impl Gates {
     }
 
     fn measured(&self, mode: &str) -> anyhow::Result<()> {
-        if mode == bess_bus::Mode::Realtime.as_str() {
+        if mode == bess_run::Mode::Realtime.as_str() {
             Ok(())
         } else {
             Err(not_measured(format!(
@@ -97,8 +97,8 @@ impl Gates {
         if missed.is_empty() {
             Ok(())
         } else {
-            Err(bess_bus::fail(
-                bess_bus::exit::TIMING,
+            Err(bess_run::fail(
+                bess_run::exit::TIMING,
                 format!("timing gates missed: {}", missed.join("; ")),
             ))
         }
@@ -107,8 +107,8 @@ impl Gates {
 
 /// A gate that could not be judged fails: exit code 6, saying why.
 fn not_measured(why: String) -> anyhow::Error {
-    bess_bus::fail(
-        bess_bus::exit::TIMING,
+    bess_run::fail(
+        bess_run::exit::TIMING,
         format!("timing gates not evaluated: {why}"),
     )
 }
@@ -137,7 +137,7 @@ mod tests {
             max_p99_lateness_us: Some(100.0),
         };
         let e = fail.check(Some(&r)).expect_err("both gates missed");
-        assert_eq!(bess_bus::code_of(&e), bess_bus::exit::TIMING);
+        assert_eq!(bess_run::code_of(&e), bess_run::exit::TIMING);
         let text = e.to_string();
         assert!(
             text.contains("miss rate 0.10000") && text.contains("p99 lateness"),
@@ -167,14 +167,14 @@ mod tests {
             gate.check(Some(&lockstep)).expect_err("lockstep"),
             gate.check(None).expect_err("no timing"),
         ] {
-            assert_eq!(bess_bus::code_of(&e), bess_bus::exit::TIMING);
+            assert_eq!(bess_run::code_of(&e), bess_run::exit::TIMING);
             assert!(e.to_string().contains("not evaluated"), "{e}");
         }
-        assert!(gate.check_mode(bess_bus::Mode::Lockstep).is_err());
-        assert!(gate.check_mode(bess_bus::Mode::Realtime).is_ok());
+        assert!(gate.check_mode(bess_run::Mode::Lockstep).is_err());
+        assert!(gate.check_mode(bess_run::Mode::Realtime).is_ok());
         // No gate asked for: nothing to judge, nothing fails.
         let none = Gates::default();
         assert!(none.check(None).is_ok() && none.check(Some(&lockstep)).is_ok());
-        assert!(none.check_mode(bess_bus::Mode::Lockstep).is_ok());
+        assert!(none.check_mode(bess_run::Mode::Lockstep).is_ok());
     }
 }

@@ -18,7 +18,7 @@ pub struct Args {
     pub run_id: String,
     /// The run's mode, as on the plant's host.
     #[arg(long, value_enum, default_value = "realtime")]
-    pub mode: bess_bus::Mode,
+    pub mode: bess_run::Mode,
     /// What this host does when one of its agents exits unplanned (the plant's
     /// host decides for its own agents with the same flags of `bess-hil run`).
     #[command(flatten)]
@@ -49,8 +49,8 @@ pub fn run(a: Args) -> Result<()> {
     });
     let _ = std::fs::remove_dir_all(&scratch);
     match code? {
-        bess_bus::exit::OK => Ok(()),
-        code => Err(bess_bus::fail(
+        bess_run::exit::OK => Ok(()),
+        code => Err(bess_run::fail(
             code,
             format!("host {} did not end cleanly (exit {code})", a.name),
         )),

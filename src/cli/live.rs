@@ -36,8 +36,8 @@ pub fn run(a: Args) -> Result<()> {
         None => {
             let card = bess_bus::scenario_card(&a.run_id);
             let Some(path) = bess_bus::read_scenario_card(&a.run_id) else {
-                return Err(bess_bus::fail(
-                    bess_bus::exit::ERROR,
+                return Err(bess_run::fail(
+                    bess_run::exit::ERROR,
                     format!(
                         "no run {:?} is going on this host: it has no scenario card ({}); \
                          check the id bess-hil run printed, or name the scenario with --scenario",
@@ -52,14 +52,14 @@ pub fn run(a: Args) -> Result<()> {
     let (_, source) = bess_hil::scenarios::load(&scenario)?;
     // Ctrl-C reaches bess-live too (same process group); this process stays to
     // remove its scratch copy of a built-in scenario.
-    bess_bus::process::sys::catch_stop_signals();
+    bess_run::process::sys::catch_stop_signals();
     let scratch = std::env::temp_dir().join(format!("bess-live-{}", std::process::id()));
     let status = bess_hil::scenarios::as_file(&source, &scratch).and_then(|path| {
-        let run = bess_bus::RunArgs {
+        let run = bess_run::RunArgs {
             scenario: path,
             run_id: a.run_id.clone(),
             // bess-live serves a run of either mode alike: it takes a mode, unread.
-            mode: bess_bus::Mode::Realtime,
+            mode: bess_run::Mode::Realtime,
         };
         let mut c = bess_hil::launch::live::command(&run, a.addr, a.rate_hz)?;
         if let Some(out) = &a.stats_out {
@@ -70,8 +70,8 @@ pub fn run(a: Args) -> Result<()> {
     let _ = std::fs::remove_dir_all(&scratch);
     let status = status?;
     if !status.success() {
-        return Err(bess_bus::fail(
-            status.code().map_or(bess_bus::exit::ERROR, |c| c as u8),
+        return Err(bess_run::fail(
+            status.code().map_or(bess_run::exit::ERROR, |c| c as u8),
             format!("bess-live failed ({status})"),
         ));
     }

@@ -128,7 +128,7 @@ pub enum BaselineCommand {
         #[arg(long, default_value_t = 10.0)]
         seconds: f64,
         #[command(flatten)]
-        controls: bess_bus::process::controls::ControlArgs,
+        controls: bess_run::process::controls::ControlArgs,
         #[arg(long, value_name = "OUT")]
         json: Option<PathBuf>,
     },
@@ -282,10 +282,10 @@ fn open_log(log: &LogArgs) -> Result<(bess_recorder::Log, Vec<PathBuf>)> {
     };
     let named = if log.files.is_empty() {
         // The newest run's folder, as `run` left it, said so.
-        let latest = Path::new(bess_bus::run_dir::DEFAULT_PARENT).join(bess_bus::run_dir::LATEST);
+        let latest = Path::new(bess_run::run_dir::DEFAULT_PARENT).join(bess_run::run_dir::LATEST);
         let target = std::fs::read_link(&latest).map_err(|_| {
-            bess_bus::fail(
-                bess_bus::exit::ERROR,
+            bess_run::fail(
+                bess_run::exit::ERROR,
                 format!(
                     "no log named, and no {} here (a run without --out makes it): name a run's .mcap file or folder",
                     latest.display()
@@ -318,7 +318,7 @@ fn open_log(log: &LogArgs) -> Result<(bess_recorder::Log, Vec<PathBuf>)> {
 
 /// The exit status of a report: a violated claim, else a partial span, else OK.
 fn verdict(report: &bess_hil::Report) -> Result<()> {
-    use bess_bus::{exit, fail};
+    use bess_run::{exit, fail};
     let bad = claims_violated(report);
     if !bad.is_empty() {
         return Err(fail(
@@ -346,7 +346,7 @@ fn verdict(report: &bess_hil::Report) -> Result<()> {
 
 fn write_json<T: serde::Serialize>(out: Option<PathBuf>, value: &T) -> Result<()> {
     if let Some(out) = out {
-        bess_bus::run_dir::write_json(&out, value)?;
+        bess_run::run_dir::write_json(&out, value)?;
     }
     Ok(())
 }

@@ -19,15 +19,15 @@ pub fn replay(what: ReplayCommand) -> Result<()> {
                     println!("{v}");
                     // Identical is claimed only over what was re-executed.
                     if let Some(why) = v.partial() {
-                        return Err(bess_bus::fail(
-                            bess_bus::exit::PARTIAL,
+                        return Err(bess_run::fail(
+                            bess_run::exit::PARTIAL,
                             format!("partial: {why}"),
                         ));
                     }
                 }
                 Some(d) => {
-                    return Err(bess_bus::fail(
-                        bess_bus::exit::CHECK_FAILED,
+                    return Err(bess_run::fail(
+                        bess_run::exit::CHECK_FAILED,
                         format!(
                             "first divergence: {d} ({} agent-steps identical before it)",
                             v.identical

@@ -10,10 +10,10 @@ pub struct Args {
     /// deadlines; lockstep: it waits for every setpoint of a tick, as fast as
     /// possible, bit-identical to `sim`.
     #[arg(long, value_enum, default_value = "realtime")]
-    pub mode: bess_bus::Mode,
+    pub mode: bess_run::Mode,
     /// After a missed deadline (realtime): skip to the next grid point or catch up.
     #[arg(long, value_enum, default_value = "skip")]
-    pub policy: bess_bus::OverrunPolicy,
+    pub policy: bess_run::OverrunPolicy,
     /// Directory for the run's files (report.json, run.mcap, recording.json,
     /// plant-timing.json). Default: out/RUN_ID, with out/latest pointing at the
     /// newest run. A directory holding an earlier run is refused (see --force);
@@ -157,18 +157,18 @@ pub fn run(a: Args) -> Result<()> {
         Ok(o) => o,
         Err(e) => {
             // Nothing ran: the first cause, and no report.
-            let code = bess_bus::code_of(&e);
+            let code = bess_run::code_of(&e);
             eprintln!(
                 "{}",
                 bess_hil::launch::verdict::before_start(&format!("{e:#}"), code)
             );
-            return Err(bess_bus::fail(code, String::new()));
+            return Err(bess_run::fail(code, String::new()));
         }
     };
     let report = &outcome.report;
     let started =
         report.coverage.ticks_covered > 0 || report.timing.as_ref().is_some_and(|t| t.ticks > 0);
-    if started || outcome.code == bess_bus::exit::OK {
+    if started || outcome.code == bess_run::exit::OK {
         println!("{report}");
         if let Some(s) = &report.schedulability {
             println!("{s}");
@@ -185,7 +185,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     // The verdict: the launcher's, else the claims' (unless not recorded), else
     // the timing gates'.
-    let (code, why) = if outcome.code != bess_bus::exit::OK {
+    let (code, why) = if outcome.code != bess_run::exit::OK {
         let bad = claims_violated(report);
         let mut why = vec![outcome.message.clone().unwrap_or_default()];
         if !bad.is_empty() {
@@ -198,18 +198,18 @@ pub fn run(a: Args) -> Result<()> {
     } else {
         let claims = if no_record { Ok(()) } else { verdict(report) };
         match claims.and_then(|()| gates.check(report.timing.as_ref())) {
-            Ok(()) => (bess_bus::exit::OK, Vec::new()),
-            Err(e) => (bess_bus::code_of(&e), vec![format!("{e:#}")]),
+            Ok(()) => (bess_run::exit::OK, Vec::new()),
+            Err(e) => (bess_run::code_of(&e), vec![format!("{e:#}")]),
         }
     };
     eprint!(
         "{}",
         bess_hil::launch::verdict::after_run(&outcome, &out, !no_record, code, &why, started)
     );
-    if code == bess_bus::exit::OK {
+    if code == bess_run::exit::OK {
         Ok(())
     } else {
         // Said in the verdict above: main prints no second line.
-        Err(bess_bus::fail(code, String::new()))
+        Err(bess_run::fail(code, String::new()))
     }
 }

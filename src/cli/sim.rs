@@ -39,11 +39,11 @@ pub fn run(a: Args) -> Result<()> {
         bess_hil::simulate_logged(&v, messages.is_some(), |done, _| bar.set_position(done));
     bar.finish_and_clear();
     if let Some(out) = messages {
-        bess_bus::run_dir::write_atomic(&out, bess_hil::messages_csv(&log, v.scenario.time.step))?;
+        bess_run::run_dir::write_atomic(&out, bess_hil::messages_csv(&log, v.scenario.time.step))?;
     }
     println!("{report}");
     if let Some(out) = json {
-        bess_bus::run_dir::write_json(&out, &report)?;
+        bess_run::run_dir::write_json(&out, &report)?;
     }
     Ok(())
 }

@@ -33,12 +33,12 @@ pub fn run(a: Args) -> Result<()> {
     let s = bess_hil::replay::timing::from_log(&l)?;
     println!("{s}");
     if let Some(out) = json {
-        bess_bus::run_dir::write_json(&out, &s)?;
+        bess_run::run_dir::write_json(&out, &s)?;
     }
     gates.check_schedulability(&s)?;
     if let Some(why) = &s.partial {
-        return Err(bess_bus::fail(
-            bess_bus::exit::PARTIAL,
+        return Err(bess_run::fail(
+            bess_run::exit::PARTIAL,
             format!("partial: {why}"),
         ));
     }

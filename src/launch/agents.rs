@@ -7,8 +7,9 @@
 
 pub use crate::report::AgentRun;
 use anyhow::{anyhow, Context, Result};
-use bess_bus::{Mode, Namespace, RunArgs};
+use bess_bus::Namespace;
 use bess_config::{AgentProgram, ValidScenario};
+use bess_run::{Mode, RunArgs};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -359,7 +360,7 @@ pub fn write_contract(
         "layouts": bess_agent_wire::contract::layouts(),
     });
     let path = dir.join(format!("agent-{id}-contract.json"));
-    bess_bus::run_dir::write_json(&path, &contract)
+    bess_run::run_dir::write_json(&path, &contract)
         .with_context(|| format!("writing the contract of agent {id}"))?;
     Ok(path)
 }

@@ -6,9 +6,9 @@
 use super::processes::Started;
 use super::{hosts, Outcome, RunPlan};
 use crate::report::Report;
-use bess_bus::timing::ProcessCpu;
-use bess_bus::{exit, run_dir};
 use bess_config::ValidScenario;
+use bess_run::timing::ProcessCpu;
+use bess_run::{exit, run_dir};
 use std::path::Path;
 
 /// How a run's processes ended, as the launcher stopped them.
@@ -190,7 +190,7 @@ fn report_of_run(
     let planned = v.scenario.time.ticks();
     let plant_timing = std::fs::read_to_string(out.join(run_dir::PLANT_TIMING))
         .ok()
-        .and_then(|t| serde_json::from_str::<bess_bus::timing::TimingReport>(&t).ok());
+        .and_then(|t| serde_json::from_str::<bess_run::timing::TimingReport>(&t).ok());
     let log = recorded
         .then(|| {
             crate::replay::load_with(

@@ -1,8 +1,8 @@
 //! A run owns its id and its output directory for as long as it runs: an owner
-//! lock on each ([`bess_bus::owner`], dies with its holder). A second launcher
+//! lock on each ([`bess_run::owner`], dies with its holder). A second launcher
 //! with the same id, or on the same directory, is refused before it creates
 //! anything, naming the run that holds it. Before it claims, a launcher reclaims
-//! what dead runs left ([`bess_bus::reclaim`]).
+//! what dead runs left ([`bess_run::reclaim`]).
 //!
 //! Output directories: without `--out` each run writes `out/<run id>/` and
 //! `out/latest` points at the newest, so running the same command twice never
@@ -12,8 +12,8 @@
 //! named would leave their script reading the old run.
 
 use anyhow::{anyhow, Context, Result};
-use bess_bus::owner::{Holder, LockError, OwnerLock};
-use bess_bus::{exit, fail, run_dir};
+use bess_run::owner::{Holder, LockError, OwnerLock};
+use bess_run::{exit, fail, run_dir};
 use std::path::{Path, PathBuf};
 
 /// What a launcher asks to own.
@@ -36,7 +36,7 @@ pub struct Claim {
     pub run_id: String,
     pub out: PathBuf,
     /// Dead runs' files removed before this claim.
-    pub reclaimed: Vec<bess_bus::reclaim::Leftover>,
+    pub reclaimed: Vec<bess_run::reclaim::Leftover>,
     /// Held for as long as the claim lives; their drop removes the lock files.
     _id_lock: OwnerLock,
     _out_lock: OwnerLock,
@@ -44,7 +44,7 @@ pub struct Claim {
 
 impl Claim {
     pub fn take(r: Request) -> Result<Claim> {
-        let reclaimed = bess_bus::reclaim::reclaim(false, r.what);
+        let reclaimed = bess_run::reclaim::reclaim(false, r.what);
         let given = r.run_id.is_some();
         let base = match &r.run_id {
             Some(id) => {
@@ -93,7 +93,7 @@ impl Claim {
         r: &Request,
         run_id: String,
         out: PathBuf,
-        reclaimed: Vec<bess_bus::reclaim::Leftover>,
+        reclaimed: Vec<bess_run::reclaim::Leftover>,
     ) -> Result<Claim> {
         let id_lock = own_run_id(&run_id, r.what, r.scenario, Some(&out))?;
         std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
@@ -148,7 +148,7 @@ pub fn own_run_id(
     scenario: &str,
     out: Option<&Path>,
 ) -> Result<OwnerLock> {
-    bess_bus::own_run_id(run_id, what, scenario, out).map_err(|e| match e {
+    bess_run::own_run_id(run_id, what, scenario, out).map_err(|e| match e {
         LockError::Held(h) => fail(
             exit::ERROR,
             format!(
@@ -161,7 +161,7 @@ pub fn own_run_id(
 }
 
 /// One line on what dead runs left and was reclaimed, if anything.
-pub fn reclaimed_note(taken: &[bess_bus::reclaim::Leftover]) -> Option<String> {
+pub fn reclaimed_note(taken: &[bess_run::reclaim::Leftover]) -> Option<String> {
     if taken.is_empty() {
         return None;
     }
@@ -186,7 +186,7 @@ fn describe_file(p: &Path) -> String {
                 .modified()
                 .ok()
                 .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
-                .map_or("?".into(), |d| bess_bus::owner::utc(d.as_secs()));
+                .map_or("?".into(), |d| bess_run::owner::utc(d.as_secs()));
             let size = if m.len() < 1_000_000 {
                 format!("{:.1} kB", m.len() as f64 / 1e3)
             } else {

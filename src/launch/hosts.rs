@@ -12,9 +12,9 @@ use super::processes::{describe, sibling, spawn_announced, Proc, Started, STOP_W
 use super::watch::AgentSupervisor;
 use super::{agents, claim};
 use anyhow::{anyhow, Context, Result};
-use bess_bus::process::sys;
-use bess_bus::{exit, fail, Mode, RunArgs};
 use bess_config::{AgentProgram, Placement, ValidScenario};
+use bess_run::process::sys;
+use bess_run::{exit, fail, Mode, RunArgs};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -122,7 +122,7 @@ pub fn run_host(v: &ValidScenario, scenario_path: &Path, h: &Hosts, here: Here) 
     // This host's part of the run is this process's: what dead runs left here
     // goes first, and a second `bess-hil host` with the id is refused.
     let who = format!("bess-hil host {}", here.name);
-    if let Some(note) = claim::reclaimed_note(&bess_bus::reclaim::reclaim(false, &who)) {
+    if let Some(note) = claim::reclaimed_note(&bess_run::reclaim::reclaim(false, &who)) {
         eprintln!("note: {note}");
     }
     let _owner = claim::own_run_id(&run_id, &who, scenario, None)?;

@@ -7,7 +7,7 @@
 
 use super::processes::{describe, sibling, spawn_announced, Proc};
 use anyhow::Result;
-use bess_bus::{run_dir, RunArgs};
+use bess_run::{run_dir, RunArgs};
 use std::net::SocketAddr;
 use std::path::Path;
 use std::process::Command;

@@ -13,7 +13,7 @@
 //! ([`assemble`]). What has started is owned by one guard
 //! ([`processes::Started`]), so that a failed start leaves nothing behind.
 
-use bess_bus::{exit, fail, Mode, OverrunPolicy, RunArgs};
+use bess_run::{exit, fail, Mode, OverrunPolicy, RunArgs};
 pub mod agents;
 mod assemble;
 pub mod claim;
@@ -29,9 +29,9 @@ use watch::AgentSupervisor;
 
 use crate::report::Report;
 use anyhow::{anyhow, Context, Result};
-use bess_bus::process::sys;
-use bess_bus::run_dir;
 use bess_config::ValidScenario;
+use bess_run::process::sys;
+use bess_run::run_dir;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};

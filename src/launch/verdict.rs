@@ -5,7 +5,7 @@
 //! in at most three lines, with no report.
 
 use super::Outcome;
-use bess_bus::{exit, run_dir};
+use bess_run::{exit, run_dir};
 use std::path::Path;
 
 /// The verdict word of an exit code.

@@ -7,10 +7,10 @@
 use super::processes::Proc;
 use super::{agents::AgentLaunch, supervisor};
 use anyhow::{anyhow, Context, Result};
-use bess_bus::exit;
-use bess_bus::process::sys;
 use bess_bus::{Channel, SupervisionKind, SupervisionMsg, PLANT_ID};
 use bess_config::ValidScenario;
+use bess_run::exit;
+use bess_run::process::sys;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -110,7 +110,7 @@ impl AgentSupervisor {
                 header: bess_bus::Header {
                     sender: self.sender,
                     seq: self.seq,
-                    send_stamp_ns: bess_bus::monotonic_ns(),
+                    send_stamp_ns: bess_run::monotonic_ns(),
                     ..Default::default()
                 },
                 battery: self.ids[i],

@@ -18,7 +18,6 @@ use crate::report::{ChannelGap, Coverage, Crash, Metrics, Report, SupervisionRep
 use crate::sim::advance_and_observe;
 use anyhow::{anyhow, Context, Result};
 use bess_agent_wire::{AgentEventWire, EdgeWire};
-use bess_bus::run_dir::{ChannelCount, RecordingReport};
 use bess_bus::{
     AgentEventMsg, Channel, EdgeMsg, InForce, PlantTickMsg, SetpointMsg, SupervisionKind,
     SupervisionMsg, NO_SETPOINT, PLANT_ID,
@@ -26,6 +25,7 @@ use bess_bus::{
 use bess_config::ValidScenario;
 use bess_plant::Plant;
 use bess_recorder::{Log, ReadOptions};
+use bess_run::run_dir::{ChannelCount, RecordingReport};
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
@@ -70,7 +70,7 @@ pub fn load_with(paths: &[PathBuf], options: ReadOptions) -> Result<(Log, Vec<Pa
 
 /// The scenario attached to a log, with the CSV load files attached beside it.
 pub fn scenario_of(log: &Log) -> Result<ValidScenario> {
-    use bess_bus::run_dir::log_keys::{LOAD_FILE_PREFIX, SCENARIO_ATTACHMENT};
+    use bess_run::run_dir::log_keys::{LOAD_FILE_PREFIX, SCENARIO_ATTACHMENT};
     let text = log
         .attachments
         .get(SCENARIO_ATTACHMENT)
@@ -112,7 +112,7 @@ pub fn recording_of(log: &Log, files: &[PathBuf]) -> RecordingReport {
     }
     let stats = log
         .metadata
-        .get(bess_bus::run_dir::log_keys::RECORDER_STATS);
+        .get(bess_run::run_dir::log_keys::RECORDER_STATS);
     let stat = |k: &str| {
         stats
             .and_then(|s| s.get(k))
@@ -484,9 +484,9 @@ pub fn replay(
             }
             _ => 0.0,
         };
-        r.timing = Some(bess_bus::timing::summarize(
+        r.timing = Some(bess_run::timing::summarize(
             &ticks,
-            bess_bus::timing::TimingContext {
+            bess_run::timing::TimingContext {
                 mode: log.run_info("mode").unwrap_or("unknown"),
                 tick_rate_hz: time.tick_rate_hz,
                 policy: "as recorded",
@@ -526,7 +526,7 @@ pub fn last_tick(log: &Log) -> Option<u64> {
 /// The path of a run's log in its output directory: `run.mcap`, or the directory
 /// itself when the run was segmented.
 pub fn run_log(out: &Path) -> PathBuf {
-    let single = out.join(bess_bus::run_dir::LOG);
+    let single = out.join(bess_run::run_dir::LOG);
     if single.exists() {
         single
     } else {

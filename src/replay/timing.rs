@@ -14,12 +14,12 @@
 use crate::replay::{decode, messages, scenario_of};
 use crate::report::schedulability::{AgentCompute, Bucket, HostChain, Schedulability, BUCKETS_US};
 use anyhow::Result;
-use bess_bus::run_dir::log_keys;
-use bess_bus::timing::{percentiles, PercentilesUs, ProcessCpu, TimingReport};
 use bess_bus::{
     Channel, MeasurementMsg, PlantTickMsg, RecorderStatusMsg, SetpointMsg, TelemetryMsg,
 };
 use bess_recorder::Log;
+use bess_run::run_dir::log_keys;
+use bess_run::timing::{percentiles, PercentilesUs, ProcessCpu, TimingReport};
 use std::collections::{BTreeMap, HashMap};
 
 fn histogram(lateness_ns: &[u64]) -> Vec<Bucket> {
@@ -63,9 +63,9 @@ pub fn from_log(log: &Log) -> Result<Schedulability> {
     let timing = plant_timing(log);
     let mode = log.run_info("mode").unwrap_or("unknown").to_string();
     let realtime = mode == "realtime";
-    let summary = bess_bus::timing::summarize(
+    let summary = bess_run::timing::summarize(
         &ticks,
-        bess_bus::timing::TimingContext {
+        bess_run::timing::TimingContext {
             mode: &mode,
             tick_rate_hz: v.scenario.time.tick_rate_hz,
             policy: "",
@@ -123,7 +123,7 @@ pub fn from_log(log: &Log) -> Result<Schedulability> {
     let mut cpu = timing.as_ref().map_or(Vec::new(), |t| t.cpu.clone());
     if let Some(stats) = log
         .metadata
-        .get(bess_bus::run_dir::log_keys::RECORDER_STATS)
+        .get(bess_run::run_dir::log_keys::RECORDER_STATS)
     {
         let get = |k: &str| stats.get(k).and_then(|v| v.parse::<f64>().ok());
         if let (Some(c), Some(w)) = (get("cpu_s"), get("wall_s")) {
@@ -154,7 +154,7 @@ pub fn from_log(log: &Log) -> Result<Schedulability> {
         idle_us: when(|t| t.idle_ns),
         overruns: summary.overruns,
         overrun_max_periods: summary.overrun_max_periods,
-        miss_rate: bess_bus::timing::miss_rate(&summary),
+        miss_rate: bess_run::timing::miss_rate(&summary),
         late_setpoints: timing.map_or(summary.late_setpoints, |t| t.late_setpoints),
         agent_compute,
         agent_compute_worst_us: all_compute.max_us,

@@ -345,7 +345,7 @@ fn supervision(f: &mut Formatter<'_>, r: &Report, s: &SupervisionReport) -> fmt:
 /// Lockstep: the tick rate reached; realtime: lateness, misses, overruns and
 /// late setpoints.
 fn timing(f: &mut Formatter<'_>, t: &TimingReport) -> fmt::Result {
-    if t.mode == bess_bus::Mode::Lockstep.as_str() {
+    if t.mode == bess_run::Mode::Lockstep.as_str() {
         write!(
             f,
             "\ntiming (lockstep): {} ticks in {:.2} s ({:.0} ticks/s); no deadlines, so no lateness or late setpoints",

@@ -16,8 +16,8 @@ pub mod timeline;
 pub mod trace;
 pub mod wire;
 
-pub use bess_bus::run_dir::{ChannelCount, RecordingReport};
-pub use bess_bus::timing::{ProcessCpu, TimingReport};
+pub use bess_run::run_dir::{ChannelCount, RecordingReport};
+pub use bess_run::timing::{ProcessCpu, TimingReport};
 pub use metrics::{Metrics, Observation};
 
 use bess_agent::Estimator;

@@ -1,7 +1,7 @@
 //! The schedulability report of a run: plain data (computed from a log by
 //! [`crate::replay::timing`]).
 
-use bess_bus::timing::{PercentilesUs, ProcessCpu};
+use bess_run::timing::{PercentilesUs, ProcessCpu};
 use serde::{Deserialize, Serialize};
 
 /// Histogram bucket edges of the lateness, µs (1-2-5 steps).
@@ -87,7 +87,7 @@ impl std::fmt::Display for Schedulability {
                 "PARTIAL: {why}; every figure below is of those ticks only"
             )?;
         }
-        let lockstep = self.mode == bess_bus::Mode::Lockstep.as_str();
+        let lockstep = self.mode == bess_run::Mode::Lockstep.as_str();
         if lockstep {
             // No deadline, so nothing is late: no zeros that read as measurements.
             writeln!(

@@ -281,7 +281,7 @@ impl LinkEmulator {
     pub fn finish(mut self) -> Vec<Emulated> {
         let mut out = Vec::new();
         for (child, lines) in &mut self.ends {
-            bess_bus::process::sys::signal(child.0.id(), bess_bus::process::sys::SIGTERM);
+            bess_run::process::sys::signal(child.0.id(), bess_run::process::sys::SIGTERM);
             let line = lines
                 .recv_timeout(std::time::Duration::from_secs(10))
                 .expect("the link emulator's closing line");

@@ -14,7 +14,7 @@ pub struct Reaped(pub Child);
 impl Drop for Reaped {
     fn drop(&mut self) {
         if matches!(self.0.try_wait(), Ok(None)) {
-            bess_bus::process::sys::signal(self.0.id(), bess_bus::process::sys::SIGTERM);
+            bess_run::process::sys::signal(self.0.id(), bess_run::process::sys::SIGTERM);
             let deadline = Instant::now() + Duration::from_secs(5);
             while matches!(self.0.try_wait(), Ok(None)) && Instant::now() < deadline {
                 std::thread::sleep(Duration::from_millis(20));
@@ -44,7 +44,7 @@ impl Launcher {
     pub fn kill(mut self) {
         if let Some(mut c) = self.0.take() {
             // SIGKILL to the launcher this test started.
-            bess_bus::process::sys::signal(c.id(), bess_bus::process::sys::SIGKILL);
+            bess_run::process::sys::signal(c.id(), bess_run::process::sys::SIGKILL);
             let _ = c.wait();
         }
     }
@@ -53,7 +53,7 @@ impl Drop for Launcher {
     fn drop(&mut self) {
         if let Some(mut c) = self.0.take() {
             // SIGTERM to the launcher this test started.
-            bess_bus::process::sys::signal(c.id(), bess_bus::process::sys::SIGTERM);
+            bess_run::process::sys::signal(c.id(), bess_run::process::sys::SIGTERM);
             let _ = c.wait();
         }
     }

@@ -10,12 +10,13 @@
 use anyhow::{Context, Result};
 use bess_agent::{AgentConfig, EdgeMessage, StepDriver};
 use bess_agent_wire::{AgentEventWire, EdgeWire, MeasurementWire};
-use bess_bus::process::controls::Controls;
 use bess_bus::{
-    self as ipc, exit, AgentEventMsg, AppliedRef, Channel, EdgeMsg, Header, MeasurementMsg, Mode,
-    Namespace, SetpointMsg, TelemetryMsg, Wake, APPLIED_PER_SAMPLE,
+    self as ipc, AgentEventMsg, AppliedRef, Channel, EdgeMsg, Header, MeasurementMsg, Namespace,
+    SetpointMsg, TelemetryMsg, Wake, APPLIED_PER_SAMPLE,
 };
 use bess_config::ValidScenario;
+use bess_run::process::controls::Controls;
+use bess_run::{exit, Mode};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use std::time::{Duration, Instant};
@@ -97,7 +98,7 @@ impl Headers {
             seq: *seq,
             tick,
             sim_time: time,
-            send_stamp_ns: ipc::monotonic_ns(),
+            send_stamp_ns: bess_run::monotonic_ns(),
             ..Default::default()
         }
     }
@@ -166,7 +167,7 @@ struct AgentLoop {
     driver: StepDriver,
     headers: Headers,
     inbox: Inbox,
-    controls: bess_bus::process::controls::InForce,
+    controls: bess_run::process::controls::InForce,
     /// Whether a step ran (until then the agent announces it is ready).
     stepped: bool,
 }
@@ -266,10 +267,10 @@ impl AgentLoop {
     fn step(&mut self, m: &MeasurementMsg) -> Result<()> {
         let (tick, time) = (m.header.tick, m.header.sim_time);
         self.inbox.collect(self.id, tick, &self.ports.edges_in)?;
-        let started = ipc::monotonic_ns();
+        let started = bess_run::monotonic_ns();
         self.driver
             .step(tick, time, m.measurement(), m.links_up, &self.inbox.due);
-        let compute_ns = ipc::monotonic_ns() - started;
+        let compute_ns = bess_run::monotonic_ns() - started;
         self.stepped = true;
         for msg in &self.driver.wire {
             let h = self.headers.next(Service::Edge, tick, time);

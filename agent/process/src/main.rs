@@ -1,8 +1,8 @@
 //! `bess-agent`: one battery agent process (see [`bess_agent_process::run`]).
 
 use bess_agent_process::AgentOptions;
-use bess_bus::process::controls::{ControlArgs, Controls};
-use bess_bus::{code_of, die_with_parent, exit, RunArgs};
+use bess_run::process::controls::{ControlArgs, Controls};
+use bess_run::{code_of, die_with_parent, exit, RunArgs};
 use clap::Parser;
 use std::time::Duration;
 

@@ -38,8 +38,8 @@
 //! its end).
 
 use anyhow::Result;
-use bess_bus::exit;
 use bess_config::{Placement, ValidScenario};
+use bess_run::exit;
 
 mod in_side;
 mod out_side;
@@ -62,7 +62,7 @@ pub struct BridgeOptions<'a> {
 pub fn host_index(p: &Placement, name: &str) -> Result<usize> {
     p.index_of(name).ok_or_else(|| {
         let names: Vec<&str> = p.hosts.iter().map(|h| h.name.as_str()).collect();
-        bess_bus::fail(
+        bess_run::fail(
             exit::ERROR,
             format!("no host {name:?} in the hosts file (its hosts: {names:?})"),
         )

@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use bess_bridge_process::{host_index, BridgeOptions};
-use bess_bus::{code_of, die_with_parent, RunArgs};
+use bess_run::{code_of, die_with_parent, RunArgs};
 use clap::Parser;
 use std::path::PathBuf;
 

@@ -10,8 +10,9 @@ use anyhow::{anyhow, Context, Result};
 use bess_bridge::{
     host_of_token, host_token, inbox_key, link_key, scenario_difference, scenario_key,
 };
-use bess_bus::{exit, Namespace, SupervisionMsg};
+use bess_bus::{Namespace, SupervisionMsg};
 use bess_config::Placement;
+use bess_run::exit;
 use std::collections::{BTreeMap, HashSet};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -270,7 +271,7 @@ impl Presence<'_> {
                 .with_context(|| format!("the scenario host {name} plays"))?;
             return match scenario_difference(self.scenario, &there) {
                 None => Ok(()),
-                Some((field, here, there)) => Err(bess_bus::fail(
+                Some((field, here, there)) => Err(bess_run::fail(
                     exit::ERROR,
                     format!(
                         "host {name} plays another scenario than this run: {field} is {there} there, {here} here; start `bess-hil host` with the scenario the run plays (overrides such as --tick-rate-hz apply to the plant's host only: write them into the file; only --ticks may differ, as the plant's host ends the run)"
@@ -313,7 +314,7 @@ impl Presence<'_> {
                     header: bess_bus::Header {
                         sender: bess_bus::BRIDGE_ID,
                         seq: self.seq,
-                        send_stamp_ns: bess_bus::monotonic_ns(),
+                        send_stamp_ns: bess_run::monotonic_ns(),
                         ..Default::default()
                     },
                     battery,

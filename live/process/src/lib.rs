@@ -20,10 +20,9 @@
 pub mod dashboard;
 
 use anyhow::{anyhow, Context, Result};
-use bess_bus::process::clock;
 use bess_bus::{
-    self as ipc, exit, AgentEventMsg, Channel, EdgeMsg, Ipc, Live, MeasurementMsg, Message,
-    Namespace, PlantTickMsg, Row, SequenceGaps, SetpointMsg, Visit,
+    AgentEventMsg, Channel, EdgeMsg, Ipc, Live, MeasurementMsg, Message, Namespace, PlantTickMsg,
+    Row, SequenceGaps, SetpointMsg, Visit,
 };
 use bess_config::ValidScenario;
 use bess_live::{
@@ -31,6 +30,8 @@ use bess_live::{
     LIVE_STATS_SCHEMA,
 };
 use bess_recorder::ChannelInfo;
+use bess_run::exit;
+use bess_run::process::clock;
 use foxglove::{Context as FoxgloveContext, PartialMetadata, RawChannel, Schema, WebSocketServer};
 use iceoryx2::port::subscriber::Subscriber;
 use std::any::Any;
@@ -288,7 +289,7 @@ pub fn run(o: LiveOptions) -> Result<u8> {
     // An observer never makes a run's services: without a live process in the
     // namespace there is no run to watch (a mistyped id, or a run that ended).
     if !ns.has_live_nodes() {
-        return Err(ipc::fail(
+        return Err(bess_run::fail(
             exit::ERROR,
             format!(
                 "no run {:?} is going: its iceoryx2 namespace has no live process",
@@ -298,7 +299,7 @@ pub fn run(o: LiveOptions) -> Result<u8> {
     }
     let node = ns.node(&format!("bess_live_{}", std::process::id()))?;
     // The observer must never take CPU the run needs.
-    let _ = ipc::process::sys::lower_priority(10);
+    let _ = bess_run::process::sys::lower_priority(10);
 
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
@@ -344,7 +345,7 @@ pub fn run(o: LiveOptions) -> Result<u8> {
         println!("bess-live: dashboard on http://{bound}/");
     }
 
-    let started = ipc::monotonic_ns();
+    let started = bess_run::monotonic_ns();
     let cpu_start = clock::cpu_seconds(std::process::id()).unwrap_or(0.0);
     let (mut last_sample, mut last_stats, mut last_funnels) = (started, started, started);
     let mut seen_any = false;
@@ -363,7 +364,7 @@ pub fn run(o: LiveOptions) -> Result<u8> {
         w.stop = false;
         let n = observed.pump(&mut w)?;
         let stop = w.stop;
-        let now = ipc::monotonic_ns();
+        let now = bess_run::monotonic_ns();
         if n > 0 {
             last_sample = now;
             seen_any = true;

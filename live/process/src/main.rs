@@ -2,8 +2,8 @@
 //! [`bess_live_process::run`]).
 
 use anyhow::Context;
-use bess_bus::{code_of, die_with_parent, RunArgs};
 use bess_live_process::{LiveOptions, DEFAULT_ADDR, DEFAULT_RATE_HZ};
+use bess_run::{code_of, die_with_parent, RunArgs};
 use clap::Parser;
 use std::net::SocketAddr;
 use std::path::PathBuf;

@@ -4,9 +4,10 @@
 
 use super::ports::{AgentPorts, Ports};
 use anyhow::{anyhow, Result};
-use bess_bus::process::{controls::InForce, sys};
-use bess_bus::{exit, fail, SetpointMsg};
+use bess_bus::SetpointMsg;
 use bess_config::ValidScenario;
+use bess_run::process::{controls::InForce, sys};
+use bess_run::{exit, fail};
 use std::ops::{Index, IndexMut};
 use std::time::{Duration, Instant};
 
@@ -111,7 +112,7 @@ impl Agents {
                 };
             } else {
                 row.latest = Some(p);
-                row.received_ns = bess_bus::monotonic_ns();
+                row.received_ns = bess_run::monotonic_ns();
             }
         }
         Ok(())

@@ -7,7 +7,7 @@
 //! The plant does only what needs its clock: it computes no report (the launcher
 //! derives the paper's claims from the log, through the same code as `replay
 //! report`) and writes no per-tick files; at the end it writes its own timing
-//! ([`bess_bus::run_dir::PLANT_TIMING`]), which only it can measure.
+//! ([`bess_run::run_dir::PLANT_TIMING`]), which only it can measure.
 //!
 //! Process faults: at a `kill` event the plant SIGKILLs that agent's process (its
 //! pid came with its ready announcement) — or, for an agent on another host
@@ -26,9 +26,10 @@ mod supervised;
 
 use agents::Agents;
 use anyhow::Result;
-use bess_bus::process::controls::Controls;
-use bess_bus::{Mode, Namespace, OverrunPolicy};
+use bess_bus::Namespace;
 use bess_config::ValidScenario;
+use bess_run::process::controls::Controls;
+use bess_run::{Mode, OverrunPolicy};
 use plant_loop::PlantLoop;
 use ports::Ports;
 use std::path::PathBuf;
@@ -56,7 +57,7 @@ pub struct PlantOptions<'a> {
 }
 
 /// Runs the plant; returns its timing and the process exit code.
-pub fn run(o: PlantOptions) -> Result<(bess_bus::timing::TimingReport, u8)> {
+pub fn run(o: PlantOptions) -> Result<(bess_run::timing::TimingReport, u8)> {
     let v = o.scenario;
     let n = v.len();
     let ns = Namespace::of_run(o.run_id, v)?;

@@ -1,8 +1,8 @@
 //! `bess-plant`: the plant emulator process (see [`bess_plant_process::run`]).
 
-use bess_bus::process::controls::{ControlArgs, Controls};
-use bess_bus::{code_of, die_with_parent, OverrunPolicy, RunArgs};
 use bess_plant_process::PlantOptions;
+use bess_run::process::controls::{ControlArgs, Controls};
+use bess_run::{code_of, die_with_parent, OverrunPolicy, RunArgs};
 use clap::Parser;
 use std::path::PathBuf;
 use std::time::Duration;

@@ -4,9 +4,10 @@
 
 use super::ports::Ports;
 use anyhow::{anyhow, Result};
-use bess_bus::process::clock;
-use bess_bus::{self as ipc, OverrunPolicy, PlantTickMsg};
+use bess_bus::PlantTickMsg;
 use bess_config::ValidScenario;
+use bess_run::process::clock;
+use bess_run::OverrunPolicy;
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
@@ -34,7 +35,7 @@ impl Pacer {
             .iter()
             .map(|s| (s.tick, s.ms))
             .collect();
-        let start_ns = ipc::monotonic_ns();
+        let start_ns = bess_run::monotonic_ns();
         Pacer {
             period_ns,
             policy,
@@ -47,7 +48,7 @@ impl Pacer {
 
     /// Seconds since the clock started.
     pub fn wall_s(&self) -> f64 {
-        (ipc::monotonic_ns() - self.start_ns) as f64 / 1e9
+        (bess_run::monotonic_ns() - self.start_ns) as f64 / 1e9
     }
 
     /// Ends tick `k`: sleeps until its deadline and writes into `tick` what it
@@ -57,16 +58,16 @@ impl Pacer {
         if let Some(ms) = self.spikes.get(&k) {
             // An artificial compute spike (timing tests of the overrun policy).
             let until = clock::monotonic_ns() + (ms * 1e6) as u64;
-            while ipc::monotonic_ns() < until {
+            while bess_run::monotonic_ns() < until {
                 std::hint::spin_loop();
             }
         }
         self.deadline += self.period_ns;
-        let before_sleep = ipc::monotonic_ns();
+        let before_sleep = bess_run::monotonic_ns();
         tick.compute_ns = before_sleep.saturating_sub(self.woke_at);
         tick.idle_ns = self.deadline.saturating_sub(before_sleep);
         clock::sleep_until(self.deadline);
-        self.woke_at = ipc::monotonic_ns();
+        self.woke_at = bess_run::monotonic_ns();
         let late_ns = self.woke_at.saturating_sub(self.deadline);
         tick.deadline_ns = self.deadline;
         tick.lateness_ns = late_ns;

@@ -10,13 +10,12 @@ use super::ports::Ports;
 use super::supervised::Supervised;
 use super::PlantOptions;
 use anyhow::{anyhow, Context, Result};
-use bess_bus::process::{clock, controls::InForce, sys};
-use bess_bus::timing::{summarize, TimingContext, TimingReport};
-use bess_bus::{
-    self as ipc, exit, fail, Header, MeasurementMsg, Mode, PlantTickMsg, NO_SETPOINT, PLANT_ID,
-};
+use bess_bus::{self as ipc, Header, MeasurementMsg, PlantTickMsg, NO_SETPOINT, PLANT_ID};
 use bess_config::{EventAction, ValidScenario};
 use bess_plant::{Plant, TopologyChange};
+use bess_run::process::{clock, controls::InForce, sys};
+use bess_run::timing::{summarize, TimingContext, TimingReport};
+use bess_run::{exit, fail, Mode};
 use std::time::{Duration, Instant};
 
 /// A tick and its simulated time (h).
@@ -33,7 +32,7 @@ pub(super) struct PlantLoop<'a> {
     recorder: RecorderPace,
     /// The process's CPU seconds when the ticks started.
     cpu_start: f64,
-    /// Every tick's record, summed up at the end (bess_bus::timing).
+    /// Every tick's record, summed up at the end (bess_run::timing).
     tick_log: Vec<PlantTickMsg>,
     /// This tick's link changes, and the batteries its timeline restarts.
     changes: Vec<TopologyChange>,
@@ -271,7 +270,7 @@ impl<'a> PlantLoop<'a> {
             let id = self.v.ids[i];
             let mask = plant.link_mask(i);
             agent.seq += 1;
-            agent.sent_ns = ipc::monotonic_ns();
+            agent.sent_ns = bess_run::monotonic_ns();
             let msg = MeasurementMsg {
                 header: Header {
                     sender: PLANT_ID,
@@ -421,7 +420,7 @@ impl<'a> PlantLoop<'a> {
             seq: k + 1,
             tick: k,
             sim_time: t,
-            send_stamp_ns: ipc::monotonic_ns(),
+            send_stamp_ns: bess_run::monotonic_ns(),
             ..Default::default()
         };
         ipc::send(&self.ports.ticks, tick)?;
@@ -454,7 +453,7 @@ impl<'a> PlantLoop<'a> {
         let cpu_s = clock::cpu_seconds(std::process::id()).unwrap_or(0.0) - self.cpu_start;
         self.stop_agents()?;
         let mut timing = self.summarize(wall_s, plant_controls);
-        timing.cpu = vec![bess_bus::timing::ProcessCpu {
+        timing.cpu = vec![bess_run::timing::ProcessCpu {
             process: "bess-plant".into(),
             cpu_s,
             utilisation: cpu_s / wall_s.max(1e-9),
@@ -463,8 +462,8 @@ impl<'a> PlantLoop<'a> {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
             // A full disk must not turn a finished run into a failed one: the launcher
             // then takes the timing from the log's plant ticks.
-            let path = dir.join(bess_bus::run_dir::PLANT_TIMING);
-            if let Err(e) = bess_bus::run_dir::write_json(&path, &timing) {
+            let path = dir.join(bess_run::run_dir::PLANT_TIMING);
+            if let Err(e) = bess_run::run_dir::write_json(&path, &timing) {
                 eprintln!("bess-plant: warning: {e:#}");
             }
         }
@@ -490,7 +489,7 @@ impl<'a> PlantLoop<'a> {
                     seq: agent.seq,
                     tick: time.ticks(),
                     sim_time: time.horizon,
-                    send_stamp_ns: ipc::monotonic_ns(),
+                    send_stamp_ns: bess_run::monotonic_ns(),
                     ..Default::default()
                 },
                 stop: 1,
@@ -502,7 +501,7 @@ impl<'a> PlantLoop<'a> {
         Ok(())
     }
 
-    /// The plant's timing over the ticks it played ([`bess_bus::timing`]).
+    /// The plant's timing over the ticks it played ([`bess_run::timing`]).
     fn summarize(&self, wall_s: f64, plant_controls: InForce) -> TimingReport {
         let v = self.v;
         summarize(

@@ -176,7 +176,7 @@ impl Supervised {
                     seq: self.seq,
                     tick: k,
                     sim_time: t,
-                    send_stamp_ns: ipc::monotonic_ns(),
+                    send_stamp_ns: bess_run::monotonic_ns(),
                     ..Default::default()
                 },
                 kind: kind as u8,

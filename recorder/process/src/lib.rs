@@ -12,14 +12,15 @@
 //! reader, segments) is the `bess-recorder` library, which knows no iceoryx2.
 
 use anyhow::{Context, Result};
-use bess_bus::process::clock;
-use bess_bus::run_dir::{self, log_keys, ChannelCount, RecordingReport};
 use bess_bus::{
-    self as ipc, exit, Channel, Header, Ipc, Message, Mode, Namespace, RecorderProgressMsg,
-    RecorderStatusMsg, Role, Row, SequenceGaps, Visit, Wake, RECORDER_ID,
+    self as ipc, Channel, Header, Ipc, Message, Namespace, RecorderProgressMsg, RecorderStatusMsg,
+    Role, Row, SequenceGaps, Visit, Wake, RECORDER_ID,
 };
 use bess_config::ValidScenario;
 use bess_recorder::{SegmentPolicy, SegmentedWriter, WriterOptions};
+use bess_run::process::clock;
+use bess_run::run_dir::{self, log_keys, ChannelCount, RecordingReport};
+use bess_run::{exit, Mode};
 use iceoryx2::node::Node;
 use iceoryx2::port::subscriber::Subscriber;
 use std::collections::BTreeMap;
@@ -111,7 +112,7 @@ impl<T: Message> Drain for Recorded<T> {
             let h = msg.header();
             self.stats.lost += self.stats.gaps.note(h.sender, h.seq);
             self.stats.messages += 1;
-            let received = ipc::monotonic_ns();
+            let received = bess_run::monotonic_ns();
             lag.note(received.saturating_sub(h.send_stamp_ns));
             w.write(self.id, h.seq as u32, received, h.send_stamp_ns, &msg)?;
             self.last_tick = Some(h.tick);
@@ -202,14 +203,14 @@ fn open_log(o: &RecorderOptions) -> Result<SegmentedWriter> {
         log_keys::SCENARIO_ATTACHMENT,
         "application/toml",
         o.scenario_text.as_bytes(),
-        ipc::monotonic_ns(),
+        bess_run::monotonic_ns(),
     )?;
     for (name, bytes) in &o.load_files {
         w.attach(
             &format!("{}{name}", log_keys::LOAD_FILE_PREFIX),
             "text/csv",
             bytes,
-            ipc::monotonic_ns(),
+            bess_run::monotonic_ns(),
         )?;
     }
 
@@ -242,7 +243,7 @@ fn finish(
         note(c.topic(), c.stats());
     }
     let cpu_s = clock::cpu_seconds(std::process::id()).unwrap_or(0.0) - cpu_start;
-    let wall_s = (ipc::monotonic_ns() - wall_start) as f64 / 1e9;
+    let wall_s = (bess_run::monotonic_ns() - wall_start) as f64 / 1e9;
     let cpu_utilisation = cpu_s / wall_s.max(1e-9);
     stats.insert("cpu_s".into(), format!("{cpu_s:.3}"));
     stats.insert("wall_s".into(), format!("{wall_s:.3}"));
@@ -313,10 +314,10 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
     let mut lag = Lag::default();
     let (cpu_start, wall_start) = (
         clock::cpu_seconds(std::process::id()).unwrap_or(0.0),
-        ipc::monotonic_ns(),
+        bess_run::monotonic_ns(),
     );
     let (mut status_seq, mut written, mut lost) = (0u64, 0u64, 0u64);
-    let mut last_status = ipc::monotonic_ns();
+    let mut last_status = bess_run::monotonic_ns();
     loop {
         let stop = node.wait(Duration::ZERO).is_err();
         let _ = wake.timed_wait(|_| {}, Duration::from_millis(10));
@@ -332,14 +333,14 @@ pub fn run(o: RecorderOptions) -> Result<u8> {
                 header: Header {
                     sender: RECORDER_ID,
                     tick: progressed.unwrap_or(0),
-                    send_stamp_ns: ipc::monotonic_ns(),
+                    send_stamp_ns: bess_run::monotonic_ns(),
                     ..Default::default()
                 },
             };
             ipc::send(&progress, msg)?;
         }
         written += n as u64;
-        let now = ipc::monotonic_ns();
+        let now = bess_run::monotonic_ns();
         if now - last_status >= 100_000_000 || stop {
             // Flush (and maybe start the next segment), then say how far behind we are.
             w.flush(now)?;

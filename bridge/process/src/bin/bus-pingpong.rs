@@ -55,7 +55,7 @@ fn echo(ns: &Namespace, id: u32) -> Result<()> {
                 seq,
                 tick: m.header.tick,
                 sim_time: m.header.sim_time,
-                send_stamp_ns: bess_bus::monotonic_ns(),
+                send_stamp_ns: bess_run::monotonic_ns(),
                 ..Default::default()
             };
             bess_bus::send(
@@ -88,7 +88,7 @@ fn ping(ns: &Namespace, id: u32, rounds: usize) -> Result<()> {
             seq,
             tick,
             sim_time: tick as f64,
-            send_stamp_ns: bess_bus::monotonic_ns(),
+            send_stamp_ns: bess_run::monotonic_ns(),
             ..Default::default()
         };
         let t = Instant::now();

@@ -11,8 +11,8 @@
 //! [`QUIET`], so that one being set up right now is not taken for dead. A live
 //! run is never touched: its launcher holds its lock.
 
-use crate::namespace::{owner_file, remove_namespace_files, ICEORYX2_ROOT, PREFIX};
 use crate::owner::{probe, Holder, OwnerLock};
+use bess_bus::namespace::{owner_file, remove_namespace_files, ICEORYX2_ROOT, PREFIX};
 use std::collections::BTreeMap;
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
@@ -118,7 +118,7 @@ fn alive(run_id: &str, files: &[PathBuf]) -> Option<String> {
             ));
         }
     }
-    match crate::Namespace::new(run_id, 1, 1.0) {
+    match bess_bus::Namespace::new(run_id, 1, 1.0) {
         Ok(ns) if ns.has_live_nodes() => Some("an iceoryx2 node of it is alive".into()),
         Ok(_) => None,
         Err(e) => Some(format!("not a run id of ours ({e:#})")),
@@ -156,7 +156,7 @@ pub fn reclaim(dry_run: bool, who: &str) -> Vec<Leftover> {
         let Some(lock) = lock else { continue };
         // Checked again under the lock (no run with this id can start now; a tool
         // that takes no lock may have).
-        if crate::Namespace::new(&run_id, 1, 1.0).is_ok_and(|ns| ns.has_live_nodes()) {
+        if bess_bus::Namespace::new(&run_id, 1, 1.0).is_ok_and(|ns| ns.has_live_nodes()) {
             continue;
         }
         remove_namespace_files(&run_id);

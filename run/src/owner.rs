@@ -189,6 +189,24 @@ fn read_holder(file: &mut File) -> Option<Holder> {
     serde_json::from_str(&text).ok()
 }
 
+/// Takes the owner lock of run `run_id` for this process (`what`: `bess-hil run`,
+/// `bess-hil host b`), creating `/tmp/iceoryx2` if needed.
+pub fn own_run_id(
+    run_id: &str,
+    what: &str,
+    scenario: &str,
+    out: Option<&std::path::Path>,
+) -> std::result::Result<crate::owner::OwnerLock, crate::owner::LockError> {
+    std::fs::create_dir_all(bess_bus::namespace::ICEORYX2_ROOT).map_err(|source| {
+        crate::owner::LockError::Io {
+            path: bess_bus::namespace::ICEORYX2_ROOT.into(),
+            source,
+        }
+    })?;
+    let me = crate::owner::Holder::me(what, &bess_bus::sanitize_run_id(run_id), scenario, out);
+    crate::owner::OwnerLock::take(&bess_bus::owner_file(run_id), &me)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -3,7 +3,7 @@
 //! the very same samples here. Percentiles come from an HdrHistogram (3
 //! significant digits).
 
-use crate::{PlantTickMsg, NO_SETPOINT};
+use bess_bus::{PlantTickMsg, NO_SETPOINT};
 use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
 
