@@ -191,7 +191,7 @@ pub fn scenario_key(run_id: &str, name: &str) -> String {
 }
 
 /// Where two hosts' scenarios differ: the first field (a path such as
-/// `time.tick_rate_hz` or `batteries[2].capacity`) with its value here and there;
+/// `time.tick_rate_hz` or `battery[2].soc0`, as the TOML spells it) with its value here and there;
 /// `None` when they agree. The horizon (`time.horizon`, what `--ticks` changes) may
 /// differ: the plant's host decides when the run stops and tells every agent.
 pub fn scenario_difference(
@@ -408,7 +408,10 @@ mod tests {
         let there = serde_json::to_value(&other).expect("json");
         let (field, here, there_value) =
             scenario_difference(&v.scenario, &there).expect("a difference");
-        assert_eq!(field, "batteries[2].soc0", "the first field in order");
+        assert_eq!(
+            field, "battery[2].soc0",
+            "the first field in order (TOML spelling)"
+        );
         assert_ne!(here, there_value);
         other.batteries[2].soc0 = v.scenario.batteries[2].soc0;
         let there = serde_json::to_value(&other).expect("json");
@@ -434,6 +437,51 @@ mod tests {
             v,
         )
         .expect("valid")
+    }
+
+    /// A row the table does not have yet is carried by its roles alone: a
+    /// channel the plant publishes for every agent goes from the plant's host to
+    /// the host with agents, from the plant, waking nobody; no bridge code names
+    /// it (the channel here is a stand-in: any row with these roles).
+    #[test]
+    fn a_new_row_crosses_hosts_by_its_roles_alone() {
+        let v = default();
+        let p = two_hosts(&v);
+        let new_row = Row {
+            channel: Channel::LiveStats,
+            from: Role::Plant,
+            to: Role::Agents,
+            publishers: 1,
+            readers: v.len(),
+            per_tick: 1,
+            recorded: true,
+            wakes: None,
+            live: bess_bus::Live::Downsampled,
+        };
+        let mut routing = Routing {
+            hosts: Hosts::new(&v, &p),
+            from: 0,
+            to: 1,
+            family: None,
+            group: 0,
+            out: Vec::new(),
+        };
+        let topology = routing.hosts.topology.clone();
+        let _ = bess_bus::rows(&topology, &mut routing);
+        let _ = routing.row::<bess_bus::PlantTickMsg>(new_row);
+        let route = routing
+            .out
+            .iter()
+            .map(|(_, _, r)| r)
+            .find(|r| r.channel == Channel::LiveStats)
+            .expect("routed from the plant's host to the agents' host");
+        assert_eq!((route.senders.clone(), route.wake), (vec![PLANT_ID], None));
+        // Nothing goes the other way: the agents' host publishes none of it.
+        routing.from = 1;
+        routing.to = 0;
+        routing.out.clear();
+        let _ = routing.row::<bess_bus::PlantTickMsg>(new_row);
+        assert!(routing.out.is_empty(), "{:?}", routing.out);
     }
 
     #[test]

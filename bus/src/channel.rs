@@ -8,12 +8,30 @@
 //! table ([`Visit`]), never by a list of its own. Wake-ups are iceoryx2 events,
 //! not channels: [`Wake`].
 //!
-//! Adding a channel touches three files: its message file (one
-//! [`crate::message!`], which also gives its log schema and contract layout), the
-//! crate root (`mod`), and this one (a [`Channel`] variant, its name in [`FIXED`],
-//! its row in [`rows`]). The recorder then logs it, the live observer forwards it,
-//! the bridge carries it between the hosts its roles put it on, and `replay play`
-//! republishes it.
+//! Adding a channel touches three files, for instance a plant output `bess/feeder`:
+//!
+//! ```ignore
+//! // 1. bus/src/plant_to_observers.rs (or a new file): the message, declared once
+//! //    (struct, log schema and contract layout):
+//! crate::message! { "bess_hil::Feeder", "bess_hil/msg/Feeder",
+//!     /// Plant → observers: the feeder's power flow, every tick.
+//!     pub struct FeederMsg { pub header: Header, pub power: f64 }
+//! }
+//! has_header!(FeederMsg);
+//! // 2. bus/src/lib.rs: `pub use plant_to_observers::FeederMsg;` (or `mod`)
+//! // 3. here: `Channel::Feeder`, `(Channel::Feeder, 12, "feeder")` in FIXED, and
+//! v.row::<FeederMsg>(Row { channel: Channel::Feeder, from: Plant, to: Observers,
+//!     publishers: 1, readers: 0, per_tick: 1, recorded: true, wakes: None,
+//!     live: Live::Downsampled })?;
+//! ```
+//!
+//! Its publisher (the plant) then calls `ns.publisher(&node, Channel::Feeder)`;
+//! the recorder logs it, the live observer forwards it, the bridge carries it
+//! between the hosts its roles put it on, and `replay play` republishes it, with
+//! no code of theirs naming it. Each consumer's test shows this with a row the
+//! table does not have: `a_new_row_is_recorded_by_its_properties_alone`
+//! (recorder), `a_new_row_is_shown_live_by_its_properties_alone` (live),
+//! `a_new_row_crosses_hosts_by_its_roles_alone` (bridge).
 
 use crate::fields::{Described, Field, FieldKind, Layout, Ros2Message};
 use crate::*;

@@ -1,29 +1,26 @@
-//! bess-bus: what every process of a run links — the channels, their message
-//! layouts, the iceoryx2 namespace they live in, and the process facts (exit
-//! codes, modes, clocks, real-time controls, every libc call).
+//! bess-bus: how the processes of a run talk — the channels, their messages and
+//! the iceoryx2 namespace they live in. It depends on the scenario's facts
+//! (`bess-config`) alone: neither the agent algorithm (`bess-agent-wire` converts
+//! its types) nor the log format (`bess-recorder` writes what this describes)
+//! nor a process's life (`bess-run`).
 //!
-//! Data flow of one tick over the bus (service names from [`Channel::topic`], all
-//! under the run's iceoryx2 prefix `bess_<run id>_`, so two runs never meet):
-//!
-//! | channel | message | publishers → subscribers | file |
-//! |---|---|---|---|
-//! | `bess/measurement/{id}` | [`MeasurementMsg`] | plant → agent `id` (+ observers) | [`plant_to_agent`] |
-//! | `bess/wake/{id}` | event | plant → agent `id`: a measurement is waiting | [`Wake`] |
-//! | `bess/edge/{id}` | [`EdgeMsg`] | agent `id` → its neighbours (+ observers), on triggers | [`agent_to_agent`] |
-//! | `bess/setpoint` | [`SetpointMsg`] | every agent → plant (+ observers) | [`agent_to_plant`] |
-//! | `bess/wake/plant` | event | agents → plant: a setpoint is waiting | [`Wake`] |
-//! | `bess/agent_event` | [`AgentEventMsg`] | every agent → observers | [`agent_to_observers`] |
-//! | `bess/telemetry` | [`TelemetryMsg`] | every agent → observers | [`agent_to_observers`] |
-//! | `bess/plant_tick` | [`PlantTickMsg`] | plant → observers | [`plant_to_observers`] |
-//! | `bess/supervision` | [`SupervisionMsg`] | launchers → plant: crashes, respawns; plant → the agent's launcher: start or kill it; plant → observers: departures, rejoins | [`supervision`] |
-//! | `bess/recorder_status` | [`RecorderStatusMsg`] | recorder → observers, every 100 ms | [`recorder_to_observers`] |
-//! | `bess/recorder_progress` | [`RecorderProgressMsg`] | recorder → plant (lockstep back-pressure; not logged) | [`recorder_to_observers`] |
-//! | `bess/live_stats` | JSON | the live observer → its WebSocket clients only (no iceoryx2 service; not logged) | `bess-live` |
-//!
-//! Every layout is `#[repr(C)]`, fixed-size, starts with a [`Header`] and carries a
-//! stable iceoryx2 type name (`bess_hil::…`: old logs and other-language agents
-//! depend on it). Kind bytes are `#[repr(u8)]` enums whose `TryFrom<u8>` rejects
-//! unknown codes ([`CodeError`]).
+//! - [`channel`]: every channel named once ([`Channel`]), and **the channel
+//!   table** ([`rows`]): each channel's payload type, publisher and reader roles,
+//!   QoS, whether it is recorded, the wake-up it rings and how the live view
+//!   treats it. The namespace, the recorder, the live observer, the bridge,
+//!   `replay play`, the log schemas and the agent contract iterate it ([`Visit`]).
+//! - [`fields`]: [`message!`] declares a message once — its `#[repr(C)]` struct
+//!   with a stable iceoryx2 type name (`bess_hil::…`: old logs and other-language
+//!   agents depend on it), its logged fields and ros2msg schema, its contract
+//!   layout.
+//! - one file per direction for the messages: [`plant_to_agent`],
+//!   [`agent_to_plant`], [`agent_to_agent`], [`agent_to_observers`],
+//!   [`plant_to_observers`], [`recorder_to_observers`], [`supervision`]; every
+//!   payload starts with a [`Header`]. Kind bytes are `#[repr(u8)]` enums whose
+//!   `TryFrom<u8>` rejects unknown codes ([`CodeError`]).
+//! - [`namespace`]: a run's iceoryx2 namespace (`bess_<run id>_`, so two runs
+//!   never meet), its ports opened by channel with the table's QoS, and its files.
+//! - [`schema`]: a message as CDR bytes, both ways.
 
 /// `TryFrom<u8>` for a `#[repr(u8)]` kind enum: the listed variants by their code,
 /// any other code a [`CodeError`] (never a default).

@@ -73,8 +73,7 @@ pub fn certified_apply_delay(s: &Scenario) -> u64 {
         f.link
             .is_none_or(|[x, y]| (x == a && y == b) || (x == b && y == a))
     };
-    1 + s
-        .graph
+    s.graph
         .edges
         .iter()
         .map(|&e| {
@@ -86,6 +85,7 @@ pub fn certified_apply_delay(s: &Scenario) -> u64 {
         })
         .max()
         .unwrap_or(0)
+        .saturating_add(1)
 }
 
 /// The certified parameters with defaults and derived bounds, or `None` if the
@@ -411,5 +411,19 @@ fn check_leader(p: &mut Problems, t: &TriggerConfig, topology: &Topology) {
         }
         (TriggerMode::Node, Some(_)) => {}
         (_, leader) => only_in_mode(p, leader.is_some(), "trigger.leader", "node"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// Link delays that add up past `u64::MAX` saturate: the scenario is judged
+    /// (here: refused or accepted with its problems), validation never panics.
+    #[test]
+    fn link_delays_that_add_up_past_the_largest_tick_count_do_not_panic() {
+        let base = include_str!("../../scenarios/fault-lossy-certified.toml");
+        let huge = "[[link_fault]]\ndelay_ticks = 9223372036854775807\n";
+        let text = format!("{base}\n{huge}{huge}");
+        let judged = std::panic::catch_unwind(|| crate::from_str(&text, "huge.toml").is_ok());
+        assert!(judged.is_ok(), "validation panicked");
     }
 }

@@ -427,6 +427,66 @@ pub fn run(o: LiveOptions) -> Result<u8> {
 mod tests {
     use super::*;
 
+    /// A row the table does not have yet is shown live by its properties alone:
+    /// the observer's table visitor opens it (a real iceoryx2 service in a
+    /// namespace of this test's own), and a sample published there is received
+    /// and, with no client connected, counted; no observer code names the channel
+    /// (a stand-in here: any row the live view shows).
+    #[test]
+    fn a_new_row_is_shown_live_by_its_properties_alone() {
+        let v = bess_config::from_str_with_files(
+            include_str!("../../../config/scenarios/default.toml"),
+            "default.toml",
+            &|_| None,
+        )
+        .expect("default");
+        let run_id = format!("livetable{}", std::process::id());
+        let ns = Namespace::of_run(&run_id, &v).expect("namespace");
+        let node = ns.node("livetable").expect("node");
+        let ctx = FoxgloveContext::new();
+        let new_row = Row {
+            channel: Channel::LiveStats,
+            from: bess_bus::Role::Plant,
+            to: bess_bus::Role::Observers,
+            publishers: 1,
+            readers: 0,
+            per_tick: 1,
+            recorded: true,
+            wakes: None,
+            live: Live::Every,
+        };
+        let mut open = OpenObserved {
+            ctx: &ctx,
+            ns: &ns,
+            node: &node,
+            rate: 10.0,
+            out: Vec::new(),
+        };
+        open.row::<PlantTickMsg>(new_row).expect("opened");
+        let mut observed = Observed(open.out);
+        let publisher = ns
+            .row_publisher::<PlantTickMsg, _>(&node, &new_row)
+            .expect("publisher");
+        for seq in 1..=3 {
+            let mut m = PlantTickMsg::default();
+            m.header.seq = seq;
+            bess_bus::send(&publisher, m).expect("sent");
+        }
+        let mut w = Watches {
+            rates: EdgeRates::default(),
+            plant: PlantWatch::default(),
+            funnels: FunnelWatch::new(&v, 1),
+            stop: false,
+        };
+        let taken = observed.pump(&mut w);
+        let tallies = observed.tallies();
+        drop((publisher, observed, node, ns));
+        bess_bus::remove_namespace_files(&run_id);
+        assert_eq!(taken.expect("pumped"), 3);
+        let t = tallies["bess/live_stats"];
+        assert_eq!((t.received, t.lost), (3, 0), "{t:?}");
+    }
+
     #[test]
     fn edge_series_are_per_directed_edge_and_estimator() {
         let edge = |sender, to, estimator| {

@@ -392,3 +392,80 @@ pub fn load_files(
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bess_bus::{Live, PlantTickMsg};
+
+    /// A row the table does not have yet is recorded by its properties alone:
+    /// opened by the recorder's table visitor, a sample published on its service
+    /// (real iceoryx2, a namespace of this test's own) is drained into the log and
+    /// reads back from the MCAP file under the row's topic. No recorder code names
+    /// the channel (a stand-in here: any recorded row another process publishes).
+    #[test]
+    fn a_new_row_is_recorded_by_its_properties_alone() {
+        let v = bess_config::from_str_with_files(
+            include_str!("../../../config/scenarios/default.toml"),
+            "default.toml",
+            &|_| None,
+        )
+        .expect("default");
+        let run_id = format!("rectable{}", std::process::id());
+        let dir = std::env::temp_dir().join(format!("bess-rectable-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let path = dir.join("run.mcap");
+        let ns = Namespace::of_run(&run_id, &v).expect("namespace");
+        let node = ns.node("rectable").expect("node");
+        let mut w = SegmentedWriter::create(
+            &path,
+            SegmentPolicy::default(),
+            WriterOptions::per_pass(),
+            BTreeMap::new(),
+        )
+        .expect("writer");
+        let new_row = Row {
+            channel: Channel::LiveStats,
+            from: Role::Plant,
+            to: Role::Observers,
+            publishers: 1,
+            readers: 0,
+            per_tick: 1,
+            recorded: true,
+            wakes: None,
+            live: Live::Every,
+        };
+        let mut open = OpenRecorded {
+            ns: &ns,
+            node: &node,
+            w: &mut w,
+            out: Vec::new(),
+        };
+        open.row::<PlantTickMsg>(new_row).expect("opened");
+        let mut recorded = open.out;
+        let publisher = ns
+            .row_publisher::<PlantTickMsg, _>(&node, &new_row)
+            .expect("publisher");
+        for seq in 1..=3 {
+            let mut m = PlantTickMsg::default();
+            m.header.seq = seq;
+            m.header.tick = seq + 10;
+            ipc::send(&publisher, m).expect("sent");
+        }
+        let mut lag = Lag::default();
+        let drained = recorded[0].drain(&mut w, &mut lag).expect("drained");
+        let finished = w.finish();
+        drop((publisher, recorded, node, ns));
+        bess_bus::remove_namespace_files(&run_id);
+        let files = finished.expect("finished");
+        let log = bess_recorder::Log::read_file(&files[0]).expect("readable");
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(drained, 3);
+        let ticks: Vec<u64> = bess_recorder::messages::<PlantTickMsg>(&log, Channel::LiveStats)
+            .expect("decoded")
+            .iter()
+            .map(|m| m.header.tick)
+            .collect();
+        assert_eq!(ticks, [11, 12, 13]);
+    }
+}
