@@ -198,7 +198,7 @@ pub fn scenario_difference(
     here: &bess_config::Scenario,
     there: &serde_json::Value,
 ) -> Option<(String, String, String)> {
-    let mut here = serde_json::to_value(here).unwrap_or_default();
+    let mut here = serde_json::to_value(here).unwrap_or(serde_json::Value::Null);
     let mut there = there.clone();
     for v in [&mut here, &mut there] {
         if let Some(time) = v.get_mut("time").and_then(|t| t.as_object_mut()) {
@@ -236,6 +236,11 @@ fn first_difference(
             .zip(y)
             .enumerate()
             .find_map(|(i, (p, q))| first_difference(p, q, format!("{path}[{i}]"))),
+        (Array(x), Array(y)) => Some((
+            format!("the number of {path} entries"),
+            x.len().to_string(),
+            y.len().to_string(),
+        )),
         _ if a == b => None,
         _ => Some((path, a.to_string(), b.to_string())),
     }

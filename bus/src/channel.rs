@@ -153,7 +153,9 @@ impl Channel {
             .map(|(c, _, _)| *c)
     }
 
-    /// Its row in the table ([`rows`]), for a run of any size that has it.
+    /// Its row in the table ([`rows`]) for its properties (recorded, roles, live
+    /// view); its sizes are a one-battery run's, never a service's
+    /// ([`crate::Namespace`] sizes those for the run).
     pub fn row(&self) -> Option<Row> {
         let ids: Vec<u32> = self.family_member().map(|(_, id)| id).into_iter().collect();
         let topology = Topology::new(ids.clone(), vec![Vec::new(); ids.len()]);
@@ -214,12 +216,6 @@ impl std::fmt::Display for Channel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(&self.topic())
     }
-}
-
-/// How many subscribers agent `id`'s edge service admits besides the observers: one
-/// per neighbour.
-pub fn edge_readers(v: &ValidScenario, id: u32) -> usize {
-    v.index_of(id).map_or(0, |i| v.graph.neighbours(i).len())
 }
 
 // ---------------------------------------------------------------------------
@@ -354,7 +350,8 @@ impl Topology {
         self.ids
             .iter()
             .position(|&i| i == id)
-            .map_or(&[], |i| &self.neighbours[i])
+            .and_then(|i| self.neighbours.get(i))
+            .map_or(&[], |n| n.as_slice())
     }
 }
 
@@ -556,6 +553,33 @@ mod tests {
         assert_eq!(Channel::Measurement(3).topic(), "bess/measurement/3");
         assert_eq!(Channel::PlantTick.topic(), "bess/plant_tick");
         assert_eq!(Channel::Edge(2).family(), "bess/edge");
+    }
+
+    /// The recorder drains in table order, and the replay's coverage rule rests
+    /// on setpoints being drained before edges and events (the recorder's doc):
+    /// the table keeps that order.
+    #[test]
+    fn the_table_drains_setpoints_before_edges_and_events() {
+        let t = Topology::new(vec![1, 2], vec![vec![2], vec![1]]);
+        let mut all = AllRows(Vec::new());
+        let _ = rows(&t, &mut all);
+        let order: Vec<Channel> = all.0.iter().map(|r| r.channel).collect();
+        assert_eq!(
+            order,
+            [
+                Channel::Measurement(1),
+                Channel::Measurement(2),
+                Channel::Setpoint,
+                Channel::Edge(1),
+                Channel::Edge(2),
+                Channel::AgentEvent,
+                Channel::Telemetry,
+                Channel::PlantTick,
+                Channel::Supervision,
+                Channel::RecorderStatus,
+                Channel::RecorderProgress,
+            ]
+        );
     }
 
     #[test]

@@ -57,7 +57,7 @@ pub use agent_to_observers::{
     AgentEventKind, AgentEventMsg, AppliedRef, TelemetryMsg, APPLIED_PER_SAMPLE,
 };
 pub use agent_to_plant::{setpoint_columns, SetpointColumns, SetpointMsg};
-pub use channel::{edge_readers, rows, Channel, Live, Message, Role, Row, Topology, Visit, Wake};
+pub use channel::{rows, Channel, Live, Message, Role, Row, Topology, Visit, Wake};
 pub use header::{
     host_launcher_id, is_launcher, is_supervisor, HasHeader, Header, SequenceGaps, BRIDGE_ID,
     LAUNCHER_ID, MAX_HOSTS, PLANT_ID, RECORDER_ID,

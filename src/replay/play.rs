@@ -39,6 +39,11 @@ pub struct PlayStats {
 struct Played<T: Message> {
     publisher: Publisher<Ipc, T, ()>,
     wake: Option<Notifier<Ipc>>,
+    /// An agent's channel: an excluded agent's samples are left out.
+    by_agents: bool,
+    /// Only observers read it (agent events, telemetry): a failed send skips the
+    /// sample instead of ending the play.
+    for_observers: bool,
 }
 
 /// A played channel whatever its payload.
@@ -50,10 +55,14 @@ trait Play {
 impl<T: Message> Play for Played<T> {
     fn play(&self, data: &[u8], topic: &str, excluded: &dyn Fn(u32) -> bool) -> Result<bool> {
         let msg: T = decode(data, topic)?;
-        if excluded(msg.header().sender) {
+        if self.by_agents && excluded(msg.header().sender) {
             return Ok(false);
         }
-        ipc::send(&self.publisher, msg)?;
+        let sent = ipc::send(&self.publisher, msg);
+        if self.for_observers && sent.is_err() {
+            return Ok(false);
+        }
+        sent?;
         if let Some(wake) = &self.wake {
             let _ = wake.notify();
         }
@@ -83,8 +92,13 @@ impl Visit for OpenPlayed<'_> {
             .map(|w| self.ns.wake_notifier(self.node, w))
             .transpose()?;
         let publisher = self.ns.row_publisher::<T, _>(self.node, &row)?;
-        self.out
-            .insert(row.channel, Box::new(Played { publisher, wake }));
+        let played = Played {
+            publisher,
+            wake,
+            by_agents: matches!(row.from, Role::Agent(_) | Role::Agents),
+            for_observers: row.to == Role::Observers && row.from == Role::Agents,
+        };
+        self.out.insert(row.channel, Box::new(played));
         Ok(())
     }
 }

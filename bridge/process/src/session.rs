@@ -168,6 +168,8 @@ fn declare_presence(
             session
                 .liveliness()
                 .declare_subscriber(host_token(o.run_id, "*"))
+                // Hosts started before this one are told too (and checked).
+                .history(true)
                 .with(zenoh::handlers::FifoChannel::new(256))
                 .wait()
                 .map_err(|e| anyhow!("zenoh liveliness subscriber: {e}"))?,
@@ -199,6 +201,15 @@ fn answer_scenario(
         .wait()
         .map(Some)
         .map_err(|e| anyhow!("zenoh queryable: {e}"))
+}
+
+/// A host whose bridge does not say which scenario it plays (another version of
+/// bess-hil, or gone again at once) is not let in.
+fn no_scenario_answer(name: &str) -> anyhow::Error {
+    bess_run::fail(
+        exit::ERROR,
+        format!("host {name} did not say which scenario it plays within 2 s (every host must run this version of bess-hil)"),
+    )
 }
 
 /// The hosts that went away (as the plant's host saw their tokens go).
@@ -279,8 +290,7 @@ impl Presence<'_> {
                 )),
             };
         }
-        eprintln!("bess-bridge: warning: host {name} did not say which scenario it plays");
-        Ok(())
+        Err(no_scenario_answer(name))
     }
 
     /// Host `name`'s token is there (again): should it go, that is a new loss.
@@ -340,8 +350,9 @@ pub fn run(o: BridgeOptions) -> Result<u8> {
     let plan = Plan::of(v, p, me);
     let session = open_session(p, me)?;
     let links = open_links(&session, &o, &name, &plan.peers)?;
-    let (_token, host_watch) = declare_presence(&session, &o, &name)?;
+    // The answer first: a host is checked as soon as its token appears.
     let _scenario_answer = answer_scenario(&session, &o, &name)?;
+    let (_token, host_watch) = declare_presence(&session, &o, &name)?;
     let shared = Shared {
         links: Arc::new(links),
         counts: Arc::new(Counts::default()),

@@ -205,22 +205,38 @@ struct Watches {
 }
 
 impl Watches {
-    /// Shows one sample of `channel` to the watches that follow its type.
+    /// Shows one sample of `channel` to the watches that follow that channel
+    /// (the others' samples are only forwarded).
     fn see(&mut self, channel: Channel, sample: &dyn Any) {
-        if let Some(m) = sample.downcast_ref::<MeasurementMsg>() {
-            if let Channel::Measurement(battery) = channel {
-                self.stop |= m.stop == 1;
-                self.funnels.note_measurement(battery, m);
+        match channel {
+            Channel::Measurement(battery) => {
+                if let Some(m) = sample.downcast_ref::<MeasurementMsg>() {
+                    self.stop |= m.stop == 1;
+                    self.funnels.note_measurement(battery, m);
+                }
             }
-        } else if let Some(s) = sample.downcast_ref::<SetpointMsg>() {
-            self.funnels.note_setpoint(s);
-        } else if let Some(e) = sample.downcast_ref::<EdgeMsg>() {
-            self.rates.note(e.header.sender, e.to);
-        } else if let Some(e) = sample.downcast_ref::<AgentEventMsg>() {
-            self.funnels.note_event(e);
-        } else if let Some(t) = sample.downcast_ref::<PlantTickMsg>() {
-            self.plant.note(t.lateness_ns, t.overrun_periods);
-            self.funnels.note_plant_tick(t);
+            Channel::Setpoint => {
+                if let Some(s) = sample.downcast_ref::<SetpointMsg>() {
+                    self.funnels.note_setpoint(s);
+                }
+            }
+            Channel::Edge(_) => {
+                if let Some(e) = sample.downcast_ref::<EdgeMsg>() {
+                    self.rates.note(e.header.sender, e.to);
+                }
+            }
+            Channel::AgentEvent => {
+                if let Some(e) = sample.downcast_ref::<AgentEventMsg>() {
+                    self.funnels.note_event(e);
+                }
+            }
+            Channel::PlantTick => {
+                if let Some(t) = sample.downcast_ref::<PlantTickMsg>() {
+                    self.plant.note(t.lateness_ns, t.overrun_periods);
+                    self.funnels.note_plant_tick(t);
+                }
+            }
+            _ => {}
         }
     }
 }

@@ -27,8 +27,6 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
 
-pub use bess_recorder::{SegmentArgs, LOG_BYTES_PER_AGENT_TICK};
-
 pub struct RecorderOptions<'a> {
     pub scenario: &'a ValidScenario,
     /// The scenario file's text, attached so a replay needs nothing but the log.

@@ -1,7 +1,8 @@
 //! `bess-recorder`: writes every sample of a run to MCAP (see [`bess_recorder_process::run`]).
 
 use anyhow::Context;
-use bess_recorder_process::{load_files, RecorderOptions, SegmentArgs};
+use bess_recorder::SegmentArgs;
+use bess_recorder_process::{load_files, RecorderOptions};
 use bess_run::{code_of, die_with_parent, RunArgs};
 use clap::Parser;
 use std::path::PathBuf;
