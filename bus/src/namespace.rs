@@ -54,12 +54,11 @@ pub struct Qos {
 #[derive(Debug, Clone)]
 pub struct Namespace {
     pub run_id: String,
-    /// Number of batteries (sizes publishers, subscribers and nodes).
-    pub batteries: usize,
     /// Plant rate (sizes subscriber buffers).
     pub tick_rate_hz: f64,
-    /// The batteries and graph the channel table sizes the services by.
-    pub topology: Topology,
+    /// The batteries and graph the channel table sizes the services by (and
+    /// publishers, subscribers and nodes by their number).
+    topology: Topology,
     config: Config,
 }
 
@@ -98,11 +97,15 @@ impl Namespace {
         let ids: Vec<u32> = (1..=batteries as u32).collect();
         Ok(Namespace {
             run_id,
-            batteries,
             tick_rate_hz,
             topology: Topology::new(ids, vec![Vec::new(); batteries]),
             config,
         })
+    }
+
+    /// How many batteries the run has.
+    pub fn batteries(&self) -> usize {
+        self.topology.ids.len()
     }
 
     /// Whether a live node (of any process) is in this namespace.
@@ -138,7 +141,7 @@ impl Namespace {
     /// Plant, recorder, launcher, every agent, observers, and one agent being
     /// replaced while its predecessor's node is not yet cleaned up.
     fn max_nodes(&self) -> usize {
-        self.batteries + 4 + OBSERVERS
+        self.batteries() + 4 + OBSERVERS
     }
 
     /// The QoS every process opens the services an agent touches with (the agent
@@ -284,7 +287,7 @@ impl Namespace {
     fn notifiers(&self, wake: Wake) -> usize {
         match wake {
             Wake::Agent(_) => 1,
-            Wake::Plant => self.batteries,
+            Wake::Plant => self.batteries(),
         }
     }
 

@@ -86,21 +86,16 @@ fn check_battery_event(
         return;
     };
     let (flag, want, verb) = match ev.action {
-        Isolate => (&mut timeline.isolated, false, "isolated"),
+        Isolate => (&mut timeline.isolated, false, "already isolated"),
         Restore => (&mut timeline.isolated, true, "not isolated"),
         Kill => (&mut timeline.killed, false, "already killed"),
         _ => (&mut timeline.killed, true, "not killed"),
     };
     if flag[i] != want {
-        let what = if matches!(ev.action, Isolate) {
-            "already isolated"
-        } else {
-            verb
-        };
         p.add(
             f("action"),
             format!("{:?}", ev.action),
-            format!("battery {id} is {what} at that time"),
+            format!("battery {id} is {verb} at that time"),
         );
     }
     flag[i] = !want;
